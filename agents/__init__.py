@@ -1,0 +1,1 @@
+"""Vehicle agents: one asyncio process per AUV/ASV (the fleet runtime)."""

@@ -1,0 +1,1 @@
+"""The fleet coordinator: pure planning (``coordinator.planning``) and, later, its process shell."""

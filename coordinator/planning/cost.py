@@ -1,0 +1,260 @@
+"""Travel time along discretised paths, (2-16), with the feasibility constraints of (2-1).
+
+T = sum_i |p_{i+1} - p_i| / |V_a(i)| where V_a is the ground speed of
+:func:`sim_ocean.model.kinematics.ground_speed` in the current sampled at the segment's
+midpoint at the time the vehicle starts the segment (the field may vary in time).
+
+A path is infeasible where a sample point, at the time the vehicle reaches it, lies outside the
+operating area, on land or below the seabed (plus clearance), or inside an obstacle's keep-out
+radius 2 sigma(t); and where a segment cannot be followed (no headway: the cross current exceeds
+the water speed or the along-track current pushes back harder than the vehicle can make way).
+The *violation* of a path is the length (m) of its offending segments; a no-headway segment is
+timed at still-water speed so that times stay defined.
+
+Infeasible paths are penalised so that the optimiser still ranks them (:func:`fitness`):
+F = T + PENALTY * (l / V) * (1 + violation / l), with l the straight start-goal distance. The
+offset of ten still-water crossings puts every infeasible path behind any sensible feasible
+one, and the violation term ranks infeasible paths by how much of them is wrong.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from coordinator.planning.bspline import SubdivisionBand
+from sim_ocean.model.grid import is_static_2d, sample_current, sample_static_2d
+from sim_ocean.model.kinematics import ground_speed
+from sim_ocean.model.terrain import terrain_height
+from sim_ocean.model.world import World
+
+PENALTY = 10.0
+_FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
+_NO_TERRAIN = (np.zeros((1, 1, 1, 1, 4)), 0.0, 1.0, 2, 0.0, 1.0, 2)  # Terrain.kernel_args layout
+
+
+@dataclass(frozen=True, eq=False)
+class PathCosts:
+    """Per-path travel time T (s) and violation (m); feasible where the violation is 0."""
+
+    time: np.ndarray
+    violation: np.ndarray
+
+    @property
+    def feasible(self) -> np.ndarray:
+        return self.violation <= 0.0
+
+
+@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _evaluate_chunk(points: np.ndarray, first: np.ndarray, weights: np.ndarray,
+                    speeds: np.ndarray, t0: float, field: tuple, obstacles: tuple,
+                    terrain: tuple, use_terrain: bool, lower: np.ndarray, upper: np.ndarray,
+                    clearance: float, out_time: np.ndarray, out_violation: np.ndarray) -> None:
+    """Travel time (2-16) and violation of the C paths of one chunk.
+
+    ``points`` is (n, d, C): polygon point k, axis a, path c. Path sample i is
+    sum_b weights[i, b] * points[first[i] + b] (the banded subdivision matrix; the identity band
+    when ``points`` already are the samples). The loops run over the paths of the chunk
+    innermost, so that the arithmetic vectorises; only the field lookups are gathers.
+    """
+    n_samples = first.size
+    dims = points.shape[1]
+    c_count = points.shape[2]
+    band = weights.shape[1]
+    is3d = dims == 3
+    static_2d = is_static_2d(field)
+    position, velocity, sigma, growth, t_obs = obstacles
+    n_obs = sigma.size
+    x0 = np.empty(c_count)
+    y0 = np.empty(c_count)
+    z0 = np.zeros(c_count)
+    x1 = np.empty(c_count)
+    y1 = np.empty(c_count)
+    z1 = np.zeros(c_count)
+    cu = np.empty(c_count)
+    cv = np.empty(c_count)
+    cw = np.zeros(c_count)
+    seg = np.empty(c_count)
+    bad = np.zeros(c_count, dtype=np.bool_)
+    t = np.full(c_count, t0)
+    violation = np.zeros(c_count)
+    for c in range(c_count):
+        x0[c] = 0.0
+        y0[c] = 0.0
+    for b in range(band):
+        wgt = weights[0, b]
+        f = first[0] + b
+        for c in range(c_count):
+            x0[c] += wgt * points[f, 0, c]
+            y0[c] += wgt * points[f, 1, c]
+            if is3d:
+                z0[c] += wgt * points[f, 2, c]
+    for i in range(1, n_samples):
+        # Pass 1: the next sample of every path.
+        for c in range(c_count):
+            x1[c] = 0.0
+            y1[c] = 0.0
+            z1[c] = 0.0
+        for b in range(band):
+            wgt = weights[i, b]
+            f = first[i] + b
+            for c in range(c_count):
+                x1[c] += wgt * points[f, 0, c]
+                y1[c] += wgt * points[f, 1, c]
+            if is3d:
+                for c in range(c_count):
+                    z1[c] += wgt * points[f, 2, c]
+        # Pass 2: the current at each segment's midpoint when the vehicle sets out on it.
+        if static_2d:
+            for c in range(c_count):
+                cu[c], cv[c] = sample_static_2d(field, 0.5 * (x0[c] + x1[c]), 0.5 * (y0[c] + y1[c]))
+        else:
+            for c in range(c_count):
+                cu[c], cv[c], cw[c] = sample_current(field, 0.5 * (x0[c] + x1[c]),
+                                                     0.5 * (y0[c] + y1[c]),
+                                                     0.5 * (z0[c] + z1[c]), t[c])
+        # Pass 3: ground speed and time (2-16); no headway is a violation timed at V.
+        for c in range(c_count):
+            dx = x1[c] - x0[c]
+            dy = y1[c] - y0[c]
+            dz = z1[c] - z0[c]
+            length = math.sqrt(dx * dx + dy * dy + dz * dz)
+            inv = 1.0 / max(length, 1e-300)
+            gs = ground_speed(dx * inv, dy * inv, dz * inv, cu[c], cv[c], cw[c], speeds[c])
+            moving = gs > 0.0
+            t[c] += length / (gs if moving else speeds[c])
+            violation[c] += 0.0 if moving or length == 0.0 else length
+            seg[c] = length
+        # Pass 4: is the segment's end point allowed at the time the vehicle gets there?
+        for c in range(c_count):
+            out = (x1[c] < lower[0]) | (x1[c] > upper[0]) | (y1[c] < lower[1]) | (y1[c] > upper[1])
+            if is3d:
+                out = out | (z1[c] < lower[2]) | (z1[c] > upper[2])
+            bad[c] = out
+        if use_terrain:
+            for c in range(c_count):
+                h = terrain_height(terrain, x1[c], y1[c])
+                bad[c] = bad[c] | (h > 0.0) | (z1[c] < h + clearance)
+        for k in range(n_obs):
+            px = position[k, 0]
+            py = position[k, 1]
+            pz = position[k, 2]
+            vx = velocity[k, 0]
+            vy = velocity[k, 1]
+            vz = velocity[k, 2]
+            s0 = sigma[k]
+            ds = growth[k]
+            for c in range(c_count):
+                elapsed = t[c] - t_obs
+                ox = px + elapsed * vx - x1[c]
+                oy = py + elapsed * vy - y1[c]
+                oz = pz + elapsed * vz - z1[c] if is3d else 0.0
+                r = 2.0 * (s0 + max(elapsed, 0.0) * ds)
+                bad[c] = bad[c] | (ox * ox + oy * oy + oz * oz < r * r)
+        for c in range(c_count):
+            violation[c] += seg[c] if bad[c] else 0.0
+            x0[c] = x1[c]
+            y0[c] = y1[c]
+            z0[c] = z1[c]
+    for c in range(c_count):
+        out_time[c] = t[c] - t0
+        out_violation[c] = violation[c]
+
+
+@numba.njit(parallel=True, cache=True)
+def _evaluate(chunks: np.ndarray, first: np.ndarray, weights: np.ndarray, speeds: np.ndarray,
+              t0: float, field: tuple, obstacles: tuple, terrain: tuple, use_terrain: bool,
+              lower: np.ndarray, upper: np.ndarray, clearance: float, out_time: np.ndarray,
+              out_violation: np.ndarray) -> None:
+    for k in numba.prange(chunks.shape[0]):
+        _evaluate_chunk(chunks[k], first, weights, speeds[k], t0, field, obstacles, terrain,
+                        use_terrain, lower, upper, clearance, out_time[k], out_violation[k])
+
+
+CHUNK = 128
+_IDENTITY_BANDS: dict[int, "SubdivisionBand"] = {}
+
+
+def _identity_band(n: int) -> SubdivisionBand:
+    band = _IDENTITY_BANDS.get(n)
+    if band is None:
+        band = SubdivisionBand(n, np.arange(n, dtype=np.int64), np.ones((n, 1)))
+        _IDENTITY_BANDS.clear()
+        _IDENTITY_BANDS[n] = band
+    return band
+
+
+def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float, world: World,
+         t0: float) -> PathCosts:
+    n_paths, n_points, dims = polygons.shape
+    if dims != world.dims:
+        raise ValueError(f"{dims}D paths in a {world.dims}D world")
+    if n_points != band.points:
+        raise ValueError(f"paths have {n_points} points, the band expects {band.points}")
+    v = np.broadcast_to(np.asarray(speeds, dtype=float), (n_paths,))
+    if np.any(~(v > 0)):
+        raise ValueError("water speeds must be positive")
+    size = min(CHUNK, n_paths)
+    n_chunks = -(-n_paths // size)
+    pad = n_chunks * size - n_paths
+    if pad:
+        polygons = np.concatenate([polygons, np.repeat(polygons[-1:], pad, axis=0)])
+        v = np.concatenate([v, np.repeat(v[-1:], pad)])
+    # (paths, n, d) -> (chunks, n, d, paths-in-chunk): the kernel's layout.
+    chunks = np.ascontiguousarray(polygons.reshape(n_chunks, size, n_points, dims).transpose(0, 2, 3, 1))
+    speeds_c = np.ascontiguousarray(v.reshape(n_chunks, size))
+    time = np.empty((n_chunks, size))
+    violation = np.empty((n_chunks, size))
+    terrain = world.terrain.kernel_args() if world.terrain is not None else _NO_TERRAIN
+    _evaluate(chunks, band.first, band.weights, speeds_c, float(t0), world.currents.kernel_args(),
+              world.obstacles.kernel_args(), terrain, world.terrain is not None, world.lower,
+              world.upper, float(world.terrain_clearance), time, violation)
+    return PathCosts(time.reshape(-1)[:n_paths], violation.reshape(-1)[:n_paths])
+
+
+def evaluate_polygons(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float,
+                      world: World, t0: float = 0.0) -> PathCosts:
+    """Travel time and violation of the B-spline paths of control polygons (P, n, d).
+
+    The planner's fast path: the same as :func:`evaluate_paths` on :func:`path_points`,
+    without materialising the samples.
+    """
+    return _run(np.asarray(polygons, dtype=float), band, speeds, world, t0)
+
+
+def evaluate_paths(paths: np.ndarray, speeds: np.ndarray | float, world: World,
+                   t0: float = 0.0) -> PathCosts:
+    """Travel time and violation of paths given as sample points (P, N, d).
+
+    ``speeds`` is the water-referenced speed, one per path or one for all; the vehicle leaves
+    the first point at time ``t0``.
+    """
+    p = np.asarray(paths, dtype=float)
+    if p.ndim != 3 or p.shape[1] < 2:
+        raise ValueError(f"paths must be (P, N >= 2, d) points, got shape {p.shape}")
+    return _run(p, _identity_band(p.shape[1]), speeds, world, t0)
+
+
+def evaluate_points(points: np.ndarray, speed: float, world: World, t0: float = 0.0) -> PathCosts:
+    """:func:`evaluate_paths` for one path given as (N, d) points."""
+    return evaluate_paths(np.asarray(points, dtype=float)[None], speed, world, t0)
+
+
+def fitness(costs: PathCosts, length: float, speed: float) -> np.ndarray:
+    """The fitness to minimise: T, plus the infeasibility penalty of the module docstring."""
+    scale = PENALTY * length / speed
+    penalty = np.where(costs.violation > 0.0, scale * (1.0 + costs.violation / max(length, 1.0)), 0.0)
+    return costs.time + penalty
+
+
+def polyline_length(points: np.ndarray) -> float:
+    """Length (m) of a path given as (N, d) points."""
+    return float(np.linalg.norm(np.diff(np.asarray(points, dtype=float), axis=0), axis=1).sum())
+
+
+def energy(speed: float, travel_time: float, drag_constant: float = 1.0) -> float:
+    """Propulsion energy V^3 K t of (5-9) (K = 1 as in the thesis unless the vehicle says)."""
+    return float(speed ** 3 * drag_constant * travel_time)

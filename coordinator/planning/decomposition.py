@@ -1,0 +1,161 @@
+"""Where control points may lie: FS (3-1..3-5), CC/CS (3-6..3-12), ASD/SSD (3-13..3-36).
+
+Every decomposition is a box in polar (2D: s, theta) or spherical (3D: s, theta, phi)
+coordinates about the start, one box per control point: s is the distance from the start,
+theta the azimuth counter-clockwise from east (x), phi the polar angle from up (+z). A particle
+is the flat vector [s_1, theta_1, (phi_1), s_2, ...]; :meth:`Decomposition.decode` turns
+particles into Cartesian control points.
+
+* ``fs``: every control point anywhere in s in [0, l] and the whole opening angle.
+  The thesis draws theta in [0, pi/2] for a goal to the north-east (3-5); here the quarter
+  plane is generalised to theta_goal +/- pi/4 so that any heading works the same way.
+* ``cc`` (2D) / ``cs`` (3D): control point j on the circle/sphere of radius j/(m+1) l (3-6).
+* ``ssd`` (ASD in 2D, SSD in 3D): omega = m/q shells between radii (i-1)/omega l and
+  i/omega l (3-16, 3-17), q control points per shell, within theta_goal +/- opening angle
+  (3-13..3-15) and phi_goal +/- opening angle (3-19..3-24).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+KINDS = ("fs", "cc", "ssd")
+FS_HALF_ANGLE = np.pi / 4.0
+
+
+@dataclass(frozen=True, eq=False)
+class Decomposition:
+    """Per-control-point bounds (m, k) in (s, theta[, phi]); see the module docstring."""
+
+    kind: str
+    start: np.ndarray
+    goal: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    radii: np.ndarray
+
+    @property
+    def dims(self) -> int:
+        return self.start.size
+
+    @property
+    def control_points(self) -> int:
+        return self.lower.shape[0]
+
+    @property
+    def dimension(self) -> int:
+        """Length of one particle."""
+        return self.lower.size
+
+    @property
+    def flat_lower(self) -> np.ndarray:
+        return self.lower.reshape(-1)
+
+    @property
+    def flat_upper(self) -> np.ndarray:
+        return self.upper.reshape(-1)
+
+    @property
+    def length(self) -> float:
+        """l, the straight-line distance from start to goal (3-3, 3-18)."""
+        return float(np.linalg.norm(self.goal - self.start))
+
+    def initial(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        """``count`` particles drawn uniformly inside the bounds (3-33)..(3-35)."""
+        lo, hi = self.flat_lower, self.flat_upper
+        return lo + rng.random((count, lo.size)) * (hi - lo)
+
+    def within(self, particles: np.ndarray) -> np.ndarray:
+        """Element-wise bound check (3-29), (3-32): True where a coordinate is inside."""
+        return (particles >= self.flat_lower) & (particles <= self.flat_upper)
+
+    def decode(self, particles: np.ndarray) -> np.ndarray:
+        """Cartesian control points (P, m, d) of particles (P, m*k), (3-1, 3-2) / (3-9..3-11)."""
+        p = np.asarray(particles, dtype=float).reshape(len(particles), self.control_points, -1)
+        s = p[:, :, 0]
+        theta = p[:, :, 1]
+        if self.dims == 2:
+            offset = np.stack([s * np.cos(theta), s * np.sin(theta)], axis=2)
+        else:
+            phi = p[:, :, 2]
+            offset = np.stack([s * np.sin(phi) * np.cos(theta), s * np.sin(phi) * np.sin(theta),
+                               s * np.cos(phi)], axis=2)
+        return self.start + offset
+
+    def encode(self, points: np.ndarray) -> np.ndarray:
+        """Particles (P, m*k) whose decoded control points are ``points`` (P, m, d)."""
+        d = np.asarray(points, dtype=float) - self.start
+        s = np.linalg.norm(d, axis=2)
+        theta = np.arctan2(d[:, :, 1], d[:, :, 0])
+        theta = self._unwrap(theta)
+        if self.dims == 2:
+            return np.stack([s, theta], axis=2).reshape(len(d), -1)
+        phi = np.arccos(np.clip(np.divide(d[:, :, 2], s, out=np.zeros_like(s), where=s > 0), -1, 1))
+        return np.stack([s, theta, phi], axis=2).reshape(len(d), -1)
+
+    def polygons(self, particles: np.ndarray) -> np.ndarray:
+        """Whole control polygons (P, m + 2, d): start, decoded control points, goal."""
+        ctrl = self.decode(particles)
+        n = len(ctrl)
+        return np.concatenate([np.broadcast_to(self.start, (n, 1, self.dims)), ctrl,
+                               np.broadcast_to(self.goal, (n, 1, self.dims))], axis=1)
+
+    def _unwrap(self, theta: np.ndarray) -> np.ndarray:
+        centre = 0.5 * (self.lower[:, 1] + self.upper[:, 1])
+        return centre + (theta - centre + np.pi) % (2 * np.pi) - np.pi
+
+
+def decompose(kind: str, start: np.ndarray, goal: np.ndarray, control_points: int,
+              per_shell: int = 1, opening_angle: float = np.pi / 4.0) -> Decomposition:
+    """Build the decomposition ``kind`` (fs | cc | ssd) from start to goal.
+
+    ``opening_angle`` is the half-angle theta of (3-14)/(3-15) for ssd and cc; ``per_shell``
+    is q of (3-17) and must divide ``control_points``.
+    """
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    if kind not in KINDS:
+        raise ValueError(f"unknown decomposition {kind!r}; valid: {', '.join(KINDS)}")
+    if start.shape != goal.shape or start.size not in (2, 3):
+        raise ValueError("start and goal must both be 2D or both 3D points")
+    m = int(control_points)
+    if m < 1:
+        raise ValueError(f"control_points must be >= 1, got {m}")
+    if per_shell < 1 or m % per_shell:
+        raise ValueError(f"points per shell ({per_shell}) must divide control_points ({m})")
+    if not 0.0 < opening_angle <= np.pi:
+        raise ValueError(f"opening angle must be in (0, pi], got {opening_angle}")
+    delta = goal - start
+    length = float(np.linalg.norm(delta))
+    if length == 0.0:
+        raise ValueError("start and goal coincide")
+    theta_goal = float(np.arctan2(delta[1], delta[0]))              # (3-13), (3-19)
+    half = FS_HALF_ANGLE if kind == "fs" else opening_angle
+    if kind == "fs":
+        s_lo = np.zeros(m)
+        s_hi = np.full(m, length)                                     # (3-4)
+        radii = np.array([0.0, length])
+    elif kind == "cc":
+        r = np.arange(1, m + 1) / (m + 1) * length                     # (3-6)
+        s_lo, s_hi = r, r.copy()                                      # (3-7)
+        radii = np.concatenate([[0.0], r, [length]])
+    else:
+        omega = m // per_shell                                        # (3-17)
+        radii = np.arange(omega + 1) / omega * length                 # (3-16)
+        shell = np.arange(m) // per_shell
+        s_lo, s_hi = radii[shell], radii[shell + 1]                   # (3-25), (3-26)
+    t_lo = np.full(m, theta_goal - half)                              # (3-14), (3-27)
+    t_hi = np.full(m, theta_goal + half)                              # (3-15), (3-28)
+    cols_lo = [s_lo, t_lo]
+    cols_hi = [s_hi, t_hi]
+    if start.size == 3:
+        phi_goal = float(np.arccos(np.clip(delta[2] / length, -1.0, 1.0)))   # (3-20)
+        cols_lo.append(np.full(m, max(phi_goal - half, 0.0)))         # (3-23), (3-30)
+        cols_hi.append(np.full(m, min(phi_goal + half, np.pi)))       # (3-24), (3-31)
+    lower = np.stack(cols_lo, axis=1)
+    upper = np.stack(cols_hi, axis=1)
+    for a in (lower, upper, radii):
+        a.setflags(write=False)
+    return Decomposition(kind, start, goal, lower, upper, radii)

@@ -1,0 +1,144 @@
+"""Single-vehicle path planning: B-spline paths searched by QPSO in a space decomposition.
+
+:func:`plan_path` is the planner of chapters 2-3: particles are control points inside a
+decomposition (FS, CC/CS or ASD/SSD), decoded to B-spline paths through the start and the goal,
+scored by the travel-time cost with its feasibility penalty, and optimised by QPSO.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from coordinator.planning.bspline import path_points, subdivision_band
+from coordinator.planning.cost import (PathCosts, energy, evaluate_points, evaluate_polygons,
+                                       fitness, polyline_length)
+from coordinator.planning.decomposition import Decomposition, decompose
+from coordinator.planning.qpso import QPSOSettings, minimise
+from sim_ocean.model.world import World
+
+
+@dataclass(frozen=True)
+class PathSettings:
+    """How a path is represented: m control points in a decomposition, order-epsilon B-spline."""
+
+    control_points: int = 6
+    samples: int = 1152
+    order: int = 4
+    decomposition: str = "ssd"
+    per_shell: int = 1
+    opening_angle: float = np.pi / 4.0
+
+
+@dataclass(frozen=True, eq=False)
+class PathProblem:
+    """Go from start to goal through ``world`` at water speed ``speed``, leaving at t0."""
+
+    world: World
+    start: np.ndarray
+    goal: np.ndarray
+    speed: float
+    t0: float = 0.0
+    drag_constant: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("start", "goal"):
+            p = np.asarray(getattr(self, name), dtype=float)
+            if p.shape != (self.world.dims,):
+                raise ValueError(f"{name} must have {self.world.dims} coordinates, got {p.tolist()}")
+            object.__setattr__(self, name, p)
+        if not self.speed > 0:
+            raise ValueError(f"speed must be positive, got {self.speed}")
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(self.goal - self.start))
+
+    def endpoint_problem(self) -> str | None:
+        """Why no path can exist (start or goal infeasible), or None."""
+        if self.length == 0.0:
+            return "start and goal coincide"
+        why = self.world.point_problem(self.start, self.t0)
+        if why:
+            return f"start: {why}"
+        why = self.world.point_problem(self.goal, self.t0)
+        if why:
+            return f"goal: {why}"
+        return None
+
+
+@dataclass(frozen=True, eq=False)
+class PathPlan:
+    """A planned path and its figures. ``path`` is (N, d), start to goal."""
+
+    feasible: bool
+    reason: str | None
+    path: np.ndarray
+    control_points: np.ndarray
+    travel_time: float
+    fitness: float
+    violation: float
+    speed: float
+    energy: float
+    history: np.ndarray
+    iterations: int
+    evaluations: int
+    decomposition: Decomposition | None = None
+
+    @property
+    def length(self) -> float:
+        return polyline_length(self.path)
+
+
+def infeasible_plan(problem: PathProblem, reason: str) -> PathPlan:
+    """The plan reported when no path can exist: the straight line, flagged infeasible."""
+    path = np.stack([problem.start, problem.goal])
+    return PathPlan(False, reason, path, np.zeros((0, problem.world.dims)), float("nan"),
+                    float("inf"), float("nan"), problem.speed, float("nan"), np.zeros(0), 0, 0)
+
+
+def path_objective(problem: PathProblem, decomposition: Decomposition,
+                   settings: PathSettings) -> Callable[[np.ndarray], np.ndarray]:
+    """Particles (P, D) -> fitness (P,): decode, subdivide, evaluate, penalise."""
+    band = subdivision_band(settings.control_points + 2, settings.order, settings.samples)
+
+    def objective(particles: np.ndarray) -> np.ndarray:
+        costs = evaluate_polygons(decomposition.polygons(particles), band, problem.speed,
+                                  problem.world, problem.t0)
+        return fitness(costs, problem.length, problem.speed)
+    return objective
+
+
+def finish_plan(problem: PathProblem, path: np.ndarray, control_points: np.ndarray,
+                history: np.ndarray, iterations: int, evaluations: int,
+                decomposition: Decomposition | None = None) -> PathPlan:
+    """Evaluate ``path`` once more and package it as a :class:`PathPlan`."""
+    costs: PathCosts = evaluate_points(path, problem.speed, problem.world, problem.t0)
+    t = float(costs.time[0])
+    v = float(costs.violation[0])
+    f = float(fitness(costs, problem.length, problem.speed)[0])
+    reason = None if v <= 0 else (
+        f"no feasible path found: {v:.0f} m of the best path cross obstacles, land, the "
+        "operating-area edge or currents the vehicle cannot stem")
+    return PathPlan(v <= 0, reason, path, control_points, t, f, v, problem.speed,
+                    energy(problem.speed, t, problem.drag_constant), history, iterations,
+                    evaluations, decomposition)
+
+
+def plan_path(problem: PathProblem, settings: PathSettings, swarm: QPSOSettings,
+              rng: np.random.Generator,
+              on_iteration: Callable[[int, float], None] | None = None) -> PathPlan:
+    """Plan with QPSO over B-spline control points in the chosen decomposition (ch. 2-3)."""
+    why = problem.endpoint_problem()
+    if why:
+        return infeasible_plan(problem, why)
+    dec = decompose(settings.decomposition, problem.start, problem.goal, settings.control_points,
+                    settings.per_shell, settings.opening_angle)
+    result = minimise(path_objective(problem, dec, settings), dec.flat_lower, dec.flat_upper,
+                      dec.initial(swarm.population, rng), swarm, rng, on_iteration)
+    polygon = dec.polygons(result.best[None])[0]
+    path = path_points(polygon, settings.order, settings.samples)
+    return finish_plan(problem, path, polygon[1:-1], result.history, result.iterations,
+                       swarm.population * (result.iterations + 1), dec)

@@ -1,0 +1,139 @@
+"""Quantum-behaved particle swarm optimisation, (2-43)..(2-48), with the position check (3-36).
+
+Pure operators (each a function of arrays and an explicit generator) and :func:`minimise`, the
+loop that strings them together, in the manner of pyswarms. The swarm minimises an objective
+that maps particles (P, D) to fitness (P,); bounds come from a space decomposition.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from coordinator.planning.convergence import STOP_WINDOW, converged
+
+Objective = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class QPSOSettings:
+    """Swarm size, iteration budget, beta schedule (1.0 -> 0.5, Table 2.3) and stopping rule."""
+
+    population: int = 1000
+    iterations: int = 100
+    beta_start: float = 1.0
+    beta_end: float = 0.5
+    stop_tolerance: float | None = None
+    stop_window: int = STOP_WINDOW
+    regenerate_tries: int = 3
+
+    def __post_init__(self) -> None:
+        if self.population < 2:
+            raise ValueError(f"population must be >= 2, got {self.population}")
+        if self.iterations < 1:
+            raise ValueError(f"iterations must be >= 1, got {self.iterations}")
+
+
+@dataclass(frozen=True, eq=False)
+class SwarmResult:
+    """Best particle and fitness, the best fitness after each iteration, the final swarm."""
+
+    best: np.ndarray
+    best_fitness: float
+    history: np.ndarray
+    iterations: int
+    positions: np.ndarray
+    pbest: np.ndarray
+    pbest_fitness: np.ndarray
+
+
+def contraction_expansion(iteration: int, iterations: int, start: float, end: float) -> float:
+    """beta at ``iteration`` (0-based), decreasing linearly from start to end."""
+    if iterations <= 1:
+        return end
+    return start + (end - start) * iteration / (iterations - 1)
+
+
+def mean_best(pbest: np.ndarray) -> np.ndarray:
+    """mbest, the mean of the personal bests (2-43)."""
+    return pbest.mean(axis=0)
+
+
+def update_bests(pbest: np.ndarray, pbest_fitness: np.ndarray, positions: np.ndarray,
+                 fitness: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Personal bests (2-44) and the index of the global best (2-45)."""
+    better = fitness < pbest_fitness
+    new_pbest = np.where(better[:, None], positions, pbest)
+    new_fitness = np.where(better, fitness, pbest_fitness)
+    return new_pbest, new_fitness, int(np.argmin(new_fitness))
+
+
+def quantum_move(positions: np.ndarray, pbest: np.ndarray, gbest: np.ndarray, mbest: np.ndarray,
+                 beta: float, rng: np.random.Generator) -> np.ndarray:
+    """New positions from the local attractor (2-46) and the delta potential well (2-47, 2-48)."""
+    phi = rng.random(positions.shape)
+    attractor = phi * pbest + (1.0 - phi) * gbest                      # (2-46)
+    spread = 2.0 * beta * np.abs(mbest - positions)                    # (2-47)
+    u = 1.0 - rng.random(positions.shape)                              # in (0, 1]
+    sign = np.where(rng.random(positions.shape) >= 0.5, 1.0, -1.0)
+    return attractor + sign * 0.5 * spread * np.log(1.0 / u)           # (2-48)
+
+
+def position_check(candidate: np.ndarray, positions: np.ndarray, pbest: np.ndarray,
+                   gbest: np.ndarray, mbest: np.ndarray, beta: float, lower: np.ndarray,
+                   upper: np.ndarray, rng: np.random.Generator, tries: int = 3) -> np.ndarray:
+    """Keep coordinates inside their bounds (3-36): out-of-bound ones are regenerated.
+
+    Each offending coordinate is redrawn from (2-46)..(2-48) up to ``tries`` times; what is
+    still outside is drawn uniformly within its bounds (a fixed coordinate, lower = upper,
+    simply takes its value).
+    """
+    out = candidate.copy()
+    bad = (out < lower) | (out > upper)
+    for _ in range(tries):
+        if not bad.any():
+            return out
+        redraw = quantum_move(positions, pbest, gbest, mbest, beta, rng)
+        out = np.where(bad, redraw, out)
+        bad = (out < lower) | (out > upper)
+    if bad.any():
+        uniform = lower + rng.random(out.shape) * (upper - lower)
+        out = np.where(bad, uniform, out)
+    return out
+
+
+def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial: np.ndarray,
+             settings: QPSOSettings, rng: np.random.Generator,
+             on_iteration: Callable[[int, float], None] | None = None) -> SwarmResult:
+    """Run QPSO (Algorithm 2.3) from ``initial`` particles (P, D) inside [lower, upper].
+
+    The best fitness never increases from one iteration to the next. Stops after
+    ``settings.iterations`` or when the rule (3-41) fires, if a tolerance is set.
+    """
+    positions = np.array(initial, dtype=float)
+    fitness = np.asarray(objective(positions), dtype=float)
+    pbest = positions.copy()
+    pbest_fitness = fitness.copy()
+    g = int(np.argmin(pbest_fitness))
+    history = [float(pbest_fitness[g])]
+    done = 0
+    for it in range(settings.iterations):
+        beta = contraction_expansion(it, settings.iterations, settings.beta_start, settings.beta_end)
+        mbest = mean_best(pbest)
+        gbest = pbest[g]
+        moved = quantum_move(positions, pbest, gbest, mbest, beta, rng)
+        positions = position_check(moved, positions, pbest, gbest, mbest, beta, lower, upper,
+                                   rng, settings.regenerate_tries)
+        fitness = np.asarray(objective(positions), dtype=float)
+        pbest, pbest_fitness, g = update_bests(pbest, pbest_fitness, positions, fitness)
+        history.append(float(pbest_fitness[g]))
+        done = it + 1
+        if on_iteration is not None:
+            on_iteration(done, history[-1])
+        if settings.stop_tolerance is not None and converged(history, settings.stop_tolerance,
+                                                             settings.stop_window):
+            break
+    return SwarmResult(pbest[g].copy(), float(pbest_fitness[g]), np.array(history), done,
+                       positions, pbest, pbest_fitness)

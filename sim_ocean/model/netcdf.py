@@ -1,0 +1,172 @@
+"""Gridded currents from NetCDF (CF conventions) through xarray.
+
+:func:`currents_from_dataset` is pure: it takes an opened ``xarray.Dataset`` (the front door
+opens the file) and recognises the variables by CF ``standard_name`` or by the usual names
+(u/v, uo/vo, water_u/water_v, ...), the horizontal axes as projected x/y metres or as
+longitude/latitude (mapped to local metres about a geodetic origin), and optional depth and
+time. Masked (land) cells become zero current. Irregular horizontal axes are resampled onto a
+regular grid with the same number of points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from protocols.geodesy import GeodeticOrigin
+from sim_ocean.model.grid import CurrentGrid
+
+U_NAMES = ("u", "uo", "water_u", "ucur", "u_eastward", "eastward_velocity", "east_vel")
+V_NAMES = ("v", "vo", "water_v", "vcur", "v_northward", "northward_velocity", "north_vel")
+W_NAMES = ("w", "wo", "water_w", "upward_velocity")
+U_STANDARD = ("eastward_sea_water_velocity", "surface_eastward_sea_water_velocity",
+              "x_sea_water_velocity", "sea_water_x_velocity", "baroclinic_eastward_sea_water_velocity")
+V_STANDARD = ("northward_sea_water_velocity", "surface_northward_sea_water_velocity",
+              "y_sea_water_velocity", "sea_water_y_velocity", "baroclinic_northward_sea_water_velocity")
+W_STANDARD = ("upward_sea_water_velocity",)
+X_NAMES = ("x", "X", "xc", "easting")
+Y_NAMES = ("y", "Y", "yc", "northing")
+LON_NAMES = ("lon", "longitude", "nav_lon", "LON", "Longitude")
+LAT_NAMES = ("lat", "latitude", "nav_lat", "LAT", "Latitude")
+DEPTH_NAMES = ("depth", "z", "deptht", "lev", "level", "Depth")
+TIME_NAMES = ("time", "ocean_time", "t", "Time")
+
+
+class CurrentDataError(ValueError):
+    """The dataset holds no recognisable currents, or they cannot be put on a grid."""
+
+
+def _find(ds: xr.Dataset, names: tuple[str, ...], standard: tuple[str, ...] = ()) -> str | None:
+    for name, var in ds.variables.items():
+        if var.attrs.get("standard_name") in standard:
+            return str(name)
+    for name in names:
+        if name in ds.variables:
+            return name
+    return None
+
+
+def _axis_name(ds: xr.Dataset, var: xr.DataArray, names: tuple[str, ...],
+               standard: tuple[str, ...], axis_attr: str) -> str | None:
+    for dim in var.dims:
+        coord = ds[dim] if dim in ds.variables else None
+        if coord is not None and (coord.attrs.get("standard_name") in standard
+                                  or coord.attrs.get("axis") == axis_attr):
+            return str(dim)
+    for dim in var.dims:
+        if dim in names:
+            return str(dim)
+    return None
+
+
+def currents_from_dataset(ds: xr.Dataset, origin: GeodeticOrigin | None = None) -> CurrentGrid:
+    """A :class:`CurrentGrid` from an opened CF dataset (see the module docstring).
+
+    Longitude/latitude axes need ``origin`` (the scenario's geodetic origin); without one the
+    south-west corner of the data is used. Projected x/y axes keep their metres, shifted so that
+    the first grid point is x = y = 0 unless ``origin`` is given, in which case they are used
+    as they are.
+    """
+    u_name = _find(ds, U_NAMES, U_STANDARD)
+    v_name = _find(ds, V_NAMES, V_STANDARD)
+    if u_name is None or v_name is None:
+        found = ", ".join(f"{n} ({ds[n].attrs.get('standard_name', 'no standard_name')})"
+                          for n in ds.data_vars) or "no data variables"
+        raise CurrentDataError(
+            "no recognisable current variables (expected u/v, uo/vo, water_u/water_v or CF "
+            f"standard names such as eastward_sea_water_velocity); found: {found}")
+    u = ds[u_name]
+    v = ds[v_name]
+    if u.dims != v.dims:
+        raise CurrentDataError(f"{u_name} has dims {u.dims} but {v_name} has {v.dims}")
+    w_name = _find(ds, W_NAMES, W_STANDARD)
+    x_dim = _axis_name(ds, u, X_NAMES + LON_NAMES,
+                       ("projection_x_coordinate", "longitude", "grid_longitude"), "X")
+    y_dim = _axis_name(ds, u, Y_NAMES + LAT_NAMES,
+                       ("projection_y_coordinate", "latitude", "grid_latitude"), "Y")
+    if x_dim is None or y_dim is None:
+        raise CurrentDataError(f"cannot tell the horizontal axes of {u_name} from its dims {u.dims} "
+                               "(expected x/y or lon/lat)")
+    z_dim = _axis_name(ds, u, DEPTH_NAMES, ("depth", "height", "altitude"), "Z")
+    t_dim = _axis_name(ds, u, TIME_NAMES, ("time",), "T")
+    extra = set(u.dims) - {d for d in (x_dim, y_dim, z_dim, t_dim) if d}
+    if extra:
+        raise CurrentDataError(f"{u_name} has dimensions {sorted(extra)} that are not x, y, depth or time")
+
+    def arrange(da: xr.DataArray) -> np.ndarray:
+        order = [d for d in (t_dim, z_dim, y_dim, x_dim) if d]
+        a = da.transpose(*order).values.astype(float)
+        if t_dim is None:
+            a = a[None]
+        if z_dim is None:
+            a = a[:, None]
+        return np.where(np.isfinite(a), a, 0.0)
+
+    ua = arrange(u)
+    va = arrange(v)
+    wa = arrange(ds[w_name]) if w_name and ds[w_name].dims == u.dims else np.zeros_like(ua)
+
+    xs = np.asarray(ds[x_dim].values, dtype=float) if x_dim in ds.variables else np.arange(u.sizes[x_dim], dtype=float)
+    ys = np.asarray(ds[y_dim].values, dtype=float) if y_dim in ds.variables else np.arange(u.sizes[y_dim], dtype=float)
+    geographic = x_dim in LON_NAMES or ds[x_dim].attrs.get("standard_name") == "longitude" or \
+        str(ds[x_dim].attrs.get("units", "")).startswith("degree")
+    if geographic:
+        o = origin or GeodeticOrigin(float(ys.min()), float(xs.min()))
+        lat_mid = np.full_like(xs, o.lat_deg)
+        xs, _ = o.to_local(lat_mid, xs)
+        _, ys = o.to_local(ys, np.full_like(ys, o.lon_deg))
+    else:
+        units = str(ds[x_dim].attrs.get("units", "m")).lower()
+        scale = 1000.0 if units in ("km", "kilometre", "kilometer", "kilometres", "kilometers") else 1.0
+        xs = xs * scale
+        ys = ys * scale
+        if origin is None:
+            xs = xs - xs.min()
+            ys = ys - ys.min()
+    if xs[0] > xs[-1]:
+        xs, ua, va, wa = xs[::-1], ua[..., ::-1], va[..., ::-1], wa[..., ::-1]
+    if ys[0] > ys[-1]:
+        ys, ua, va, wa = ys[::-1], ua[..., ::-1, :], va[..., ::-1, :], wa[..., ::-1, :]
+
+    if z_dim is not None:
+        zc = ds[z_dim]
+        zs = np.asarray(zc.values, dtype=float)
+        positive = str(zc.attrs.get("positive", "down" if zc.attrs.get("standard_name") == "depth"
+                                    or z_dim in ("depth", "deptht", "Depth") else "up")).lower()
+        if positive == "down":
+            zs = -zs
+        order = np.argsort(zs)
+        zs, ua, va, wa = zs[order], ua[:, order], va[:, order], wa[:, order]
+    else:
+        zs = np.zeros(1)
+
+    if t_dim is not None:
+        tv = ds[t_dim].values
+        if np.issubdtype(tv.dtype, np.datetime64):
+            ts = (tv - tv[0]).astype("timedelta64[ns]").astype(np.int64) / 1e9
+        else:
+            ts = np.asarray(tv, dtype=float) - float(tv[0])
+    else:
+        ts = np.zeros(1)
+
+    xs, (ua, va, wa) = _regularise(xs, (ua, va, wa), axis=3)
+    ys, (ua, va, wa) = _regularise(ys, (ua, va, wa), axis=2)
+    try:
+        return CurrentGrid(xs, ys, zs, ts, ua, va, wa)
+    except ValueError as err:
+        raise CurrentDataError(str(err)) from err
+
+
+def _regularise(coords: np.ndarray, arrays: tuple[np.ndarray, ...], axis: int):
+    """Resample arrays onto a regular axis with the same count when ``coords`` is irregular."""
+    step = np.diff(coords)
+    if step.size == 0 or np.allclose(step, step[0], rtol=1e-6):
+        return coords, arrays
+    regular = np.linspace(coords[0], coords[-1], coords.size)
+    out = []
+    for a in arrays:
+        moved = np.moveaxis(a, axis, -1)
+        flat = moved.reshape(-1, coords.size)
+        resampled = np.array([np.interp(regular, coords, row) for row in flat])
+        out.append(np.moveaxis(resampled.reshape(moved.shape), -1, axis))
+    return regular, tuple(out)

@@ -1,0 +1,98 @@
+"""Obstacles with Gaussian position uncertainty growing linearly in time, (2-8)..(2-11).
+
+The planner predicts each obstacle by the deterministic part of (2-10): the centre moves at its
+velocity (zero for a quasi-static obstacle) and sigma grows at d_U; the keep-out region at time
+t is the disc/ball of radius 2 sigma(t) (95.4 % confidence in 2D per axis). The simulator
+propagates the truth with the random-walk disturbance X of (2-10) through :func:`propagate`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+KEEP_OUT_SIGMAS = 2.0
+
+
+@dataclass(frozen=True, eq=False)
+class Obstacles:
+    """K obstacles: position and velocity (K, 3) at t0, sigma (K,) m, sigma_growth (K,) m/s."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    sigma: np.ndarray
+    sigma_growth: np.ndarray
+    t0: float = 0.0
+
+    def __post_init__(self) -> None:
+        pos = _as3(self.position)
+        vel = _as3(self.velocity)
+        sig = np.asarray(self.sigma, dtype=float).reshape(-1)
+        growth = np.asarray(self.sigma_growth, dtype=float).reshape(-1)
+        if not (len(pos) == len(vel) == len(sig) == len(growth)):
+            raise ValueError("obstacle arrays must have one entry per obstacle")
+        if np.any(sig < 0) or np.any(growth < 0):
+            raise ValueError("obstacle sigma and sigma_growth must be >= 0")
+        for name, a in (("position", pos), ("velocity", vel), ("sigma", sig),
+                        ("sigma_growth", growth)):
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"obstacle {name} holds non-finite values")
+            a.setflags(write=False)
+        object.__setattr__(self, "position", pos)
+        object.__setattr__(self, "velocity", vel)
+        object.__setattr__(self, "sigma", sig)
+        object.__setattr__(self, "sigma_growth", growth)
+
+    @classmethod
+    def none(cls) -> "Obstacles":
+        return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+
+    def __len__(self) -> int:
+        return len(self.sigma)
+
+    def centres(self, t: float) -> np.ndarray:
+        """Predicted centres (K, 3) at time t: O_P + (t - t0) O_V."""
+        return self.position + (t - self.t0) * self.velocity
+
+    def sigmas(self, t: float) -> np.ndarray:
+        """Predicted 1-sigma position uncertainty (K,) at time t: O_U + (t - t0) d_U."""
+        return self.sigma + max(t - self.t0, 0.0) * self.sigma_growth
+
+    def keep_out_radius(self, t: float) -> np.ndarray:
+        """Radius (K,) of the keep-out disc/ball at time t: 2 sigma(t)."""
+        return KEEP_OUT_SIGMAS * self.sigmas(t)
+
+    def contains(self, points: np.ndarray, t: float) -> np.ndarray:
+        """Which points (N, 2|3) lie inside any keep-out region at time t."""
+        p = _as3(points)
+        if len(self) == 0:
+            return np.zeros(len(p), dtype=bool)
+        d = np.linalg.norm(p[:, None, :] - self.centres(t)[None], axis=2)
+        return np.any(d < self.keep_out_radius(t)[None], axis=1)
+
+    def kernel_args(self) -> tuple:
+        return (self.position, self.velocity, self.sigma, self.sigma_growth, float(self.t0))
+
+
+def propagate(obstacles: Obstacles, dt: float, velocity_noise: float,
+              rng: np.random.Generator) -> Obstacles:
+    """One step of (2-10): O_P += dt O_V; O_V += X ~ N(0, velocity_noise); O_U += dt d_U."""
+    noise = rng.normal(0.0, velocity_noise, size=obstacles.velocity.shape)
+    if obstacles.position.shape[1] == 3:
+        noise[:, 2] = 0.0 if np.all(obstacles.velocity[:, 2] == 0) else noise[:, 2]
+    return replace(obstacles, position=obstacles.position + dt * obstacles.velocity,
+                   velocity=obstacles.velocity + noise,
+                   sigma=obstacles.sigma + dt * obstacles.sigma_growth, t0=obstacles.t0 + dt)
+
+
+def _as3(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    if a.size == 0:
+        return np.zeros((0, 3))
+    a = np.atleast_2d(a)
+    if a.shape[1] == 2:
+        a = np.column_stack([a, np.zeros(len(a))])
+    if a.shape[1] != 3:
+        raise ValueError(f"expected (K, 2) or (K, 3) vectors, got shape {a.shape}")
+    return np.ascontiguousarray(a)
