@@ -1,0 +1,103 @@
+"""``fleet bench``: speed and quality benchmarks (never run as timed tests).
+
+``planner`` is the Table 3.2 2D workload of the thesis: 50 Lamb vortices on a 100 x 100 grid at
+1 km, V = 2 m/s, from grid (1, 1) to (60, 80) (x = 1 km, y = 1 km to x = 60 km, y = 80 km),
+seven static obstacles with fixed position uncertainty (3.4.1.2), QPSO-ASD with 1000 particles,
+100 iterations, 6 control points and 1152 samples. It reports the median wall time of the
+timed runs after a warm-up run (``seconds``), the compile/JIT and cache-load time of the first
+run beyond that (``compile_seconds``), path points evaluated per second, the best travel time,
+and the cost's accuracy against a 16x finer evaluation of the same B-spline.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numba
+import numpy as np
+
+from coordinator.planning.bspline import path_points
+from coordinator.planning.cost import evaluate_points
+from coordinator.planning.path import PathProblem, plan_path
+from fleet.errors import FleetInputError
+from fleet.scenario import STREAM_PLANNER, build_world, parse_scenario, stream
+
+#: Seven static obstacles around the straight line (km): x, y, sigma.
+_TABLE_3_2_OBSTACLES = [(12.0, 18.0, 1.5), (20.0, 24.0, 1.0), (27.0, 38.0, 2.0), (36.0, 44.0, 1.2),
+                        (40.0, 58.0, 1.8), (50.0, 62.0, 1.0), (52.0, 74.0, 1.4)]
+
+TABLE_3_2_2D = {
+    "name": "table-3.2-2d",
+    "seed": 7,
+    "dims": 2,
+    "ocean": {"size": [99000.0, 99000.0], "grid": [100, 100], "vortices": 50},
+    "obstacles": [{"position": [x * 1e3, y * 1e3], "sigma": s * 1e3}
+                  for x, y, s in _TABLE_3_2_OBSTACLES],
+    "vehicles": [{"id": "auv1", "kind": "auv", "start": [1000.0, 1000.0], "speed": 2.0}],
+    "rendezvous": {"scheme": "fixed", "point": [60000.0, 80000.0]},
+    "planner": {"algorithm": "qpso", "decomposition": "ssd", "population": 1000,
+                "iterations": 100, "control_points": 6, "samples": 1152},
+}
+
+
+def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
+    scenario = parse_scenario(TABLE_3_2_2D, "bench:table-3.2-2d")
+    world = build_world(scenario)
+    v = scenario.vehicles[0]
+    problem = PathProblem(world, np.array(v.start), np.array(scenario.rendezvous.point), v.speed)
+    spec = scenario.planner
+
+    def run(k: int):
+        t = time.perf_counter()
+        plan = plan_path(problem, spec.path, spec.swarm, stream(scenario.seed, STREAM_PLANNER, k))
+        return time.perf_counter() - t, plan
+
+    first, _ = run(0)
+    timed = [run(k + 1) for k in range(repeats)]
+    seconds = statistics.median(t for t, _ in timed)
+    best = min((p for _, p in timed), key=lambda p: p.fitness)
+    fine = path_points(np.vstack([problem.start, best.control_points, problem.goal]),
+                       spec.path.order, spec.path.samples * 16)
+    fine_time = float(evaluate_points(fine, problem.speed, world).time[0])
+    points = spec.swarm.population * (spec.swarm.iterations + 1) * spec.path.samples
+    result = {
+        "benchmark": "planner",
+        "workload": "Table 3.2 2D: 50 vortices, 100x100 grid at 1 km, V=2 m/s, (1,1)->(60,80) km, "
+                    "7 static obstacles, QPSO-ASD 1000 particles x 100 iterations, 6 control "
+                    "points, 1152 samples",
+        "seconds": seconds,
+        "runs_seconds": [t for t, _ in timed],
+        "first_run_seconds": first,
+        "compile_seconds": max(first - seconds, 0.0),
+        "threads": numba.get_num_threads(),
+        "path_points": points,
+        "path_points_per_second": points / seconds,
+        "best_travel_time_s": best.travel_time,
+        "travel_times_s": [p.travel_time for _, p in timed],
+        "feasible": all(p.feasible for _, p in timed),
+        "fine_travel_time_s": fine_time,
+        "cost_relative_error": abs(best.travel_time - fine_time) / fine_time,
+        "straight_line_still_water_s": problem.length / problem.speed,
+    }
+    if reference:
+        from coordinator.planning.graph import grid8_plan, reference_plan
+        t = time.perf_counter()
+        ref = reference_plan(problem)
+        result["reference_seconds"] = time.perf_counter() - t
+        result["reference_travel_time_s"] = ref.travel_time
+        t = time.perf_counter()
+        g8 = grid8_plan(problem)
+        result["grid8_seconds"] = time.perf_counter() - t
+        result["grid8_travel_time_s"] = g8.travel_time
+        result["qpso_vs_reference"] = best.travel_time / ref.travel_time - 1.0
+        result["qpso_vs_grid8"] = best.travel_time / g8.travel_time - 1.0
+    return result
+
+
+def run_benchmark(name: str, repeats: int = 5, reference: bool = False) -> dict:
+    if repeats < 1:
+        raise FleetInputError(f"--repeats must be >= 1, got {repeats}")
+    if name == "planner":
+        return bench_planner(repeats, reference)
+    raise FleetInputError(f"unknown benchmark {name!r}; valid: planner")

@@ -1,0 +1,154 @@
+"""The ``fleet`` command (DESIGN.md section 4).
+
+Exit codes: 0 success, 2 bad input (one-line reason on stderr), 1 failure (for ``plan``: no
+feasible path). Long work reports progress on stderr when it is a terminal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from fleet import __version__
+from fleet.errors import FleetInputError
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own errors: exit 2 with one line
+        self.print_usage(sys.stderr)
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _progress_printer():
+    if not sys.stderr.isatty():
+        return None
+
+    def show(vehicle: str, iteration: int, total: int, best: float) -> None:
+        end = "\n" if iteration == total else ""
+        print(f"\r{vehicle}: iteration {iteration}/{total}  best fitness {best:,.1f}",
+              end=end, file=sys.stderr, flush=True)
+    return show
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from fleet.offline import plan_report, plan_scenario
+    from fleet.scenario import load_scenario
+    scenario = load_scenario(args.scenario)
+    fleet = plan_scenario(scenario, _progress_printer())
+    report = plan_report(fleet)
+    if args.plot:
+        from fleet.plot import plot_fleet
+        plot_fleet(fleet, Path(args.plot))
+    if args.json:
+        json.dump(report, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        _print_plan(report, args.plot)
+    return EXIT_OK if report["feasible"] else EXIT_FAILURE
+
+
+def _print_plan(report: dict, plot: str | None) -> None:
+    print(f"scenario {report['scenario']} (seed {report['seed']}), planner {report['algorithm']}"
+          + (f"-{report['decomposition']}" if report["decomposition"] else "")
+          + f", {report['planner_seconds']:.2f} s")
+    for vid, v in report["vehicles"].items():
+        if v["feasible"]:
+            print(f"  {vid}: {v['travel_time_s']:,.0f} s at {v['speed_mps']:.2f} m/s, "
+                  f"{v['path_length_m'] / 1e3:,.1f} km, energy {v['energy']:,.0f}")
+        else:
+            print(f"  {vid}: NO FEASIBLE PATH: {v.get('reason')}")
+    if report["feasible"]:
+        print(f"  M = {report['M']:,.0f} s, S = {report['S']:,.0f} s, E = {report['E']:,.0f}, "
+              f"fitness = {report['fitness']:,.0f}")
+    if plot:
+        print(f"  plot: {plot}")
+
+
+def cmd_field(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from fleet.scenario import build_currents, load_scenario
+    scenario = load_scenario(args.scenario)
+    grid = build_currents(scenario)
+    surface = grid.z.size - 1
+    arrays = {"x": grid.x, "y": grid.y, "u": grid.u[0, surface], "v": grid.v[0, surface],
+              "t": grid.t}
+    if grid.dims == 3:
+        arrays.update(z=grid.z, u3=grid.u[0], v3=grid.v[0], w3=grid.w[0])
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with out.open("wb") as fh:
+        np.savez(fh, **arrays)
+    print(f"wrote {out}: {grid.x.size} x {grid.y.size} (x, y), {grid.z.size} layer(s), "
+          f"{grid.t.size} time(s); peak speed {grid.max_speed():.2f} m/s")
+    return EXIT_OK
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from fleet.bench import run_benchmark
+    result = run_benchmark(args.name, repeats=args.repeats, reference=args.reference)
+    if args.json:
+        json.dump(result, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        for k, v in result.items():
+            print(f"{k}: {v}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="fleet", description="Fleet rendezvous planning for marine vehicles "
+                     "riding the ocean currents.")
+    parser.add_argument("--version", action="version", version=f"fleet {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("plan", help="plan offline, in one process, no Zenoh",
+                       description="Plan every vehicle of SCENARIO offline and print the plan.")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--json", action="store_true", help="print the plan as one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", help="write a picture of the plan")
+    p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("field", help="write the current field the planner uses",
+                       description="Write the current field at t = 0 as .npz: x (nx), y (ny), "
+                       "u, v (ny, nx) in metres and m/s (the surface layer in 3D, plus z, u3, "
+                       "v3, w3 (nz, ny, nx)).")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--out", required=True, metavar="FILE.npz", help="output file")
+    p.set_defaults(func=cmd_field)
+
+    p = sub.add_parser("bench", help="run a benchmark",
+                       description="Benchmarks of speed and quality. planner: the Table 3.2 2D "
+                       "workload (50 vortices, 100 x 100 grid at 1 km, 1000 particles, 100 "
+                       "iterations, 6 control points, 1152 samples).")
+    p.add_argument("name", choices=("planner",), help="which benchmark")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--repeats", type=int, default=5, help="timed runs after the warm-up (default 5)")
+    p.add_argument("--reference", action="store_true",
+                   help="also run the near-optimal reference planner and the 8-connected grid")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except FleetInputError as err:
+        print(f"fleet {args.command}: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"fleet {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,133 @@
+"""``fleet plan``: plan every vehicle's path in one process, no Zenoh, and report it.
+
+With ``[rendezvous] scheme = "fixed"`` each vehicle is planned to the given point on its own
+(a single vehicle is the plain path-planning problem of chapters 2-3). The fleet figures follow
+(5-2)..(5-10): M = sum of travel times, S = sum of waits for the last arrival, E = sum V^3 K T,
+fitness F = sum of per-vehicle fitness + p S with p = ``waiting_weight``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from coordinator.planning.graph import grid8_plan, reference_plan
+from coordinator.planning.path import PathPlan, PathProblem, plan_path
+from fleet.scenario import STREAM_PLANNER, Scenario, build_world, stream
+from sim_ocean.model.world import World
+
+Progress = Callable[[str, int, int, float], None]
+
+
+@dataclass(frozen=True, eq=False)
+class FleetPlan:
+    scenario: Scenario
+    world: World
+    plans: dict[str, PathPlan]
+    rendezvous_point: np.ndarray
+    planner_seconds: float
+
+    @property
+    def feasible(self) -> bool:
+        return all(p.feasible for p in self.plans.values())
+
+    def times(self) -> dict[str, float]:
+        return {k: p.travel_time for k, p in self.plans.items()}
+
+    @property
+    def M(self) -> float:
+        return float(sum(self.times().values()))
+
+    @property
+    def S(self) -> float:
+        t = list(self.times().values())
+        return float(sum(max(t) - x for x in t))
+
+    @property
+    def E(self) -> float:
+        return float(sum(p.energy for p in self.plans.values()))
+
+    @property
+    def fitness(self) -> float:
+        return float(sum(p.fitness for p in self.plans.values())
+                     + self.scenario.rendezvous.waiting_weight * self.S)
+
+    def reason(self) -> str | None:
+        for vid, p in self.plans.items():
+            if not p.feasible:
+                return f"{vid}: {p.reason}"
+        return None
+
+
+def plan_scenario(scenario: Scenario, progress: Progress | None = None,
+                  world: World | None = None) -> FleetPlan:
+    """Plan all vehicles of ``scenario`` with its planner settings."""
+    world = world or build_world(scenario)
+    point = np.asarray(scenario.rendezvous.point, dtype=float)
+    plans: dict[str, PathPlan] = {}
+    spec = scenario.planner
+    started = time.perf_counter()
+    for index, vehicle in enumerate(scenario.vehicles):
+        problem = PathProblem(world, np.asarray(vehicle.start, dtype=float), point, vehicle.speed,
+                              drag_constant=vehicle.drag_constant)
+        if spec.algorithm == "reference":
+            plans[vehicle.id] = reference_plan(problem)
+        elif spec.algorithm == "grid8":
+            plans[vehicle.id] = grid8_plan(problem)
+        else:
+            report = None
+            if progress is not None:
+                def report(it: int, best: float, vid: str = vehicle.id) -> None:
+                    progress(vid, it, spec.swarm.iterations, best)
+            plans[vehicle.id] = plan_path(problem, spec.path, spec.swarm,
+                                          stream(scenario.seed, STREAM_PLANNER, index), report)
+    return FleetPlan(scenario, world, plans, point, time.perf_counter() - started)
+
+
+def _num(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def plan_report(fleet: FleetPlan) -> dict:
+    """The JSON object of ``fleet plan --json`` (DESIGN.md section 4, plus extras)."""
+    times = fleet.times()
+    last = max(times.values()) if all(math.isfinite(t) for t in times.values()) else float("nan")
+    vehicles = {}
+    for vid, p in fleet.plans.items():
+        vehicles[vid] = {
+            "travel_time_s": _num(p.travel_time),
+            "speed_mps": float(p.speed),
+            "energy": _num(p.energy),
+            "path_length_m": _num(p.length),
+            "path": np.round(p.path, 3).tolist(),
+            "feasible": bool(p.feasible),
+            "violation_m": _num(p.violation),
+            "waiting_s": _num(last - p.travel_time),
+            "iterations": int(p.iterations),
+            "evaluations": int(p.evaluations),
+            "convergence": [float(f) for f in p.history],
+        }
+        if p.reason:
+            vehicles[vid]["reason"] = p.reason
+    spec = fleet.scenario.planner
+    out = {
+        "feasible": fleet.feasible,
+        "fitness": _num(fleet.fitness),
+        "M": _num(fleet.M),
+        "S": _num(fleet.S),
+        "E": _num(fleet.E),
+        "rendezvous_point": [float(v) for v in fleet.rendezvous_point],
+        "planner_seconds": float(fleet.planner_seconds),
+        "scenario": fleet.scenario.name,
+        "seed": fleet.scenario.seed,
+        "algorithm": spec.algorithm,
+        "decomposition": spec.path.decomposition if spec.algorithm == "qpso" else None,
+        "vehicles": vehicles,
+    }
+    if not fleet.feasible:
+        out["reason"] = fleet.reason()
+    return out

@@ -1,0 +1,455 @@
+"""Scenario files (TOML, DESIGN.md section 3): strict parsing and building the world.
+
+Every key is checked for type and range, unknown keys are errors, and every error names the
+key path, the value and what was expected (:class:`fleet.errors.ScenarioError`, exit code 2).
+The keys are documented in scenarios/README.md.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from coordinator.planning.decomposition import KINDS as DECOMPOSITIONS
+from coordinator.planning.path import PathSettings
+from coordinator.planning.qpso import QPSOSettings
+from fleet.errors import _MISSING, FleetInputError, ScenarioError
+from protocols.geodesy import GeodeticOrigin
+from sim_ocean.model.grid import CurrentGrid, uniform_grid
+from sim_ocean.model.obstacles import Obstacles
+from sim_ocean.model.ocean import VortexOcean, vortex_ocean
+from sim_ocean.model.terrain import Terrain, fbm_terrain, flat_seabed
+from sim_ocean.model.vortices import LayerProfile, VortexDrift
+from sim_ocean.model.world import World
+
+SCHEMES = ("fixed", "centroid", "mass-centre", "optimized-full-scale", "optimized-mass-centre")
+SUPPORTED_SCHEMES = ("fixed",)
+ALGORITHMS = ("qpso", "reference", "grid8")
+DECOMPOSITION_ALIASES = {"asd": "ssd", "cs": "cc"}
+VEHICLE_KINDS = ("auv", "asv")
+_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$")
+
+# Random streams: every draw derives from the scenario seed through its own stream.
+STREAM_OCEAN = 1
+STREAM_TERRAIN = 2
+STREAM_PLANNER = 3
+
+
+def stream(seed: int, *path: int) -> np.random.Generator:
+    """The generator of one named stream of the scenario seed."""
+    return np.random.default_rng([seed, *path])
+
+
+class _Table:
+    """A TOML table read key by key; what is left unread at :meth:`done` is an unknown key."""
+
+    def __init__(self, source: str, path: str, data: Any) -> None:
+        self.source = source
+        self.path = path
+        if not isinstance(data, dict):
+            raise ScenarioError(source, path or "(top level)", data, "a table")
+        self.data = dict(data)
+        self.seen: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.path}.{name}" if self.path else name
+
+    def error(self, name: str, value: Any, expected: str) -> ScenarioError:
+        return ScenarioError(self.source, self.key(name), value, expected)
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def raw(self, name: str, default: Any = _MISSING) -> Any:
+        self.seen.add(name)
+        if name not in self.data:
+            if default is _MISSING:
+                raise self.error(name, _MISSING, "a value (this key is required)")
+            return default
+        return self.data[name]
+
+    def string(self, name: str, default: Any = _MISSING, choices: tuple[str, ...] | None = None) -> str:
+        v = self.raw(name, default)
+        if not isinstance(v, str):
+            raise self.error(name, v, "a string")
+        if choices is not None and v not in choices:
+            raise self.error(name, v, "one of " + ", ".join(repr(c) for c in choices))
+        return v
+
+    def integer(self, name: str, default: Any = _MISSING, lo: int | None = None,
+                hi: int | None = None) -> int:
+        v = self.raw(name, default)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.error(name, v, "an integer")
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            raise self.error(name, v, _range_text("an integer", lo, hi))
+        return v
+
+    def number(self, name: str, default: Any = _MISSING, lo: float | None = None,
+               hi: float | None = None, lo_open: bool = False) -> float:
+        v = self.raw(name, default)
+        return _check_number(self, name, v, lo, hi, lo_open)
+
+    def vector(self, name: str, length: int | tuple[int, ...], default: Any = _MISSING,
+               lo: float | None = None, lo_open: bool = False) -> tuple[float, ...]:
+        v = self.raw(name, default)
+        lengths = (length,) if isinstance(length, int) else length
+        text = " or ".join(str(n) for n in lengths)
+        if not isinstance(v, list) or len(v) not in lengths:
+            raise self.error(name, v, f"a list of {text} numbers")
+        out = []
+        for i, item in enumerate(v):
+            out.append(_check_number(self, f"{name}[{i}]", item, lo, None, lo_open))
+        return tuple(out)
+
+    def int_vector(self, name: str, length: int, default: Any = _MISSING, lo: int = 0) -> tuple[int, ...]:
+        v = self.raw(name, default)
+        if not isinstance(v, list) or len(v) != length or any(
+                isinstance(i, bool) or not isinstance(i, int) for i in v):
+            raise self.error(name, v, f"a list of {length} integers")
+        for i, item in enumerate(v):
+            if item < lo:
+                raise self.error(f"{name}[{i}]", item, f"an integer >= {lo}")
+        return tuple(v)
+
+    def interval(self, name: str, default: Any = _MISSING, lo: float = 0.0,
+                 lo_open: bool = False) -> tuple[float, float]:
+        a, b = self.vector(name, 2, default, lo, lo_open)
+        if a > b:
+            raise self.error(name, [a, b], "[min, max] with min <= max")
+        return a, b
+
+    def table(self, name: str, required: bool = False) -> "_Table | None":
+        if name not in self.data:
+            if required:
+                raise self.error(name, _MISSING, "a table (this section is required)")
+            self.seen.add(name)
+            return None
+        return _Table(self.source, self.key(name), self.raw(name))
+
+    def tables(self, name: str) -> list["_Table"]:
+        v = self.raw(name, [])
+        if not isinstance(v, list):
+            raise self.error(name, v, f"an array of tables ([[{self.key(name)}]])")
+        return [_Table(self.source, f"{self.key(name)}[{i}]", item) for i, item in enumerate(v)]
+
+    def done(self) -> None:
+        unknown = sorted(set(self.data) - self.seen)
+        if unknown:
+            k = unknown[0]
+            raise ScenarioError(self.source, self.key(k), self.data[k],
+                                "no such key (valid here: " + ", ".join(sorted(self.seen)) + ")")
+
+
+def _range_text(kind: str, lo: float | None, hi: float | None, lo_open: bool = False) -> str:
+    if lo is not None and hi is not None:
+        return f"{kind} in {'(' if lo_open else '['}{lo}, {hi}]"
+    if lo is not None:
+        return f"{kind} {'>' if lo_open else '>='} {lo}"
+    if hi is not None:
+        return f"{kind} <= {hi}"
+    return kind
+
+
+def _check_number(t: _Table, name: str, v: Any, lo: float | None, hi: float | None,
+                  lo_open: bool) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise t.error(name, v, "a number")
+    v = float(v)
+    if not math.isfinite(v):
+        raise t.error(name, v, "a finite number")
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise t.error(name, v, _range_text("a number", lo, hi, lo_open))
+    if hi is not None and v > hi:
+        raise t.error(name, v, _range_text("a number", lo, hi, lo_open))
+    return v
+
+
+@dataclass(frozen=True)
+class OceanSpec:
+    """Where the currents come from: Lamb vortices, a uniform current or a NetCDF file."""
+
+    vortices: VortexOcean | None = None
+    uniform: tuple[float, ...] | None = None
+    size: tuple[float, ...] | None = None
+    grid: tuple[int, ...] | None = None
+    file: Path | None = None
+
+
+@dataclass(frozen=True)
+class TerrainSpec:
+    kind: str
+    hurst: float = 0.8
+    land_fraction: float = 0.1
+    max_depth: float = 200.0
+    max_height: float = 20.0
+    depth: float = 200.0
+    clearance: float = 0.0
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    id: str
+    kind: str
+    start: tuple[float, ...]
+    speed: float
+    drag_constant: float = 1.0
+
+
+@dataclass(frozen=True)
+class Rendezvous:
+    scheme: str
+    point: tuple[float, ...] | None
+    waiting_weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    algorithm: str
+    path: PathSettings
+    swarm: QPSOSettings
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    seed: int
+    dims: int
+    source: str
+    ocean: OceanSpec
+    obstacles: Obstacles
+    terrain: TerrainSpec | None
+    vehicles: tuple[Vehicle, ...]
+    rendezvous: Rendezvous
+    planner: PlannerSpec
+    origin: GeodeticOrigin | None = None
+    description: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file; raises :class:`ScenarioError` on any bad key."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as err:
+        raise FleetInputError(f"{p}: cannot read the scenario file ({err.strerror})") from err
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise FleetInputError(f"{p}: not valid TOML ({err})") from err
+    return parse_scenario(data, str(p), p.parent)
+
+
+def parse_scenario(data: dict, source: str = "scenario", base: Path = Path(".")) -> Scenario:
+    """Validate a scenario already read from TOML (see :func:`load_scenario`)."""
+    top = _Table(source, "", data)
+    name = top.string("name")
+    seed = top.integer("seed", 0, lo=0)
+    dims = top.integer("dims", 2, lo=2, hi=3)
+    description = top.string("description", "")
+    origin = None
+    if top.has("origin"):
+        lat, lon = top.vector("origin", 2)
+        if not -90 < lat < 90:
+            raise top.error("origin[0]", lat, "a latitude in (-90, 90) degrees")
+        if not -180 <= lon <= 360:
+            raise top.error("origin[1]", lon, "a longitude in [-180, 360] degrees")
+        origin = GeodeticOrigin(lat, lon)
+
+    ocean = _parse_ocean(top.table("ocean", required=True), dims, base)
+    obstacles = _parse_obstacles(top.tables("obstacles"), dims)
+    terrain_table = top.table("terrain")
+    terrain = _parse_terrain(terrain_table) if terrain_table is not None else None
+    vehicles = _parse_vehicles(top, dims)
+    rendezvous = _parse_rendezvous(top.table("rendezvous", required=True), dims)
+    planner = _parse_planner(top.table("planner"), dims)
+    top.done()
+    return Scenario(name, seed, dims, source, ocean, obstacles, terrain, vehicles, rendezvous,
+                    planner, origin, description)
+
+
+def _parse_ocean(t: _Table, dims: int, base: Path) -> OceanSpec:
+    size = t.vector("size", dims, None, lo=0.0, lo_open=True) if t.has("size") else None
+    grid = t.int_vector("grid", dims, None, lo=2) if t.has("grid") else None
+    if t.has("file"):
+        f = Path(t.string("file"))
+        f = f if f.is_absolute() else base / f
+        t.done()
+        return OceanSpec(file=f, size=size, grid=grid)
+    if size is None:
+        raise t.error("size", _MISSING, f"a list of {dims} extents in metres")
+    if grid is None:
+        grid = tuple([100, 100] + ([5] if dims == 3 else []))
+    if t.has("uniform"):
+        current = t.vector("uniform", dims)
+        t.done()
+        return OceanSpec(uniform=current, size=size, grid=grid)
+    count = t.integer("vortices", 50, lo=0)
+    peak = t.interval("peak_speed", [0.2, 0.6])
+    core = t.interval("core_radius", None, lo_open=True) if t.has("core_radius") else None
+    if core is not None and core[0] <= 0:
+        raise t.error("core_radius", list(core), "[min, max] radii > 0 m")
+    drift = VortexDrift(t.number("centre_drift", 0.0, lo=0.0),
+                        t.number("strength_drift", 0.0, lo=0.0),
+                        t.number("radius_drift", 0.0, lo=0.0))
+    time_step = t.number("time_step", 3600.0, lo=0.0, lo_open=True)
+    horizon = t.number("horizon", 0.0 if drift.is_static else 86400.0, lo=0.0)
+    profile = None
+    if dims == 3:
+        profile = LayerProfile(decay_depth=t.number("decay_depth", size[2], lo=0.0, lo_open=True),
+                               shift=t.number("layer_shift", 0.0 if count == 0 else 250.0, lo=0.0),
+                               gamma=t.number("vertical_scale", 0.01, lo=0.0))
+    t.done()
+    return OceanSpec(vortices=VortexOcean(size, grid, count, peak, core, drift, time_step, horizon,
+                                          profile), size=size, grid=grid)
+
+
+def _parse_obstacles(tables: list[_Table], dims: int) -> Obstacles:
+    pos, vel, sig, grow = [], [], [], []
+    for t in tables:
+        pos.append(t.vector("position", dims))
+        vel.append(t.vector("velocity", dims, [0.0] * dims))
+        sig.append(t.number("sigma", lo=0.0, lo_open=True))
+        grow.append(t.number("sigma_growth", 0.0, lo=0.0))
+        t.done()
+    if not tables:
+        return Obstacles.none()
+    return Obstacles(np.array(pos), np.array(vel), np.array(sig), np.array(grow))
+
+
+def _parse_terrain(t: _Table) -> TerrainSpec:
+    kind = t.string("kind", "fbm", choices=("fbm", "flat"))
+    clearance = t.number("clearance", 0.0, lo=0.0)
+    if kind == "flat":
+        spec = TerrainSpec("flat", depth=t.number("depth", lo=0.0, lo_open=True), clearance=clearance)
+    else:
+        hurst = t.number("hurst", 0.8, lo=0.0, lo_open=True)
+        if hurst >= 1.0:
+            raise t.error("hurst", hurst, "a number in (0, 1)")
+        land = t.number("land_fraction", 0.1, lo=0.0)
+        if land >= 1.0:
+            raise t.error("land_fraction", land, "a number in [0, 1)")
+        spec = TerrainSpec("fbm", hurst, land, t.number("max_depth", 200.0, lo=0.0, lo_open=True),
+                           t.number("max_height", 20.0, lo=0.0, lo_open=True), clearance=clearance)
+    t.done()
+    return spec
+
+
+def _parse_vehicles(top: _Table, dims: int) -> tuple[Vehicle, ...]:
+    tables = top.tables("vehicles")
+    if not tables:
+        raise top.error("vehicles", [], "at least one [[vehicles]] entry")
+    out: list[Vehicle] = []
+    seen: dict[str, str] = {}
+    for t in tables:
+        vid = t.string("id")
+        if not _ID.match(vid):
+            raise t.error("id", vid, "1-32 letters, digits, '_' or '-', starting with a letter or digit")
+        if vid in seen:
+            raise t.error("id", vid, f"a unique id ({seen[vid]} has it already)")
+        seen[vid] = t.path
+        kind = t.string("kind", "auv", choices=VEHICLE_KINDS)
+        start = t.vector("start", dims)
+        if kind == "asv" and dims == 3 and start[2] != 0.0:
+            raise t.error("start[2]", start[2], "0.0 (an ASV stays at the surface)")
+        if dims == 3 and start[2] > 0.0:
+            raise t.error("start[2]", start[2], "z <= 0 (z is up; depth = -z)")
+        speed = t.number("speed", lo=0.0, lo_open=True)
+        drag = t.number("drag_constant", 1.0, lo=0.0, lo_open=True)
+        t.done()
+        out.append(Vehicle(vid, kind, start, speed, drag))
+    return tuple(out)
+
+
+def _parse_rendezvous(t: _Table, dims: int) -> Rendezvous:
+    scheme = t.string("scheme", "fixed", choices=SCHEMES)
+    if scheme not in SUPPORTED_SCHEMES:
+        raise t.error("scheme", scheme, "'fixed' in this version (the multi-vehicle rendezvous "
+                      "schemes come with the DSSD rendezvous planner)")
+    point = t.vector("point", dims) if scheme == "fixed" else (
+        t.vector("point", dims, None) if t.has("point") else None)
+    if dims == 3 and point is not None and point[2] > 0.0:
+        raise t.error("point[2]", point[2], "z <= 0 (z is up; depth = -z)")
+    weight = t.number("waiting_weight", 1.0, lo=0.0)
+    t.done()
+    return Rendezvous(scheme, point, weight)
+
+
+def _parse_planner(t: _Table | None, dims: int) -> PlannerSpec:
+    if t is None:
+        return PlannerSpec("qpso", PathSettings(), QPSOSettings())
+    algorithm = t.string("algorithm", "qpso", choices=ALGORITHMS)
+    raw = t.string("decomposition", "ssd", choices=DECOMPOSITIONS + tuple(DECOMPOSITION_ALIASES))
+    decomposition = DECOMPOSITION_ALIASES.get(raw, raw)
+    population = t.integer("population", 1000, lo=2)
+    iterations = t.integer("iterations", 100, lo=1)
+    control = t.integer("control_points", 6, lo=1, hi=64)
+    samples = t.integer("samples", 1152, lo=2, hi=1_000_000)
+    order = t.integer("order", 4, lo=2, hi=8)
+    per_shell = t.integer("points_per_shell", 1, lo=1)
+    if control % per_shell:
+        raise t.error("points_per_shell", per_shell, f"a divisor of control_points ({control})")
+    angle = t.number("opening_angle", math.pi / 4, lo=0.0, lo_open=True, hi=math.pi)
+    beta = t.vector("beta", 2, [1.0, 0.5], lo=0.0, lo_open=True)
+    tol = t.number("stop_tolerance", None, lo=0.0, lo_open=True) if t.has("stop_tolerance") else None
+    t.done()
+    return PlannerSpec(algorithm,
+                       PathSettings(control, samples, order, decomposition, per_shell, angle),
+                       QPSOSettings(population, iterations, beta[0], beta[1], tol))
+
+
+def build_currents(scenario: Scenario) -> CurrentGrid:
+    """The current field of the scenario (drawn from the ocean stream of the seed)."""
+    o = scenario.ocean
+    if o.file is not None:
+        return _load_netcdf(o.file, scenario)
+    if o.uniform is not None:
+        return uniform_grid(o.size, o.uniform, (o.grid[0], o.grid[1]))
+    assert o.vortices is not None
+    return vortex_ocean(o.vortices, stream(scenario.seed, STREAM_OCEAN))
+
+
+def _load_netcdf(path: Path, scenario: Scenario) -> CurrentGrid:
+    import xarray as xr
+
+    from sim_ocean.model.netcdf import CurrentDataError, currents_from_dataset
+    if not path.exists():
+        raise ScenarioError(scenario.source, "ocean.file", str(path), "an existing NetCDF file")
+    try:
+        with xr.open_dataset(path) as ds:
+            grid = currents_from_dataset(ds, scenario.origin)
+    except CurrentDataError as err:
+        raise FleetInputError(f"{path}: {err}") from err
+    except (OSError, ValueError) as err:
+        raise FleetInputError(f"{path}: cannot read as NetCDF ({err})") from err
+    if grid.dims != scenario.dims:
+        raise ScenarioError(scenario.source, "dims", scenario.dims,
+                            f"{grid.dims} to match the {grid.dims}D currents in {path.name}")
+    return grid
+
+
+def build_terrain(scenario: Scenario, currents: CurrentGrid) -> Terrain | None:
+    spec = scenario.terrain
+    if spec is None:
+        return None
+    if spec.kind == "flat":
+        return flat_seabed(currents.x, currents.y, spec.depth)
+    return fbm_terrain(currents.x, currents.y, stream(scenario.seed, STREAM_TERRAIN), spec.hurst,
+                       spec.land_fraction, spec.max_depth, spec.max_height)
+
+
+def build_world(scenario: Scenario) -> World:
+    """Currents, obstacles and terrain of the scenario as the planner and simulator see them."""
+    currents = build_currents(scenario)
+    terrain = build_terrain(scenario, currents)
+    if len(scenario.obstacles) and scenario.dims == 2 and np.any(scenario.obstacles.position[:, 2]):
+        raise FleetInputError("2D obstacles must not have a z coordinate")
+    clearance = scenario.terrain.clearance if scenario.terrain is not None else 0.0
+    return World(currents, scenario.obstacles, terrain, terrain_clearance=clearance)
