@@ -26,8 +26,10 @@ import numba
 import numpy as np
 
 from coordinator.planning.bspline import SubdivisionBand
-from sim_ocean.model.grid import is_static_2d, sample_current, sample_static_2d
+from sim_ocean.model.grid import (interpolate_static_2d, is_static_2d, locate_static_2d,
+                                  sample_current)
 from sim_ocean.model.kinematics import ground_speed
+from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS
 from sim_ocean.model.terrain import terrain_height
 from sim_ocean.model.world import World
 
@@ -78,6 +80,10 @@ def _evaluate_chunk(points: np.ndarray, first: np.ndarray, weights: np.ndarray,
     cv = np.empty(c_count)
     cw = np.zeros(c_count)
     seg = np.empty(c_count)
+    cell_x = np.empty(c_count, dtype=np.int64)
+    cell_y = np.empty(c_count, dtype=np.int64)
+    fx = np.empty(c_count)
+    fy = np.empty(c_count)
     bad = np.zeros(c_count, dtype=np.bool_)
     t = np.full(c_count, t0)
     violation = np.zeros(c_count)
@@ -109,8 +115,12 @@ def _evaluate_chunk(points: np.ndarray, first: np.ndarray, weights: np.ndarray,
                     z1[c] += wgt * points[f, 2, c]
         # Pass 2: the current at each segment's midpoint when the vehicle sets out on it.
         if static_2d:
+            # Locating the cells vectorises; the lookups that follow are the only gathers.
             for c in range(c_count):
-                cu[c], cv[c] = sample_static_2d(field, 0.5 * (x0[c] + x1[c]), 0.5 * (y0[c] + y1[c]))
+                cell_y[c], cell_x[c], fy[c], fx[c] = locate_static_2d(
+                    field, 0.5 * (x0[c] + x1[c]), 0.5 * (y0[c] + y1[c]))
+            for c in range(c_count):
+                cu[c], cv[c] = interpolate_static_2d(field, cell_y[c], cell_x[c], fy[c], fx[c])
         else:
             for c in range(c_count):
                 cu[c], cv[c], cw[c] = sample_current(field, 0.5 * (x0[c] + x1[c]),
@@ -138,6 +148,11 @@ def _evaluate_chunk(points: np.ndarray, first: np.ndarray, weights: np.ndarray,
             for c in range(c_count):
                 h = terrain_height(terrain, x1[c], y1[c])
                 bad[c] = bad[c] | (h > 0.0) | (z1[c] < h + clearance)
+        if n_obs:
+            lo_x = x1.min()
+            hi_x = x1.max()
+            lo_y = y1.min()
+            hi_y = y1.max()
         for k in range(n_obs):
             px = position[k, 0]
             py = position[k, 1]
@@ -147,12 +162,24 @@ def _evaluate_chunk(points: np.ndarray, first: np.ndarray, weights: np.ndarray,
             vz = velocity[k, 2]
             s0 = sigma[k]
             ds = growth[k]
+            if vx == 0.0 and vy == 0.0 and vz == 0.0 and ds == 0.0:
+                # A static keep-out disc/ball: skip it when it cannot touch this chunk.
+                r = KEEP_OUT_SIGMAS * s0
+                if px + r < lo_x or px - r > hi_x or py + r < lo_y or py - r > hi_y:
+                    continue
+                r2 = r * r
+                for c in range(c_count):
+                    ox = px - x1[c]
+                    oy = py - y1[c]
+                    oz = pz - z1[c] if is3d else 0.0
+                    bad[c] = bad[c] | (ox * ox + oy * oy + oz * oz < r2)
+                continue
             for c in range(c_count):
                 elapsed = t[c] - t_obs
                 ox = px + elapsed * vx - x1[c]
                 oy = py + elapsed * vy - y1[c]
                 oz = pz + elapsed * vz - z1[c] if is3d else 0.0
-                r = 2.0 * (s0 + max(elapsed, 0.0) * ds)
+                r = KEEP_OUT_SIGMAS * (s0 + max(elapsed, 0.0) * ds)
                 bad[c] = bad[c] | (ox * ox + oy * oy + oz * oz < r * r)
         for c in range(c_count):
             violation[c] += seg[c] if bad[c] else 0.0

@@ -153,12 +153,27 @@ def is_static_2d(field: tuple) -> bool:
 
 
 @numba.njit(cache=True, inline="always")
-def sample_static_2d(field: tuple, x: float, y: float) -> tuple[float, float]:
-    """Current (u, v) of a static single-layer field at (x, y), bilinear."""
+def locate_static_2d(field: tuple, x: float, y: float) -> tuple[int, int, float, float]:
+    """The cell (iy, ix) holding (x, y) and the fractions (fy, fx) within it."""
     coef, x0, idx, nx, y0, idy, ny, zs, ts = field
     ix, fx = _regular_cell(x, x0, idx, nx)
     iy, fy = _regular_cell(y, y0, idy, ny)
+    return iy, ix, fy, fx
+
+
+@numba.njit(cache=True, inline="always")
+def interpolate_static_2d(field: tuple, iy: int, ix: int, fy: float,
+                          fx: float) -> tuple[float, float]:
+    """Bilinear (u, v) inside a located cell (see :func:`locate_static_2d`)."""
+    coef = field[0]
     return _cell(coef, 0, 0, iy, ix, fy, fx, 0), _cell(coef, 0, 0, iy, ix, fy, fx, 4)
+
+
+@numba.njit(cache=True, inline="always")
+def sample_static_2d(field: tuple, x: float, y: float) -> tuple[float, float]:
+    """Current (u, v) of a static single-layer field at (x, y), bilinear."""
+    iy, ix, fy, fx = locate_static_2d(field, x, y)
+    return interpolate_static_2d(field, iy, ix, fy, fx)
 
 
 @numba.njit(cache=True, inline="always")

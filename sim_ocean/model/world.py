@@ -57,7 +57,7 @@ class World:
             return (f"point {p.tolist()} is outside the operating area "
                     f"{self.lower.tolist()}..{self.upper.tolist()}")
         if self.terrain is not None:
-            h = float(self.terrain.height(p[0], p[1])[()])
+            h = float(np.ravel(self.terrain.height(p[0], p[1]))[0])
             z = p[2] if self.dims == 3 else 0.0
             if h > 0.0:
                 return f"point {p.tolist()} is on land (elevation {h:.1f} m)"
