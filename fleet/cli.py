@@ -143,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except FleetInputError as err:
-        print(f"fleet {args.command}: {err}", file=sys.stderr)
+        reason = " ".join(str(err).split())  # one line, whatever the library said
+        print(f"fleet {args.command}: {reason}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"fleet {args.command}: interrupted", file=sys.stderr)

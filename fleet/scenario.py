@@ -64,6 +64,7 @@ class _Table:
         return ScenarioError(self.source, self.key(name), value, expected)
 
     def has(self, name: str) -> bool:
+        self.seen.add(name)
         return name in self.data
 
     def raw(self, name: str, default: Any = _MISSING) -> Any:
@@ -292,7 +293,7 @@ def _parse_ocean(t: _Table, dims: int, base: Path) -> OceanSpec:
         t.done()
         return OceanSpec(uniform=current, size=size, grid=grid)
     count = t.integer("vortices", 50, lo=0)
-    peak = t.interval("peak_speed", [0.2, 0.6])
+    peak = t.interval("peak_speed", list(VortexOcean.peak_speed))
     core = t.interval("core_radius", None, lo_open=True) if t.has("core_radius") else None
     if core is not None and core[0] <= 0:
         raise t.error("core_radius", list(core), "[min, max] radii > 0 m")
@@ -350,7 +351,7 @@ def _parse_vehicles(top: _Table, dims: int) -> tuple[Vehicle, ...]:
     seen: dict[str, str] = {}
     for t in tables:
         vid = t.string("id")
-        if not _ID.match(vid):
+        if not _ID.fullmatch(vid):
             raise t.error("id", vid, "1-32 letters, digits, '_' or '-', starting with a letter or digit")
         if vid in seen:
             raise t.error("id", vid, f"a unique id ({seen[vid]} has it already)")
@@ -452,4 +453,19 @@ def build_world(scenario: Scenario) -> World:
     if len(scenario.obstacles) and scenario.dims == 2 and np.any(scenario.obstacles.position[:, 2]):
         raise FleetInputError("2D obstacles must not have a z coordinate")
     clearance = scenario.terrain.clearance if scenario.terrain is not None else 0.0
-    return World(currents, scenario.obstacles, terrain, terrain_clearance=clearance)
+    world = World(currents, scenario.obstacles, terrain, terrain_clearance=clearance)
+    _check_inside(scenario, world)
+    return world
+
+
+def _check_inside(scenario: Scenario, world: World) -> None:
+    """Starts and the rendezvous point must lie in the operating area (exit 2 naming the key)."""
+    places = [(f"vehicles[{i}].start", v.start) for i, v in enumerate(scenario.vehicles)]
+    if scenario.rendezvous.point is not None:
+        places.append(("rendezvous.point", scenario.rendezvous.point))
+    for key, point in places:
+        p = np.asarray(point, dtype=float)
+        if np.any(p < world.lower - 1e-9) or np.any(p > world.upper + 1e-9):
+            raise ScenarioError(scenario.source, key, list(point),
+                                f"a point inside the operating area {world.lower.tolist()} .. "
+                                f"{world.upper.tolist()}")

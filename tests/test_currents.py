@@ -81,8 +81,8 @@ def test_place_vortices_peak_speed_matches_peak_speeds():
     rng = np.random.default_rng(2)
     vort = place_vortices(8, (99000.0, 99000.0), rng)
     peaks = vort.peak_speeds()
-    # The drawn peak speeds lie in the documented default range (0.2, 0.6) m/s.
-    assert np.all((peaks >= 0.2 - 1e-12) & (peaks <= 0.6 + 1e-12))
+    # The drawn peak speeds lie in the documented default range (0.15, 0.45) m/s.
+    assert np.all((peaks >= 0.15 - 1e-12) & (peaks <= 0.45 + 1e-12))
     for k in range(len(vort)):
         (x0, y0), eta, zeta = vort.centres[k], vort.circulation[k], vort.core_radius[k]
         single = LambVortices(vort.centres[k:k + 1], vort.circulation[k:k + 1],
@@ -157,7 +157,7 @@ def test_default_ocean_peak_current(seed):
     assert grid.u.shape == (1, 1, 100, 100)
     assert grid.dims == 2
     speed = grid.max_speed()
-    assert 0.5 < speed < 2.0, f"seed {seed}: max current {speed:.3f} m/s"
+    assert 0.5 < speed < 1.7, f"seed {seed}: max current {speed:.3f} m/s"
 
 
 def test_vortex_ocean_grid_matches_analytic_field_and_orientation():

@@ -124,7 +124,7 @@ def test_minimal_2d_scenario_takes_the_documented_defaults(tmp_path):
     assert s.ocean.size == (10000.0, 8000.0)
     assert s.ocean.grid == (100, 100)
     assert s.ocean.vortices is not None and s.ocean.vortices.vortices == 50
-    assert s.ocean.vortices.peak_speed == (0.2, 0.6)
+    assert s.ocean.vortices.peak_speed == (0.15, 0.45)
     assert s.ocean.uniform is None and s.ocean.file is None
     # vehicle
     (v,) = s.vehicles

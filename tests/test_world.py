@@ -327,9 +327,8 @@ def test_point_problem_inside_obstacle():
     obs = Obstacles(np.array([[2000.0, 2000.0], [7000.0, 3000.0]]), np.array([[10.0, 0.0], [0.0, 0.0]]),
                     np.array([300.0, 200.0]), np.array([0.0, 1.0]))
     w = world_2d(obstacles=obs)
-    why = w.point_problem(np.array([7000.0, 3350.0]))
-    assert why is None                                       # radius 400 m at t = 0
-    why = w.point_problem(np.array([7000.0, 3350.0]), t=100.0)   # radius 600 m at t = 100 s
+    assert w.point_problem(np.array([7000.0, 3450.0])) is None         # radius 400 m at t = 0
+    why = w.point_problem(np.array([7000.0, 3450.0]), t=100.0)   # radius 600 m at t = 100 s
     assert why is not None and "obstacle 1" in why
     why = w.point_problem(np.array([2100.0, 2000.0]))
     assert why is not None and "obstacle 0" in why
@@ -364,3 +363,17 @@ def test_geodesy_scale():
     assert x[1] == 0.0 and y[0] == 0.0
     with pytest.raises(ValueError):
         GeodeticOrigin(90.0, 0.0)
+
+
+def test_point_problem_names_the_obstacle_that_contains_the_point():
+    # Obstacle 0: a large keep-out (radius 1000 m) at the origin; obstacle 1: a small one
+    # (radius 100 m) at (600, 0). The point (450, 0) lies inside obstacle 0 only, though it is
+    # nearer to obstacle 1's centre.
+    obs = Obstacles(np.array([[0.0, 0.0], [600.0, 0.0]]), np.zeros((2, 2)),
+                    np.array([500.0, 50.0]), np.zeros(2))
+    w = World(uniform_grid((2000.0, 2000.0), (0.0, 0.0)), obstacles=obs,
+              lower=np.array([-2000.0, -2000.0]), upper=np.array([2000.0, 2000.0]))
+    assert obs.contains(np.array([[450.0, 0.0]]), 0.0).tolist() == [True]
+    why = w.point_problem(np.array([450.0, 0.0]))
+    assert why is not None
+    assert "obstacle 0" in why and "1000 m" in why, why

@@ -22,7 +22,7 @@ class VortexOcean:
     extent: tuple[float, ...]
     grid: tuple[int, ...]
     vortices: int = 50
-    peak_speed: tuple[float, float] = (0.2, 0.6)
+    peak_speed: tuple[float, float] = (0.15, 0.45)
     core_radius: tuple[float, float] | None = None
     drift: VortexDrift = field(default_factory=VortexDrift)
     time_step: float = 3600.0

@@ -50,10 +50,11 @@ class Terrain:
         return cached
 
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Bilinear elevation at points x, y."""
-        xs = np.atleast_1d(np.asarray(x, dtype=float))
-        ys = np.atleast_1d(np.asarray(y, dtype=float))
-        return _heights(self.kernel_args(), xs.ravel(), ys.ravel()).reshape(xs.shape)
+        """Bilinear elevation at points x, y (the broadcast shape of x and y)."""
+        xs, ys = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        flat = _heights(self.kernel_args(), np.ascontiguousarray(xs.ravel()),
+                        np.ascontiguousarray(ys.ravel()))
+        return flat.reshape(xs.shape)
 
     def is_land(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return self.height(x, y) > 0.0

@@ -57,14 +57,15 @@ class World:
             return (f"point {p.tolist()} is outside the operating area "
                     f"{self.lower.tolist()}..{self.upper.tolist()}")
         if self.terrain is not None:
-            h = float(np.ravel(self.terrain.height(p[0], p[1]))[0])
+            h = float(self.terrain.height(p[0], p[1]))
             z = p[2] if self.dims == 3 else 0.0
             if h > 0.0:
                 return f"point {p.tolist()} is on land (elevation {h:.1f} m)"
             if z < h + self.terrain_clearance:
                 return f"point {p.tolist()} is below the seabed (seabed at {h:.1f} m)"
         if len(self.obstacles) and bool(self.obstacles.contains(p[None], t)[0]):
-            k = int(np.argmin(np.linalg.norm(self.obstacles.centres(t)[:, :self.dims] - p, axis=1)))
+            d = np.linalg.norm(self.obstacles.centres(t)[:, :self.dims] - p, axis=1)
+            k = int(np.argmin(np.where(d < self.obstacles.keep_out_radius(t), d, np.inf)))
             return (f"point {p.tolist()} is inside obstacle {k}'s keep-out radius "
                     f"{self.obstacles.keep_out_radius(t)[k]:.0f} m at t = {t:g} s")
         return None
