@@ -53,7 +53,22 @@ def draw_shells(ax, decomposition):
 def plot_fleet(fleet, out: Path) -> Path:
     """Write a PNG: paths over the current field with obstacles and shells, and convergence."""
     world = fleet.world
-    fig, (ax, cx) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.35, 1]})
+    if world.dims == 3:
+        fig = plt.figure(figsize=(13, 7.5))
+        grid = fig.add_gridspec(2, 2, width_ratios=[1.35, 1], height_ratios=[1, 1])
+        ax = fig.add_subplot(grid[:, 0])
+        cx = fig.add_subplot(grid[0, 1])
+        dx = fig.add_subplot(grid[1, 1])
+        for (vid, plan) in fleet.plans.items():
+            along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(plan.path, axis=0), axis=1))])
+            dx.plot(along / 1e3, -plan.path[:, 2], label=vid)
+        dx.invert_yaxis()
+        dx.set_xlabel("distance along path (km)")
+        dx.set_ylabel("depth (m)")
+        dx.set_title("depth profile")
+        dx.grid(alpha=0.3)
+    else:
+        fig, (ax, cx) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.35, 1]})
     im = draw_currents(ax, world.currents)
     fig.colorbar(im, ax=ax, shrink=0.8, label="current speed (m/s)")
     arrival = max((p.travel_time for p in fleet.plans.values() if np.isfinite(p.travel_time)),

@@ -271,6 +271,9 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
     vehicles = _parse_vehicles(top, dims)
     rendezvous = _parse_rendezvous(top.table("rendezvous", required=True), dims)
     planner = _parse_planner(top.table("planner"), dims)
+    if dims == 3 and planner.algorithm in ("reference", "grid8"):
+        raise ScenarioError(source, "planner.algorithm", planner.algorithm,
+                            "'qpso' for a 3D scenario (the graph planners search 2D grids)")
     top.done()
     return Scenario(name, seed, dims, source, ocean, obstacles, terrain, vehicles, rendezvous,
                     planner, origin, description)
