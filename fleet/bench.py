@@ -48,9 +48,13 @@ def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
     problem = PathProblem(world, np.array(v.start), np.array(scenario.rendezvous.point), v.speed)
     spec = scenario.planner
 
+    cpu: list[float] = []
+
     def run(k: int):
         t = time.perf_counter()
+        c = time.process_time()
         plan = plan_path(problem, spec.path, spec.swarm, stream(scenario.seed, STREAM_PLANNER, k))
+        cpu.append(time.process_time() - c)
         return time.perf_counter() - t, plan
 
     first, _ = run(0)
@@ -68,6 +72,7 @@ def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
                     "points, 1152 samples",
         "seconds": seconds,
         "runs_seconds": [t for t, _ in timed],
+        "cpu_seconds": statistics.median(cpu[1:]),
         "first_run_seconds": first,
         "compile_seconds": max(first - seconds, 0.0),
         "threads": numba.get_num_threads(),

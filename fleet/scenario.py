@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE
 from coordinator.planning.decomposition import KINDS as DECOMPOSITIONS
 from coordinator.planning.path import PathSettings
 from coordinator.planning.qpso import QPSOSettings
@@ -400,7 +401,7 @@ def _parse_planner(t: _Table | None, dims: int) -> PlannerSpec:
     per_shell = t.integer("points_per_shell", 1, lo=1)
     if control % per_shell:
         raise t.error("points_per_shell", per_shell, f"a divisor of control_points ({control})")
-    angle = t.number("opening_angle", math.pi / 4, lo=0.0, lo_open=True, hi=math.pi)
+    angle = t.number("opening_angle", DEFAULT_OPENING_ANGLE, lo=0.0, lo_open=True, hi=math.pi)
     beta = t.vector("beta", 2, [1.0, 0.5], lo=0.0, lo_open=True)
     tol = t.number("stop_tolerance", None, lo=0.0, lo_open=True) if t.has("stop_tolerance") else None
     t.done()

@@ -82,8 +82,8 @@ scheme = "fixed"
 point = [{goal[0]}, {goal[1]}]
 
 [planner]
-population = 30
-iterations = 10
+population = 200
+iterations = 40
 samples = 200
 {planner}
 """

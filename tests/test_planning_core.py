@@ -244,7 +244,7 @@ def test_bad_decomposition_input():
 
 # -- QPSO (2-43)..(2-48) and the stopping rule (3-41) --------------------------------------------
 
-def sphere(x):
+def sphere(x, bound=None):
     return np.sum((x - 0.3) ** 2, axis=1)
 
 

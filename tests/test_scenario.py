@@ -145,7 +145,7 @@ def test_minimal_2d_scenario_takes_the_documented_defaults(tmp_path):
     assert p.path.order == 4
     assert p.path.decomposition == "ssd"
     assert p.path.per_shell == 1
-    assert p.path.opening_angle == pytest.approx(math.pi / 4)
+    assert p.path.opening_angle == pytest.approx(math.pi / 3)
 
 
 def test_empty_planner_table_gives_the_same_defaults_as_no_planner_table(tmp_path):

@@ -26,7 +26,7 @@ import numba
 import numpy as np
 
 from coordinator.planning.bspline import SubdivisionBand
-from sim_ocean.model.grid import (interpolate_static_2d, is_static_2d, locate_static_2d,
+from sim_ocean.model.grid import (interpolate_static_2d, is_static_2d, locate_cell,
                                   sample_current)
 from sim_ocean.model.kinematics import ground_speed
 from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS
@@ -40,38 +40,72 @@ _NO_TERRAIN = (np.zeros((1, 1, 1, 1, 4)), 0.0, 1.0, 2, 0.0, 1.0, 2)  # Terrain.k
 
 @dataclass(frozen=True, eq=False)
 class PathCosts:
-    """Per-path travel time T (s) and violation (m); feasible where the violation is 0."""
+    """Per-path travel time T (s) and violation (m); feasible where the violation is 0.
+
+    Where ``abandoned`` is set the path was dropped part-way because it could not beat its
+    bound: time and violation are then only what had accrued.
+    """
 
     time: np.ndarray
     violation: np.ndarray
+    abandoned: np.ndarray | None = None
 
     @property
     def feasible(self) -> np.ndarray:
-        return self.violation <= 0.0
+        ok = self.violation <= 0.0
+        return ok if self.abandoned is None else ok & ~self.abandoned
+
+
+ABANDON_CHECK = 32
 
 
 @numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _evaluate_chunk(points: np.ndarray, first: np.ndarray, weights: np.ndarray,
-                    speeds: np.ndarray, t0: float, field: tuple, obstacles: tuple,
+def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
+                    speeds: np.ndarray, bound: np.ndarray, penalty_base: np.ndarray,
+                    penalty_per_m: np.ndarray, goal: np.ndarray, top_speed: np.ndarray,
+                    t0: float, field: tuple, obstacles: tuple, near_static: np.ndarray,
                     terrain: tuple, use_terrain: bool, lower: np.ndarray, upper: np.ndarray,
-                    clearance: float, out_time: np.ndarray, out_violation: np.ndarray) -> None:
+                    clearance: float, out_time: np.ndarray, out_violation: np.ndarray,
+                    out_abandoned: np.ndarray) -> None:
     """Travel time (2-16) and violation of the C paths of one chunk.
 
-    ``points`` is (n, d, C): polygon point k, axis a, path c. Path sample i is
-    sum_b weights[i, b] * points[first[i] + b] (the banded subdivision matrix; the identity band
-    when ``points`` already are the samples). The loops run over the paths of the chunk
-    innermost, so that the arithmetic vectorises; only the field lookups are gathers.
+    ``chunk`` is (n, d, C): polygon point k, axis a, path c. Path sample i is
+    sum_b weights[i, b] * chunk[first[i] + b] (the banded subdivision matrix; the identity band
+    when ``chunk`` already holds the samples). The loops run over the paths innermost, so that
+    the arithmetic vectorises; only the field lookups are gathers.
+
+    Early abandoning: every ABANDON_CHECK samples, a path whose fitness lower bound has
+    reached ``bound[c]`` is dropped from the active set (``out_abandoned[c]``): its fitness can
+    only be >= the bound. The lower bound is the time so far, plus the straight distance still
+    to go at ``top_speed[c]`` (water speed + the field's peak current: no path is faster), plus
+    the penalty of the violation so far.
     """
     n_samples = first.size
-    dims = points.shape[1]
-    c_count = points.shape[2]
+    n_poly = chunk.shape[0]
+    dims = chunk.shape[1]
+    c_count = chunk.shape[2]
     band = weights.shape[1]
     is3d = dims == 3
     static_2d = is_static_2d(field)
     position, velocity, sigma, growth, t_obs = obstacles
     n_obs = sigma.size
-    x0 = np.empty(c_count)
-    y0 = np.empty(c_count)
+    moving_obstacle = np.empty(n_obs, dtype=np.bool_)
+    for k in range(n_obs):
+        moving_obstacle[k] = (velocity[k, 0] != 0.0) | (velocity[k, 1] != 0.0) | (
+            velocity[k, 2] != 0.0) | (growth[k] != 0.0)
+    n_static = n_obs - moving_obstacle.sum()
+    pts = chunk.copy()
+    orig = np.arange(c_count)
+    speed = speeds.copy()
+    limit = bound.copy()
+    base = penalty_base.copy()
+    per_m = penalty_per_m.copy()
+    fast = 1.0 / top_speed
+    gx = goal[0]
+    gy = goal[1]
+    gz = goal[2] if is3d else 0.0
+    x0 = np.zeros(c_count)
+    y0 = np.zeros(c_count)
     z0 = np.zeros(c_count)
     x1 = np.empty(c_count)
     y1 = np.empty(c_count)
@@ -87,73 +121,83 @@ def _evaluate_chunk(points: np.ndarray, first: np.ndarray, weights: np.ndarray,
     bad = np.zeros(c_count, dtype=np.bool_)
     t = np.full(c_count, t0)
     violation = np.zeros(c_count)
-    for c in range(c_count):
-        x0[c] = 0.0
-        y0[c] = 0.0
+    active = c_count
     for b in range(band):
         wgt = weights[0, b]
         f = first[0] + b
-        for c in range(c_count):
-            x0[c] += wgt * points[f, 0, c]
-            y0[c] += wgt * points[f, 1, c]
+        for c in range(active):
+            x0[c] += wgt * pts[f, 0, c]
+            y0[c] += wgt * pts[f, 1, c]
             if is3d:
-                z0[c] += wgt * points[f, 2, c]
+                z0[c] += wgt * pts[f, 2, c]
     for i in range(1, n_samples):
         # Pass 1: the next sample of every path.
-        for c in range(c_count):
+        for c in range(active):
             x1[c] = 0.0
             y1[c] = 0.0
             z1[c] = 0.0
         for b in range(band):
             wgt = weights[i, b]
             f = first[i] + b
-            for c in range(c_count):
-                x1[c] += wgt * points[f, 0, c]
-                y1[c] += wgt * points[f, 1, c]
+            for c in range(active):
+                x1[c] += wgt * pts[f, 0, c]
+                y1[c] += wgt * pts[f, 1, c]
             if is3d:
-                for c in range(c_count):
-                    z1[c] += wgt * points[f, 2, c]
+                for c in range(active):
+                    z1[c] += wgt * pts[f, 2, c]
         # Pass 2: the current at each segment's midpoint when the vehicle sets out on it.
         if static_2d:
             # Locating the cells vectorises; the lookups that follow are the only gathers.
-            for c in range(c_count):
-                cell_y[c], cell_x[c], fy[c], fx[c] = locate_static_2d(
+            for c in range(active):
+                cell_y[c], cell_x[c], fy[c], fx[c] = locate_cell(
                     field, 0.5 * (x0[c] + x1[c]), 0.5 * (y0[c] + y1[c]))
-            for c in range(c_count):
+            for c in range(active):
                 cu[c], cv[c] = interpolate_static_2d(field, cell_y[c], cell_x[c], fy[c], fx[c])
         else:
-            for c in range(c_count):
+            for c in range(active):
                 cu[c], cv[c], cw[c] = sample_current(field, 0.5 * (x0[c] + x1[c]),
                                                      0.5 * (y0[c] + y1[c]),
                                                      0.5 * (z0[c] + z1[c]), t[c])
         # Pass 3: ground speed and time (2-16); no headway is a violation timed at V.
-        for c in range(c_count):
+        for c in range(active):
             dx = x1[c] - x0[c]
             dy = y1[c] - y0[c]
             dz = z1[c] - z0[c]
             length = math.sqrt(dx * dx + dy * dy + dz * dz)
             inv = 1.0 / max(length, 1e-300)
-            gs = ground_speed(dx * inv, dy * inv, dz * inv, cu[c], cv[c], cw[c], speeds[c])
+            gs = ground_speed(dx * inv, dy * inv, dz * inv, cu[c], cv[c], cw[c], speed[c])
             moving = gs > 0.0
-            t[c] += length / (gs if moving else speeds[c])
+            t[c] += length / (gs if moving else speed[c])
             violation[c] += 0.0 if moving or length == 0.0 else length
             seg[c] = length
         # Pass 4: is the segment's end point allowed at the time the vehicle gets there?
-        for c in range(c_count):
+        for c in range(active):
             out = (x1[c] < lower[0]) | (x1[c] > upper[0]) | (y1[c] < lower[1]) | (y1[c] > upper[1])
             if is3d:
                 out = out | (z1[c] < lower[2]) | (z1[c] > upper[2])
             bad[c] = out
         if use_terrain:
-            for c in range(c_count):
+            for c in range(active):
                 h = terrain_height(terrain, x1[c], y1[c])
                 bad[c] = bad[c] | (h > 0.0) | (z1[c] < h + clearance)
-        if n_obs:
-            lo_x = x1.min()
-            hi_x = x1.max()
-            lo_y = y1.min()
-            hi_y = y1.max()
+        if n_static:
+            # Static keep-out regions: only points in a grid cell that one of them reaches
+            # into (``near_static``) are checked against them.
+            for c in range(active):
+                cell_y[c], cell_x[c], fy[c], fx[c] = locate_cell(field, x1[c], y1[c])
+            for c in range(active):
+                if near_static[cell_y[c], cell_x[c]]:
+                    for k in range(n_obs):
+                        if moving_obstacle[k]:
+                            continue
+                        ox = position[k, 0] - x1[c]
+                        oy = position[k, 1] - y1[c]
+                        oz = position[k, 2] - z1[c] if is3d else 0.0
+                        r = KEEP_OUT_SIGMAS * sigma[k]
+                        bad[c] = bad[c] | (ox * ox + oy * oy + oz * oz < r * r)
         for k in range(n_obs):
+            if not moving_obstacle[k]:
+                continue
             px = position[k, 0]
             py = position[k, 1]
             pz = position[k, 2]
@@ -162,43 +206,72 @@ def _evaluate_chunk(points: np.ndarray, first: np.ndarray, weights: np.ndarray,
             vz = velocity[k, 2]
             s0 = sigma[k]
             ds = growth[k]
-            if vx == 0.0 and vy == 0.0 and vz == 0.0 and ds == 0.0:
-                # A static keep-out disc/ball: skip it when it cannot touch this chunk.
-                r = KEEP_OUT_SIGMAS * s0
-                if px + r < lo_x or px - r > hi_x or py + r < lo_y or py - r > hi_y:
-                    continue
-                r2 = r * r
-                for c in range(c_count):
-                    ox = px - x1[c]
-                    oy = py - y1[c]
-                    oz = pz - z1[c] if is3d else 0.0
-                    bad[c] = bad[c] | (ox * ox + oy * oy + oz * oz < r2)
-                continue
-            for c in range(c_count):
+            for c in range(active):
                 elapsed = t[c] - t_obs
                 ox = px + elapsed * vx - x1[c]
                 oy = py + elapsed * vy - y1[c]
                 oz = pz + elapsed * vz - z1[c] if is3d else 0.0
                 r = KEEP_OUT_SIGMAS * (s0 + max(elapsed, 0.0) * ds)
                 bad[c] = bad[c] | (ox * ox + oy * oy + oz * oz < r * r)
-        for c in range(c_count):
+        for c in range(active):
             violation[c] += seg[c] if bad[c] else 0.0
             x0[c] = x1[c]
             y0[c] = y1[c]
             z0[c] = z1[c]
-    for c in range(c_count):
-        out_time[c] = t[c] - t0
-        out_violation[c] = violation[c]
+        # Early abandoning: drop paths that can no longer beat their bound.
+        if i % ABANDON_CHECK == 0 and i < n_samples - 1:
+            kept = 0
+            for c in range(active):
+                ex = gx - x0[c]
+                ey = gy - y0[c]
+                ez = gz - z0[c]
+                lb = t[c] - t0 + math.sqrt(ex * ex + ey * ey + ez * ez) * fast[c]
+                if violation[c] > 0.0:
+                    lb += base[c] + per_m[c] * violation[c]
+                if lb >= limit[c]:
+                    o = orig[c]
+                    out_time[o] = t[c] - t0
+                    out_violation[o] = violation[c]
+                    out_abandoned[o] = True
+                    continue
+                if kept != c:
+                    orig[kept] = orig[c]
+                    x0[kept] = x0[c]
+                    y0[kept] = y0[c]
+                    z0[kept] = z0[c]
+                    t[kept] = t[c]
+                    violation[kept] = violation[c]
+                    speed[kept] = speed[c]
+                    limit[kept] = limit[c]
+                    base[kept] = base[c]
+                    per_m[kept] = per_m[c]
+                    fast[kept] = fast[c]
+                    for k in range(n_poly):
+                        for a in range(dims):
+                            pts[k, a, kept] = pts[k, a, c]
+                kept += 1
+            active = kept
+            if active == 0:
+                return
+    for c in range(active):
+        o = orig[c]
+        out_time[o] = t[c] - t0
+        out_violation[o] = violation[c]
+        out_abandoned[o] = False
 
 
 @numba.njit(parallel=True, cache=True)
 def _evaluate(chunks: np.ndarray, first: np.ndarray, weights: np.ndarray, speeds: np.ndarray,
-              t0: float, field: tuple, obstacles: tuple, terrain: tuple, use_terrain: bool,
+              bound: np.ndarray, penalty_base: np.ndarray, penalty_per_m: np.ndarray,
+              goal: np.ndarray, top_speed: np.ndarray, t0: float, field: tuple,
+              obstacles: tuple, near_static: np.ndarray, terrain: tuple, use_terrain: bool,
               lower: np.ndarray, upper: np.ndarray, clearance: float, out_time: np.ndarray,
-              out_violation: np.ndarray) -> None:
+              out_violation: np.ndarray, out_abandoned: np.ndarray) -> None:
     for k in numba.prange(chunks.shape[0]):
-        _evaluate_chunk(chunks[k], first, weights, speeds[k], t0, field, obstacles, terrain,
-                        use_terrain, lower, upper, clearance, out_time[k], out_violation[k])
+        _evaluate_chunk(chunks[k], first, weights, speeds[k], bound[k], penalty_base[k],
+                        penalty_per_m[k], goal, top_speed[k], t0, field, obstacles, near_static,
+                        terrain, use_terrain, lower, upper, clearance, out_time[k],
+                        out_violation[k], out_abandoned[k])
 
 
 CHUNK = 128
@@ -214,42 +287,74 @@ def _identity_band(n: int) -> SubdivisionBand:
     return band
 
 
+def _per_path(values: np.ndarray | float, n: int, name: str) -> np.ndarray:
+    return np.broadcast_to(np.asarray(values, dtype=float), (n,)).astype(float, copy=True)
+
+
 def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float, world: World,
-         t0: float) -> PathCosts:
+         t0: float, bound: "Bound | None" = None) -> PathCosts:
     n_paths, n_points, dims = polygons.shape
     if dims != world.dims:
         raise ValueError(f"{dims}D paths in a {world.dims}D world")
     if n_points != band.points:
         raise ValueError(f"paths have {n_points} points, the band expects {band.points}")
-    v = np.broadcast_to(np.asarray(speeds, dtype=float), (n_paths,))
+    v = _per_path(speeds, n_paths, "speeds")
     if np.any(~(v > 0)):
         raise ValueError("water speeds must be positive")
+    if bound is None:
+        limit = np.full(n_paths, np.inf)
+        base = np.zeros(n_paths)
+        per_m = np.zeros(n_paths)
+    else:
+        limit = _per_path(bound.fitness, n_paths, "bound")
+        scale = PENALTY * bound.length / v
+        base = scale
+        per_m = scale / max(bound.length, 1.0)
+    top = v + world.currents.max_speed()
+    goal = polygons[0, -1].copy()
+    if bound is not None and not np.all(polygons[:, -1] == goal):
+        raise ValueError("a bound needs paths that share their last point")
     size = min(CHUNK, n_paths)
     n_chunks = -(-n_paths // size)
     pad = n_chunks * size - n_paths
+    columns = [v, limit, base, per_m, top]
     if pad:
         polygons = np.concatenate([polygons, np.repeat(polygons[-1:], pad, axis=0)])
-        v = np.concatenate([v, np.repeat(v[-1:], pad)])
+        columns = [np.concatenate([a, np.repeat(a[-1:], pad)]) for a in columns]
+    v, limit, base, per_m, top = (np.ascontiguousarray(a.reshape(n_chunks, size)) for a in columns)
     # (paths, n, d) -> (chunks, n, d, paths-in-chunk): the kernel's layout.
     chunks = np.ascontiguousarray(polygons.reshape(n_chunks, size, n_points, dims).transpose(0, 2, 3, 1))
-    speeds_c = np.ascontiguousarray(v.reshape(n_chunks, size))
     time = np.empty((n_chunks, size))
     violation = np.empty((n_chunks, size))
+    abandoned = np.zeros((n_chunks, size), dtype=np.bool_)
     terrain = world.terrain.kernel_args() if world.terrain is not None else _NO_TERRAIN
-    _evaluate(chunks, band.first, band.weights, speeds_c, float(t0), world.currents.kernel_args(),
-              world.obstacles.kernel_args(), terrain, world.terrain is not None, world.lower,
-              world.upper, float(world.terrain_clearance), time, violation)
-    return PathCosts(time.reshape(-1)[:n_paths], violation.reshape(-1)[:n_paths])
+    _evaluate(chunks, band.first, band.weights, v, limit, base, per_m, goal, top, float(t0),
+              world.currents.kernel_args(), world.obstacles.kernel_args(),
+              world.static_obstacle_cells(), terrain,
+              world.terrain is not None, world.lower, world.upper, float(world.terrain_clearance),
+              time, violation, abandoned)
+    return PathCosts(time.reshape(-1)[:n_paths], violation.reshape(-1)[:n_paths],
+                     abandoned.reshape(-1)[:n_paths])
+
+
+@dataclass(frozen=True, eq=False)
+class Bound:
+    """Fitness each path must beat to matter (e.g. its personal best) and the start-goal
+    distance l of the penalty: paths that provably cannot beat it are abandoned early."""
+
+    fitness: np.ndarray
+    length: float
 
 
 def evaluate_polygons(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float,
-                      world: World, t0: float = 0.0) -> PathCosts:
+                      world: World, t0: float = 0.0, bound: Bound | None = None) -> PathCosts:
     """Travel time and violation of the B-spline paths of control polygons (P, n, d).
 
     The planner's fast path: the same as :func:`evaluate_paths` on :func:`path_points`,
-    without materialising the samples.
+    without materialising the samples. With a ``bound``, paths whose fitness provably reaches
+    it are abandoned part-way (flagged in :attr:`PathCosts.abandoned`; their fitness is inf).
     """
-    return _run(np.asarray(polygons, dtype=float), band, speeds, world, t0)
+    return _run(np.asarray(polygons, dtype=float), band, speeds, world, t0, bound)
 
 
 def evaluate_paths(paths: np.ndarray, speeds: np.ndarray | float, world: World,
@@ -274,7 +379,8 @@ def fitness(costs: PathCosts, length: float, speed: float) -> np.ndarray:
     """The fitness to minimise: T, plus the infeasibility penalty of the module docstring."""
     scale = PENALTY * length / speed
     penalty = np.where(costs.violation > 0.0, scale * (1.0 + costs.violation / max(length, 1.0)), 0.0)
-    return costs.time + penalty
+    f = costs.time + penalty
+    return f if costs.abandoned is None else np.where(costs.abandoned, np.inf, f)
 
 
 def polyline_length(points: np.ndarray) -> float:

@@ -23,6 +23,9 @@ import numpy as np
 
 KINDS = ("fs", "cc", "ssd")
 FS_HALF_ANGLE = np.pi / 4.0
+#: Half-angle of the ASD/SSD shells about the goal heading. The thesis gives no value; pi/3
+#: finds the reference planner's route more often than pi/4 or pi/2 (docs/planner.md).
+DEFAULT_OPENING_ANGLE = np.pi / 3.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,7 +111,7 @@ class Decomposition:
 
 
 def decompose(kind: str, start: np.ndarray, goal: np.ndarray, control_points: int,
-              per_shell: int = 1, opening_angle: float = np.pi / 4.0) -> Decomposition:
+              per_shell: int = 1, opening_angle: float = DEFAULT_OPENING_ANGLE) -> Decomposition:
     """Build the decomposition ``kind`` (fs | cc | ssd) from start to goal.
 
     ``opening_angle`` is the half-angle theta of (3-14)/(3-15) for ssd and cc; ``per_shell``

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from coordinator.planning.bspline import path_points, subdivision_band
-from coordinator.planning.cost import (PathCosts, energy, evaluate_points, evaluate_polygons,
-                                       fitness, polyline_length)
-from coordinator.planning.decomposition import Decomposition, decompose
+from coordinator.planning.cost import (Bound, PathCosts, energy, evaluate_points,
+                                       evaluate_polygons, fitness, polyline_length)
+from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE, Decomposition, decompose
 from coordinator.planning.qpso import QPSOSettings, minimise
 from sim_ocean.model.world import World
 
@@ -29,7 +29,7 @@ class PathSettings:
     order: int = 4
     decomposition: str = "ssd"
     per_shell: int = 1
-    opening_angle: float = np.pi / 4.0
+    opening_angle: float = DEFAULT_OPENING_ANGLE
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,13 +100,15 @@ def infeasible_plan(problem: PathProblem, reason: str) -> PathPlan:
 
 
 def path_objective(problem: PathProblem, decomposition: Decomposition,
-                   settings: PathSettings) -> Callable[[np.ndarray], np.ndarray]:
-    """Particles (P, D) -> fitness (P,): decode, subdivide, evaluate, penalise."""
+                   settings: PathSettings) -> Callable[[np.ndarray, np.ndarray | None], np.ndarray]:
+    """(particles (P, D), bound (P,) or None) -> fitness (P,): decode, subdivide, evaluate,
+    penalise; paths that cannot beat their bound are abandoned (fitness inf)."""
     band = subdivision_band(settings.control_points + 2, settings.order, settings.samples)
 
-    def objective(particles: np.ndarray) -> np.ndarray:
+    def objective(particles: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
         costs = evaluate_polygons(decomposition.polygons(particles), band, problem.speed,
-                                  problem.world, problem.t0)
+                                  problem.world, problem.t0,
+                                  None if bound is None else Bound(bound, problem.length))
         return fitness(costs, problem.length, problem.speed)
     return objective
 

@@ -3,6 +3,12 @@
 Pure operators (each a function of arrays and an explicit generator) and :func:`minimise`, the
 loop that strings them together, in the manner of pyswarms. The swarm minimises an objective
 that maps particles (P, D) to fitness (P,); bounds come from a space decomposition.
+
+The objective is called as ``objective(particles, bound)`` where ``bound`` (P,) holds each
+particle's personal-best fitness (None on the first call). A particle only matters when it
+beats its bound (2-44), so the objective may return any value >= bound (such as inf) for one
+that provably cannot: the path cost abandons such paths part-way. The swarm's trajectory is the
+same as with exact fitness everywhere.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ import numpy as np
 
 from coordinator.planning.convergence import STOP_WINDOW, converged
 
-Objective = Callable[[np.ndarray], np.ndarray]
+Objective = Callable[[np.ndarray, "np.ndarray | None"], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -91,16 +97,21 @@ def position_check(candidate: np.ndarray, positions: np.ndarray, pbest: np.ndarr
     simply takes its value).
     """
     out = candidate.copy()
-    bad = (out < lower) | (out > upper)
+    lo = np.broadcast_to(lower, out.shape)
+    hi = np.broadcast_to(upper, out.shape)
+    rows, cols = np.nonzero((out < lo) | (out > hi))
+    g = np.broadcast_to(gbest, out.shape)
+    m = np.broadcast_to(mbest, out.shape)
     for _ in range(tries):
-        if not bad.any():
+        if rows.size == 0:
             return out
-        redraw = quantum_move(positions, pbest, gbest, mbest, beta, rng)
-        out = np.where(bad, redraw, out)
-        bad = (out < lower) | (out > upper)
-    if bad.any():
-        uniform = lower + rng.random(out.shape) * (upper - lower)
-        out = np.where(bad, uniform, out)
+        redraw = quantum_move(positions[rows, cols], pbest[rows, cols], g[rows, cols],
+                              m[rows, cols], beta, rng)
+        out[rows, cols] = redraw
+        still = (redraw < lo[rows, cols]) | (redraw > hi[rows, cols])
+        rows, cols = rows[still], cols[still]
+    if rows.size:
+        out[rows, cols] = lo[rows, cols] + rng.random(rows.size) * (hi[rows, cols] - lo[rows, cols])
     return out
 
 
@@ -113,7 +124,7 @@ def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial
     ``settings.iterations`` or when the rule (3-41) fires, if a tolerance is set.
     """
     positions = np.array(initial, dtype=float)
-    fitness = np.asarray(objective(positions), dtype=float)
+    fitness = np.asarray(objective(positions, None), dtype=float)
     pbest = positions.copy()
     pbest_fitness = fitness.copy()
     g = int(np.argmin(pbest_fitness))
@@ -126,7 +137,7 @@ def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial
         moved = quantum_move(positions, pbest, gbest, mbest, beta, rng)
         positions = position_check(moved, positions, pbest, gbest, mbest, beta, lower, upper,
                                    rng, settings.regenerate_tries)
-        fitness = np.asarray(objective(positions), dtype=float)
+        fitness = np.asarray(objective(positions, pbest_fitness), dtype=float)
         pbest, pbest_fitness, g = update_bests(pbest, pbest_fitness, positions, fitness)
         history.append(float(pbest_fitness[g]))
         done = it + 1

@@ -94,8 +94,16 @@ class CurrentGrid:
                             np.ascontiguousarray(times))
 
     def max_speed(self) -> float:
-        """The largest current speed anywhere on the grid (m/s)."""
-        return float(np.sqrt(self.u ** 2 + self.v ** 2 + self.w ** 2).max())
+        """The largest current speed anywhere on the grid (m/s), at any time.
+
+        Interpolation never exceeds it: bilinear/trilinear and linear-in-time samples are
+        convex combinations of grid values.
+        """
+        cached = self.__dict__.get("_max_speed")
+        if cached is None:
+            cached = float(np.sqrt(self.u ** 2 + self.v ** 2 + self.w ** 2).max())
+            object.__setattr__(self, "_max_speed", cached)
+        return cached
 
     def at_time_index(self, k: int) -> "CurrentGrid":
         """The single snapshot k as a static field."""
@@ -153,8 +161,9 @@ def is_static_2d(field: tuple) -> bool:
 
 
 @numba.njit(cache=True, inline="always")
-def locate_static_2d(field: tuple, x: float, y: float) -> tuple[int, int, float, float]:
-    """The cell (iy, ix) holding (x, y) and the fractions (fy, fx) within it."""
+def locate_cell(field: tuple, x: float, y: float) -> tuple[int, int, float, float]:
+    """The horizontal cell (iy, ix) holding (x, y), held at the edges, and the fractions
+    (fy, fx) within it."""
     coef, x0, idx, nx, y0, idy, ny, zs, ts = field
     ix, fx = _regular_cell(x, x0, idx, nx)
     iy, fy = _regular_cell(y, y0, idy, ny)
@@ -164,7 +173,7 @@ def locate_static_2d(field: tuple, x: float, y: float) -> tuple[int, int, float,
 @numba.njit(cache=True, inline="always")
 def interpolate_static_2d(field: tuple, iy: int, ix: int, fy: float,
                           fx: float) -> tuple[float, float]:
-    """Bilinear (u, v) inside a located cell (see :func:`locate_static_2d`)."""
+    """Bilinear (u, v) of a static 2D field inside a located cell (see :func:`locate_cell`)."""
     coef = field[0]
     return _cell(coef, 0, 0, iy, ix, fy, fx, 0), _cell(coef, 0, 0, iy, ix, fy, fx, 4)
 
@@ -172,7 +181,7 @@ def interpolate_static_2d(field: tuple, iy: int, ix: int, fy: float,
 @numba.njit(cache=True, inline="always")
 def sample_static_2d(field: tuple, x: float, y: float) -> tuple[float, float]:
     """Current (u, v) of a static single-layer field at (x, y), bilinear."""
-    iy, ix, fy, fx = locate_static_2d(field, x, y)
+    iy, ix, fy, fx = locate_cell(field, x, y)
     return interpolate_static_2d(field, iy, ix, fy, fx)
 
 
