@@ -329,3 +329,33 @@ def test_planner_beats_the_straight_line_in_eddies(eddy_world):
     assert plan.feasible
     assert plan.travel_time < straight.time[0] * 0.97
     assert np.all(np.diff(plan.history) <= 0)
+
+
+def test_early_abandoning_leaves_the_swarm_trajectory_unchanged(eddy_world):
+    # Paths that cannot beat their personal best are dropped part-way; QPSO only compares
+    # against personal bests (2-44), so the run must be identical to one with exact fitness.
+    from coordinator.planning.path import path_objective
+    problem = PathProblem(eddy_world, np.array([1000.0, 1500.0]), np.array([28000.0, 27000.0]), 1.0)
+    settings = PathSettings(6, 400)
+    dec = decompose("ssd", problem.start, problem.goal, 6)
+    bounded = path_objective(problem, dec, settings)
+    abandoned = []
+
+    def exact(particles, bound=None):
+        f = bounded(particles, None)
+        if bound is not None:
+            lazy = bounded(particles, bound)
+            finite = np.isfinite(lazy)
+            np.testing.assert_array_equal(lazy[finite], f[finite])
+            assert np.all(f[~finite] >= bound[~finite])
+            abandoned.append(np.mean(~finite))
+        return f
+
+    runs = []
+    for objective in (bounded, exact):
+        rng = np.random.default_rng(9)
+        runs.append(minimise(objective, dec.flat_lower, dec.flat_upper, dec.initial(120, rng),
+                             QPSOSettings(120, 25), rng))
+    np.testing.assert_array_equal(runs[0].history, runs[1].history)
+    np.testing.assert_array_equal(runs[0].best, runs[1].best)
+    assert np.mean(abandoned) > 0.2

@@ -63,7 +63,7 @@ ABANDON_CHECK = 32
 def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
                     speeds: np.ndarray, bound: np.ndarray, penalty_base: np.ndarray,
                     penalty_per_m: np.ndarray, goal: np.ndarray, top_speed: np.ndarray,
-                    t0: float, field: tuple, obstacles: tuple, near_static: np.ndarray,
+                    t0: float, field: tuple, obstacles: tuple,
                     terrain: tuple, use_terrain: bool, lower: np.ndarray, upper: np.ndarray,
                     clearance: float, out_time: np.ndarray, out_violation: np.ndarray,
                     out_abandoned: np.ndarray) -> None:
@@ -181,20 +181,20 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
                 h = terrain_height(terrain, x1[c], y1[c])
                 bad[c] = bad[c] | (h > 0.0) | (z1[c] < h + clearance)
         if n_static:
-            # Static keep-out regions: only points in a grid cell that one of them reaches
-            # into (``near_static``) are checked against them.
-            for c in range(active):
-                cell_y[c], cell_x[c], fy[c], fx[c] = locate_cell(field, x1[c], y1[c])
-            for c in range(active):
-                if near_static[cell_y[c], cell_x[c]]:
-                    for k in range(n_obs):
-                        if moving_obstacle[k]:
-                            continue
-                        ox = position[k, 0] - x1[c]
-                        oy = position[k, 1] - y1[c]
-                        oz = position[k, 2] - z1[c] if is3d else 0.0
-                        r = KEEP_OUT_SIGMAS * sigma[k]
-                        bad[c] = bad[c] | (ox * ox + oy * oy + oz * oz < r * r)
+            # Static keep-out regions: no time dependence, so the loop is lean.
+            for k in range(n_obs):
+                if moving_obstacle[k]:
+                    continue
+                px = position[k, 0]
+                py = position[k, 1]
+                pz = position[k, 2]
+                r = KEEP_OUT_SIGMAS * sigma[k]
+                r2 = r * r
+                for c in range(active):
+                    ox = px - x1[c]
+                    oy = py - y1[c]
+                    oz = pz - z1[c] if is3d else 0.0
+                    bad[c] = bad[c] | (ox * ox + oy * oy + oz * oz < r2)
         for k in range(n_obs):
             if not moving_obstacle[k]:
                 continue
@@ -264,13 +264,12 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
 def _evaluate(chunks: np.ndarray, first: np.ndarray, weights: np.ndarray, speeds: np.ndarray,
               bound: np.ndarray, penalty_base: np.ndarray, penalty_per_m: np.ndarray,
               goal: np.ndarray, top_speed: np.ndarray, t0: float, field: tuple,
-              obstacles: tuple, near_static: np.ndarray, terrain: tuple, use_terrain: bool,
+              obstacles: tuple, terrain: tuple, use_terrain: bool,
               lower: np.ndarray, upper: np.ndarray, clearance: float, out_time: np.ndarray,
               out_violation: np.ndarray, out_abandoned: np.ndarray) -> None:
     for k in numba.prange(chunks.shape[0]):
         _evaluate_chunk(chunks[k], first, weights, speeds[k], bound[k], penalty_base[k],
-                        penalty_per_m[k], goal, top_speed[k], t0, field, obstacles, near_static,
-                        terrain, use_terrain, lower, upper, clearance, out_time[k],
+                        penalty_per_m[k], goal, top_speed[k], t0, field, obstacles, terrain, use_terrain, lower, upper, clearance, out_time[k],
                         out_violation[k], out_abandoned[k])
 
 
@@ -329,8 +328,7 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     abandoned = np.zeros((n_chunks, size), dtype=np.bool_)
     terrain = world.terrain.kernel_args() if world.terrain is not None else _NO_TERRAIN
     _evaluate(chunks, band.first, band.weights, v, limit, base, per_m, goal, top, float(t0),
-              world.currents.kernel_args(), world.obstacles.kernel_args(),
-              world.static_obstacle_cells(), terrain,
+              world.currents.kernel_args(), world.obstacles.kernel_args(), terrain,
               world.terrain is not None, world.lower, world.upper, float(world.terrain_clearance),
               time, violation, abandoned)
     return PathCosts(time.reshape(-1)[:n_paths], violation.reshape(-1)[:n_paths],

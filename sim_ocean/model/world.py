@@ -48,29 +48,6 @@ class World:
     def dims(self) -> int:
         return self.currents.dims
 
-    def static_obstacle_cells(self) -> np.ndarray:
-        """(ny - 1, nx - 1) booleans: which horizontal cells of the current grid a static
-        obstacle's keep-out region (no velocity, no growth) reaches into. The edge cells also
-        stand for everything beyond the grid (points there are held to them)."""
-        cached = self.__dict__.get("_static_cells")
-        if cached is not None:
-            return cached
-        x, y = self.currents.x, self.currents.y
-        x_lo = np.concatenate([[-np.inf], x[1:-1]])
-        x_hi = np.concatenate([x[1:-1], [np.inf]])
-        y_lo = np.concatenate([[-np.inf], y[1:-1]])
-        y_hi = np.concatenate([y[1:-1], [np.inf]])
-        near = np.zeros((y.size - 1, x.size - 1), dtype=bool)
-        obs = self.obstacles
-        still = ~(np.any(obs.velocity != 0.0, axis=1) | (obs.sigma_growth != 0.0))
-        for (px, py, _), r in zip(obs.position[still], obs.keep_out_radius(obs.t0)[still]):
-            dx = np.maximum(np.maximum(x_lo - px, px - x_hi), 0.0)
-            dy = np.maximum(np.maximum(y_lo - py, py - y_hi), 0.0)
-            near |= dy[:, None] ** 2 + dx[None, :] ** 2 <= r * r
-        near.setflags(write=False)
-        object.__setattr__(self, "_static_cells", near)
-        return near
-
     def point_problem(self, point: np.ndarray, t: float = 0.0) -> str | None:
         """Why a vehicle cannot be at ``point`` at time t, or None when it can."""
         p = np.asarray(point, dtype=float)
