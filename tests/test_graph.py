@@ -9,7 +9,7 @@ import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from coordinator.planning.cost import _NO_TERRAIN
+from sim_ocean.model.world import NO_TERRAIN
 from coordinator.planning.graph import (_edge_time, _search, grid8_plan, grid_search,
                                         reference_plan, stencil)
 from coordinator.planning.path import PathProblem
@@ -150,7 +150,7 @@ def test_heap_agrees_with_scipy_dijkstra():
     xs, ys = grid.x, grid.y
     nx, ny = xs.size, ys.size
     n = nx * ny
-    args = (pieces, 1.0, grid.kernel_args(), world.obstacles.kernel_args(), _NO_TERRAIN, False,
+    args = (pieces, 1.0, grid.kernel_args(), world.obstacles.kernel_args(), NO_TERRAIN, False,
             world.lower, world.upper, 0.0)
     rows, cols, weights = [], [], []
 

@@ -359,3 +359,24 @@ def test_early_abandoning_leaves_the_swarm_trajectory_unchanged(eddy_world):
     np.testing.assert_array_equal(runs[0].history, runs[1].history)
     np.testing.assert_array_equal(runs[0].best, runs[1].best)
     assert np.mean(abandoned) > 0.2
+
+
+def test_cost_kernel_applies_the_world_point_rule():
+    # The kernel writes sim_ocean.model.world.point_blocked out over many paths; both must agree.
+    from sim_ocean.model.terrain import fbm_terrain
+    from sim_ocean.model.world import point_blocked
+    rng = np.random.default_rng(3)
+    grid = uniform_grid((20000.0, 20000.0, 300.0), (0.0, 0.0, 0.0))
+    obstacles = Obstacles(rng.uniform(2000, 18000, (6, 3)) * [1, 1, -0.01], rng.normal(0, 0.1, (6, 3)),
+                          rng.uniform(300, 1500, 6), rng.uniform(0, 0.05, 6))
+    terrain = fbm_terrain(grid.x, grid.y, rng, land_fraction=0.1, max_depth=250.0)
+    world = World(grid, obstacles, terrain, terrain_clearance=5.0)
+    starts = rng.uniform([0, 0, -300], [20000, 20000, 0], (400, 3))
+    ends = starts + rng.normal(0, 300, (400, 3))
+    speed = 1.5
+    for a, b in zip(starts, ends):
+        costs = evaluate_points(np.stack([a, b]), speed, world, t0=100.0)
+        arrival = 100.0 + costs.time[0]
+        blocked = point_blocked(b[0], b[1], b[2], arrival, True, obstacles.kernel_args(),
+                                terrain.kernel_args(), True, world.lower, world.upper, 5.0)
+        assert (costs.violation[0] > 0) == blocked

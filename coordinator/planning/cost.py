@@ -31,11 +31,10 @@ from sim_ocean.model.grid import (interpolate_static_2d, is_static_2d, locate_ce
 from sim_ocean.model.kinematics import ground_speed
 from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS
 from sim_ocean.model.terrain import terrain_height
-from sim_ocean.model.world import World
+from sim_ocean.model.world import NO_TERRAIN, World
 
 PENALTY = 10.0
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
-_NO_TERRAIN = (np.zeros((1, 1, 1, 1, 4)), 0.0, 1.0, 2, 0.0, 1.0, 2)  # Terrain.kernel_args layout
 
 
 @dataclass(frozen=True, eq=False)
@@ -171,6 +170,8 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
             violation[c] += 0.0 if moving or length == 0.0 else length
             seg[c] = length
         # Pass 4: is the segment's end point allowed at the time the vehicle gets there?
+        # This is sim_ocean.model.world.point_blocked, written out over many paths so that
+        # it vectorises (a per-path call is 3-4x slower).
         for c in range(active):
             out = (x1[c] < lower[0]) | (x1[c] > upper[0]) | (y1[c] < lower[1]) | (y1[c] > upper[1])
             if is3d:
@@ -326,7 +327,7 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     time = np.empty((n_chunks, size))
     violation = np.empty((n_chunks, size))
     abandoned = np.zeros((n_chunks, size), dtype=np.bool_)
-    terrain = world.terrain.kernel_args() if world.terrain is not None else _NO_TERRAIN
+    terrain = world.terrain.kernel_args() if world.terrain is not None else NO_TERRAIN
     _evaluate(chunks, band.first, band.weights, v, limit, base, per_m, goal, top, float(t0),
               world.currents.kernel_args(), world.obstacles.kernel_args(), terrain,
               world.terrain is not None, world.lower, world.upper, float(world.terrain_clearance),

@@ -30,12 +30,10 @@ import math
 import numba
 import numpy as np
 
-from coordinator.planning.cost import _NO_TERRAIN
 from coordinator.planning.path import PathPlan, PathProblem, finish_plan, infeasible_plan
 from sim_ocean.model.grid import sample_current
 from sim_ocean.model.kinematics import ground_speed
-from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS
-from sim_ocean.model.terrain import terrain_height
+from sim_ocean.model.world import NO_TERRAIN, point_blocked
 
 __all__ = ["grid_search", "reference_plan", "grid8_plan", "stencil"]
 
@@ -53,28 +51,6 @@ def stencil(radius: int) -> np.ndarray:
 # --------------------------------------------------------------------------- compiled search
 
 @numba.njit(cache=True, inline="always")
-def _blocked(x: float, y: float, t: float, obstacles: tuple, terrain: tuple, use_terrain: bool,
-             lower: np.ndarray, upper: np.ndarray, clearance: float) -> bool:
-    """True where a 2D point may not be at time t: the checks of cost.py, point by point."""
-    if (x < lower[0]) | (x > upper[0]) | (y < lower[1]) | (y > upper[1]):
-        return True
-    if use_terrain:
-        h = terrain_height(terrain, x, y)
-        if (h > 0.0) | (0.0 < h + clearance):
-            return True
-    position, velocity, sigma, growth, t_obs = obstacles
-    elapsed = t - t_obs
-    ahead = max(elapsed, 0.0)
-    for k in range(sigma.size):
-        ox = position[k, 0] + elapsed * velocity[k, 0] - x
-        oy = position[k, 1] + elapsed * velocity[k, 1] - y
-        r = KEEP_OUT_SIGMAS * (sigma[k] + ahead * growth[k])
-        if ox * ox + oy * oy < r * r:
-            return True
-    return False
-
-
-@numba.njit(cache=True, inline="always")
 def _edge_time(ax: float, ay: float, bx: float, by: float, t: float, pieces: int, speed: float,
                field: tuple, obstacles: tuple, terrain: tuple, use_terrain: bool,
                lower: np.ndarray, upper: np.ndarray, clearance: float) -> float:
@@ -84,8 +60,9 @@ def _edge_time(ax: float, ay: float, bx: float, by: float, t: float, pieces: int
     common cost function re-evaluates the returned path to the same time.
     """
     if ax == bx and ay == by:
-        return -1.0 if _blocked(bx, by, t, obstacles, terrain, use_terrain, lower, upper,
-                                clearance) else 0.0
+        blocked = point_blocked(bx, by, 0.0, t, False, obstacles, terrain, use_terrain, lower,
+                                upper, clearance)
+        return -1.0 if blocked else 0.0
     ex = bx - ax
     ey = by - ay
     x0 = ax
@@ -108,7 +85,8 @@ def _edge_time(ax: float, ay: float, bx: float, by: float, t: float, pieces: int
         if not gs > 0.0:
             return -1.0
         t1 += length / gs
-        if _blocked(x1, y1, t1, obstacles, terrain, use_terrain, lower, upper, clearance):
+        if point_blocked(x1, y1, 0.0, t1, False, obstacles, terrain, use_terrain, lower, upper,
+                         clearance):
             return -1.0
         x0 = x1
         y0 = y1
@@ -296,7 +274,7 @@ def _search(problem: PathProblem, refinement: int, stencil_radius: int,
     """The densified path (None when there is none), its Dijkstra time and edges relaxed."""
     world = problem.world
     xs, ys = _node_axes(problem, refinement)
-    terrain = world.terrain.kernel_args() if world.terrain is not None else _NO_TERRAIN
+    terrain = world.terrain.kernel_args() if world.terrain is not None else NO_TERRAIN
     route, time, evaluations = _dijkstra(
         xs, ys, stencil(stencil_radius), np.ascontiguousarray(problem.start),
         np.ascontiguousarray(problem.goal), int(stencil_radius), float(problem.t0),

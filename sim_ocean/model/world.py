@@ -4,11 +4,47 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from sim_ocean.model.grid import CurrentGrid
-from sim_ocean.model.obstacles import Obstacles
-from sim_ocean.model.terrain import Terrain
+from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS, Obstacles
+from sim_ocean.model.terrain import Terrain, terrain_height
+
+#: Stand-in for ``Terrain.kernel_args()`` when a world has no terrain.
+NO_TERRAIN = (np.zeros((1, 1, 1, 1, 4)), 0.0, 1.0, 2, 0.0, 1.0, 2)
+
+
+@numba.njit(cache=True, inline="always")
+def point_blocked(x: float, y: float, z: float, t: float, is3d: bool, obstacles: tuple,
+                  terrain: tuple, use_terrain: bool, lower: np.ndarray, upper: np.ndarray,
+                  clearance: float) -> bool:
+    """True where a vehicle may not be at time t: outside the operating area, on land or
+    below the seabed (+ clearance), or inside an obstacle's keep-out radius 2 sigma(t).
+
+    The one definition of the rule for compiled code (the graph planners; the cost kernel
+    applies it to many paths at once); :meth:`World.point_problem` explains it in words.
+    Pass z = 0 and is3d = False in 2D.
+    """
+    if (x < lower[0]) | (x > upper[0]) | (y < lower[1]) | (y > upper[1]):
+        return True
+    if is3d and ((z < lower[2]) | (z > upper[2])):
+        return True
+    if use_terrain:
+        h = terrain_height(terrain, x, y)
+        if (h > 0.0) | (z < h + clearance):
+            return True
+    position, velocity, sigma, growth, t_obs = obstacles
+    elapsed = t - t_obs
+    ahead = max(elapsed, 0.0)
+    for k in range(sigma.size):
+        ox = position[k, 0] + elapsed * velocity[k, 0] - x
+        oy = position[k, 1] + elapsed * velocity[k, 1] - y
+        oz = position[k, 2] + elapsed * velocity[k, 2] - z if is3d else 0.0
+        r = KEEP_OUT_SIGMAS * (sigma[k] + ahead * growth[k])
+        if ox * ox + oy * oy + oz * oz < r * r:
+            return True
+    return False
 
 
 @dataclass(frozen=True, eq=False)
