@@ -20,6 +20,7 @@ import numpy as np
 from coordinator.planning.bspline import path_points
 from coordinator.planning.cost import evaluate_points
 from coordinator.planning.path import PathProblem, plan_path
+from coordinator.planning.planners import optimiser
 from fleet.errors import FleetInputError
 from fleet.scenario import STREAM_PLANNER, build_world, parse_scenario, stream
 
@@ -53,7 +54,8 @@ def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
     def run(k: int):
         t = time.perf_counter()
         c = time.process_time()
-        plan = plan_path(problem, spec.path, spec.swarm, stream(scenario.seed, STREAM_PLANNER, k))
+        plan = plan_path(problem, spec.path, optimiser("qpso", spec.budget),
+                         stream(scenario.seed, STREAM_PLANNER, k))
         cpu.append(time.process_time() - c)
         return time.perf_counter() - t, plan
 
@@ -64,7 +66,7 @@ def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
     fine = path_points(np.vstack([problem.start, best.control_points, problem.goal]),
                        spec.path.order, spec.path.samples * 16)
     fine_time = float(evaluate_points(fine, problem.speed, world).time[0])
-    points = spec.swarm.population * (spec.swarm.iterations + 1) * spec.path.samples
+    points = spec.budget.population * (spec.budget.iterations + 1) * spec.path.samples
     result = {
         "benchmark": "planner",
         "workload": "Table 3.2 2D: 50 vortices, 100x100 grid at 1 km, V=2 m/s, (1,1)->(60,80) km, "

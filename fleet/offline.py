@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coordinator.planning.graph import grid8_plan, reference_plan
-from coordinator.planning.path import PathPlan, PathProblem, plan_path
+from coordinator.planning.path import PathPlan, PathProblem
+from coordinator.planning.planners import POPULATION, plan
 from fleet.scenario import STREAM_PLANNER, Scenario, build_world, stream
 from sim_ocean.model.world import World
 
@@ -74,17 +74,12 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
     for index, vehicle in enumerate(scenario.vehicles):
         problem = PathProblem(world, np.asarray(vehicle.start, dtype=float), point, vehicle.speed,
                               drag_constant=vehicle.drag_constant)
-        if spec.algorithm == "reference":
-            plans[vehicle.id] = reference_plan(problem)
-        elif spec.algorithm == "grid8":
-            plans[vehicle.id] = grid8_plan(problem)
-        else:
-            report = None
-            if progress is not None:
-                def report(it: int, best: float, vid: str = vehicle.id) -> None:
-                    progress(vid, it, spec.swarm.iterations, best)
-            plans[vehicle.id] = plan_path(problem, spec.path, spec.swarm,
-                                          stream(scenario.seed, STREAM_PLANNER, index), report)
+        report = None
+        if progress is not None:
+            def report(it: int, best: float, vid: str = vehicle.id) -> None:
+                progress(vid, it, spec.budget.iterations, best)
+        plans[vehicle.id] = plan(spec.algorithm, problem, spec.path, spec.budget,
+                                 stream(scenario.seed, STREAM_PLANNER, index), report)
     return FleetPlan(scenario, world, plans, point, time.perf_counter() - started)
 
 
@@ -125,7 +120,7 @@ def plan_report(fleet: FleetPlan) -> dict:
         "scenario": fleet.scenario.name,
         "seed": fleet.scenario.seed,
         "algorithm": spec.algorithm,
-        "decomposition": spec.path.decomposition if spec.algorithm == "qpso" else None,
+        "decomposition": spec.path.decomposition if spec.algorithm in POPULATION else None,
         "vehicles": vehicles,
     }
     if not fleet.feasible:

@@ -19,7 +19,7 @@ import numpy as np
 from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE
 from coordinator.planning.decomposition import KINDS as DECOMPOSITIONS
 from coordinator.planning.path import PathSettings
-from coordinator.planning.qpso import QPSOSettings
+from coordinator.planning.planners import ALGORITHMS, PLANAR, Budget
 from fleet.errors import _MISSING, FleetInputError, ScenarioError
 from protocols.geodesy import GeodeticOrigin
 from sim_ocean.model.grid import CurrentGrid, uniform_grid
@@ -31,7 +31,6 @@ from sim_ocean.model.world import World
 
 SCHEMES = ("fixed", "centroid", "mass-centre", "optimized-full-scale", "optimized-mass-centre")
 SUPPORTED_SCHEMES = ("fixed",)
-ALGORITHMS = ("qpso", "reference", "grid8")
 DECOMPOSITION_ALIASES = {"asd": "ssd", "cs": "cc"}
 VEHICLE_KINDS = ("auv", "asv")
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$")
@@ -215,7 +214,7 @@ class Rendezvous:
 class PlannerSpec:
     algorithm: str
     path: PathSettings
-    swarm: QPSOSettings
+    budget: Budget
 
 
 @dataclass(frozen=True)
@@ -272,9 +271,10 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
     vehicles = _parse_vehicles(top, dims)
     rendezvous = _parse_rendezvous(top.table("rendezvous", required=True), dims)
     planner = _parse_planner(top.table("planner"), dims)
-    if dims == 3 and planner.algorithm in ("reference", "grid8"):
+    if dims == 3 and planner.algorithm in PLANAR:
         raise ScenarioError(source, "planner.algorithm", planner.algorithm,
-                            "'qpso' for a 3D scenario (the graph planners search 2D grids)")
+                            "a population optimiser for a 3D scenario (the graph and sampling "
+                            "planners search 2D grids and trees)")
     top.done()
     return Scenario(name, seed, dims, source, ocean, obstacles, terrain, vehicles, rendezvous,
                     planner, origin, description)
@@ -389,7 +389,7 @@ def _parse_rendezvous(t: _Table, dims: int) -> Rendezvous:
 
 def _parse_planner(t: _Table | None, dims: int) -> PlannerSpec:
     if t is None:
-        return PlannerSpec("qpso", PathSettings(), QPSOSettings())
+        return PlannerSpec("qpso", PathSettings(), Budget())
     algorithm = t.string("algorithm", "qpso", choices=ALGORITHMS)
     raw = t.string("decomposition", "ssd", choices=DECOMPOSITIONS + tuple(DECOMPOSITION_ALIASES))
     decomposition = DECOMPOSITION_ALIASES.get(raw, raw)
@@ -404,10 +404,11 @@ def _parse_planner(t: _Table | None, dims: int) -> PlannerSpec:
     angle = t.number("opening_angle", DEFAULT_OPENING_ANGLE, lo=0.0, lo_open=True, hi=math.pi)
     beta = t.vector("beta", 2, [1.0, 0.5], lo=0.0, lo_open=True)
     tol = t.number("stop_tolerance", None, lo=0.0, lo_open=True) if t.has("stop_tolerance") else None
+    rrt_iterations = t.integer("rrt_iterations", 200, lo=1)
     t.done()
     return PlannerSpec(algorithm,
                        PathSettings(control, samples, order, decomposition, per_shell, angle),
-                       QPSOSettings(population, iterations, beta[0], beta[1], tol))
+                       Budget(population, iterations, tol, (beta[0], beta[1]), rrt_iterations))
 
 
 def build_currents(scenario: Scenario) -> CurrentGrid:

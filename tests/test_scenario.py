@@ -136,10 +136,10 @@ def test_minimal_2d_scenario_takes_the_documented_defaults(tmp_path):
     # planner (Table 3.2 settings)
     p = s.planner
     assert p.algorithm == "qpso"
-    assert p.swarm.population == 1000
-    assert p.swarm.iterations == 100
-    assert (p.swarm.beta_start, p.swarm.beta_end) == (1.0, 0.5)
-    assert p.swarm.stop_tolerance is None
+    assert p.budget.population == 1000
+    assert p.budget.iterations == 100
+    assert p.budget.beta == (1.0, 0.5)
+    assert p.budget.stop_tolerance is None
     assert p.path.control_points == 6
     assert p.path.samples == 1152
     assert p.path.order == 4
@@ -173,8 +173,8 @@ def test_every_given_2d_value_is_read(tmp_path):
     np.testing.assert_array_equal(s.obstacles.sigma, [100.0])
     np.testing.assert_array_equal(s.obstacles.sigma_growth, [0.01])
     p = s.planner
-    assert (p.swarm.population, p.swarm.iterations) == (30, 10)
-    assert (p.swarm.beta_start, p.swarm.beta_end, p.swarm.stop_tolerance) == (0.9, 0.4, 1e-3)
+    assert (p.budget.population, p.budget.iterations) == (30, 10)
+    assert (p.budget.beta, p.budget.stop_tolerance) == ((0.9, 0.4), 1e-3)
     assert (p.path.control_points, p.path.samples, p.path.order) == (6, 200, 3)
     assert (p.path.decomposition, p.path.per_shell, p.path.opening_angle) == ("fs", 2, 0.5)
 
@@ -525,7 +525,7 @@ def test_population_is_valid_exactly_when_at_least_two(population):
     d["planner"]["population"] = population
     data = tomllib.loads(dump_toml(d))
     if population >= 2:
-        assert parse_scenario(data).planner.swarm.population == population
+        assert parse_scenario(data).planner.budget.population == population
     else:
         with pytest.raises(ScenarioError) as info:
             parse_scenario(data)

@@ -35,7 +35,7 @@ from sim_ocean.model.grid import sample_current
 from sim_ocean.model.kinematics import ground_speed
 from sim_ocean.model.world import NO_TERRAIN, point_blocked
 
-__all__ = ["grid_search", "reference_plan", "grid8_plan", "stencil"]
+__all__ = ["grid_search", "reference_plan", "grid8_plan", "astar_plan", "stencil"]
 
 
 def stencil(radius: int) -> np.ndarray:
@@ -133,8 +133,13 @@ def _sift_down(heap: np.ndarray, pos: np.ndarray, key: np.ndarray, size: int, i:
 def _dijkstra(xs: np.ndarray, ys: np.ndarray, offsets: np.ndarray, start: np.ndarray,
               goal: np.ndarray, box: int, t0: float, pieces: int, speed: float, field: tuple,
               obstacles: tuple, terrain: tuple, use_terrain: bool, lower: np.ndarray,
-              upper: np.ndarray, clearance: float) -> tuple[np.ndarray, float, int]:
+              upper: np.ndarray, clearance: float,
+              inv_top_speed: float = 0.0) -> tuple[np.ndarray, float, int]:
     """Earliest arrival at the goal over the node grid xs x ys (node id = j * nx + i).
+
+    With ``inv_top_speed`` = 1 / (V + c_max) > 0 this is A*: nodes are ordered by g + h with
+    the admissible, consistent heuristic h = |goal - node| / (V + c_max) of (2-26); with 0 it
+    is Dijkstra. Both return the same earliest arrival.
 
     The start (virtual, id -1) links to the nodes within ``box`` cells of its nearest node;
     those around the goal's nearest node link to the goal (virtual, id nx * ny). Returns the
@@ -146,6 +151,7 @@ def _dijkstra(xs: np.ndarray, ys: np.ndarray, offsets: np.ndarray, start: np.nda
     n = nx * ny
     goal_id = n
     g = np.full(n + 1, np.inf)
+    f = np.full(n + 1, np.inf)  # heap key: g + h
     parent = np.full(n + 1, -2, dtype=np.int64)  # -2: unreached, -1: the start
     closed = np.zeros(n + 1, dtype=np.bool_)
     heap = np.empty(n + 1, dtype=np.int64)
@@ -170,11 +176,12 @@ def _dijkstra(xs: np.ndarray, ys: np.ndarray, offsets: np.ndarray, start: np.nda
             if dt < 0.0:
                 continue
             g[v] = t0 + dt
+            f[v] = g[v] + math.hypot(xs[i] - gx, ys[j] - gy) * inv_top_speed
             parent[v] = -1
             heap[size] = v
             pos[v] = size
             size += 1
-            _sift_up(heap, pos, g, size - 1)
+            _sift_up(heap, pos, f, size - 1)
     while size > 0:
         u = heap[0]
         size -= 1
@@ -182,7 +189,7 @@ def _dijkstra(xs: np.ndarray, ys: np.ndarray, offsets: np.ndarray, start: np.nda
         if size > 0:
             heap[0] = heap[size]
             pos[heap[0]] = 0
-            _sift_down(heap, pos, g, size, 0)
+            _sift_down(heap, pos, f, size, 0)
         closed[u] = True
         if u == goal_id:
             break
@@ -217,12 +224,13 @@ def _dijkstra(xs: np.ndarray, ys: np.ndarray, offsets: np.ndarray, start: np.nda
             tv = tu + dt
             if tv < g[v]:
                 g[v] = tv
+                f[v] = tv + math.hypot(bx - gx, by - gy) * inv_top_speed
                 parent[v] = u
                 if pos[v] < 0:
                     heap[size] = v
                     pos[v] = size
                     size += 1
-                _sift_up(heap, pos, g, pos[v])
+                _sift_up(heap, pos, f, pos[v])
     if not closed[goal_id]:
         return np.empty(0, dtype=np.int64), np.inf, evaluations
     count = 0
@@ -270,7 +278,7 @@ def _densify(points: np.ndarray, pieces: int) -> np.ndarray:
 
 
 def _search(problem: PathProblem, refinement: int, stencil_radius: int,
-            edge_samples: int) -> tuple[np.ndarray | None, float, int]:
+            edge_samples: int, heuristic: bool = False) -> tuple[np.ndarray | None, float, int]:
     """The densified path (None when there is none), its Dijkstra time and edges relaxed."""
     world = problem.world
     xs, ys = _node_axes(problem, refinement)
@@ -281,7 +289,8 @@ def _search(problem: PathProblem, refinement: int, stencil_radius: int,
         int(edge_samples), float(problem.speed), world.currents.kernel_args(),
         world.obstacles.kernel_args(), terrain, world.terrain is not None,
         np.ascontiguousarray(world.lower), np.ascontiguousarray(world.upper),
-        float(world.terrain_clearance))
+        float(world.terrain_clearance),
+        1.0 / (problem.speed + world.currents.max_speed()) if heuristic else 0.0)
     if route.size == 0:
         return None, float("inf"), int(evaluations)
     nodes = route[:-1]
@@ -292,8 +301,8 @@ def _search(problem: PathProblem, refinement: int, stencil_radius: int,
 
 
 def grid_search(problem: PathProblem, refinement: int = 4, stencil_radius: int = 3,
-                edge_samples: int = 4) -> PathPlan:
-    """Time-dependent Dijkstra on a regular grid (see the module docstring).
+                edge_samples: int = 4, heuristic: bool = False) -> PathPlan:
+    """Time-dependent Dijkstra (A* with ``heuristic``) on a regular grid (module docstring).
 
     Nodes are spaced at the current-field spacing / ``refinement``; neighbours are the offsets
     of :func:`stencil` (radius 1, 2, 3: 8, 16, 32 headings); each edge is timed in
@@ -312,7 +321,7 @@ def grid_search(problem: PathProblem, refinement: int = 4, stencil_radius: int =
     if why:
         return infeasible_plan(problem, why)
     path, _, evaluations = _search(problem, int(refinement), int(stencil_radius),
-                                   int(edge_samples))
+                                   int(edge_samples), heuristic)
     if path is None:
         return infeasible_plan(problem, "no path on the search grid: every route from the start "
                                "to the goal crosses obstacles, land, the operating-area edge or "
@@ -327,5 +336,14 @@ def reference_plan(problem: PathProblem) -> PathPlan:
 
 
 def grid8_plan(problem: PathProblem) -> PathPlan:
-    """The 8-connected baseline of thesis (2-25) on the current field's own grid."""
+    """The 8-connected baseline of thesis (2-25) on the current field's own grid (Dijkstra)."""
     return grid_search(problem, refinement=1, stencil_radius=1, edge_samples=4)
+
+
+def astar_plan(problem: PathProblem) -> PathPlan:
+    """A* of Algorithm 2.1: 8-connected on the field grid, time cost (2-25), heuristic (2-26).
+
+    The heuristic is admissible and consistent, so the path is the 8-connected optimum (the
+    same as :func:`grid8_plan`) found with fewer edge evaluations.
+    """
+    return grid_search(problem, refinement=1, stencil_radius=1, edge_samples=4, heuristic=True)

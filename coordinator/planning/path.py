@@ -16,7 +16,7 @@ from coordinator.planning.bspline import path_points, subdivision_band
 from coordinator.planning.cost import (Bound, PathCosts, energy, evaluate_points,
                                        evaluate_polygons, fitness, polyline_length)
 from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE, Decomposition, decompose
-from coordinator.planning.qpso import QPSOSettings, minimise
+from coordinator.planning.population import OptimiserSettings
 from sim_ocean.model.world import World
 
 
@@ -129,18 +129,19 @@ def finish_plan(problem: PathProblem, path: np.ndarray, control_points: np.ndarr
                     evaluations, decomposition)
 
 
-def plan_path(problem: PathProblem, settings: PathSettings, swarm: QPSOSettings,
+def plan_path(problem: PathProblem, settings: PathSettings, swarm: OptimiserSettings,
               rng: np.random.Generator,
               on_iteration: Callable[[int, float], None] | None = None) -> PathPlan:
-    """Plan with QPSO over B-spline control points in the chosen decomposition (ch. 2-3)."""
+    """Plan over B-spline control points in the chosen decomposition (ch. 2-3) with the
+    population optimiser ``swarm`` describes (QPSO, PSO, GA, ...)."""
     why = problem.endpoint_problem()
     if why:
         return infeasible_plan(problem, why)
     dec = decompose(settings.decomposition, problem.start, problem.goal, settings.control_points,
                     settings.per_shell, settings.opening_angle)
-    result = minimise(path_objective(problem, dec, settings), dec.flat_lower, dec.flat_upper,
-                      dec.initial(swarm.population, rng), swarm, rng, on_iteration)
+    result = swarm.minimise(path_objective(problem, dec, settings), dec.flat_lower,
+                            dec.flat_upper, dec.initial(swarm.population, rng), rng, on_iteration)
     polygon = dec.polygons(result.best[None])[0]
     path = path_points(polygon, settings.order, settings.samples)
     return finish_plan(problem, path, polygon[1:-1], result.history, result.iterations,
-                       swarm.population * (result.iterations + 1), dec)
+                       result.evaluations, dec)

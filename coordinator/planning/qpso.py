@@ -4,23 +4,21 @@ Pure operators (each a function of arrays and an explicit generator) and :func:`
 loop that strings them together, in the manner of pyswarms. The swarm minimises an objective
 that maps particles (P, D) to fitness (P,); bounds come from a space decomposition.
 
-The objective is called as ``objective(particles, bound)`` where ``bound`` (P,) holds each
-particle's personal-best fitness (None on the first call). A particle only matters when it
-beats its bound (2-44), so the objective may return any value >= bound (such as inf) for one
-that provably cannot: the path cost abandons such paths part-way. The swarm's trajectory is the
-same as with exact fitness everywhere.
+The objective (see :mod:`coordinator.planning.population`) is called with each particle's
+personal-best fitness as its bound: a particle only matters when it beats it (2-44), so the
+path cost may abandon hopeless paths part-way and the swarm's trajectory is the same as with
+exact fitness everywhere.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from coordinator.planning.convergence import STOP_WINDOW, converged
-
-Objective = Callable[[np.ndarray, "np.ndarray | None"], np.ndarray]
+from coordinator.planning.population import (Objective, OnIteration, PopulationResult,
+                                             check_budget)
 
 
 @dataclass(frozen=True)
@@ -36,23 +34,12 @@ class QPSOSettings:
     regenerate_tries: int = 3
 
     def __post_init__(self) -> None:
-        if self.population < 2:
-            raise ValueError(f"population must be >= 2, got {self.population}")
-        if self.iterations < 1:
-            raise ValueError(f"iterations must be >= 1, got {self.iterations}")
+        check_budget(self.population, self.iterations)
 
-
-@dataclass(frozen=True, eq=False)
-class SwarmResult:
-    """Best particle and fitness, the best fitness after each iteration, the final swarm."""
-
-    best: np.ndarray
-    best_fitness: float
-    history: np.ndarray
-    iterations: int
-    positions: np.ndarray
-    pbest: np.ndarray
-    pbest_fitness: np.ndarray
+    def minimise(self, objective: Objective, lower: np.ndarray, upper: np.ndarray,
+                 initial: np.ndarray, rng: np.random.Generator,
+                 on_iteration: OnIteration | None = None) -> PopulationResult:
+        return minimise(objective, lower, upper, initial, self, rng, on_iteration)
 
 
 def contraction_expansion(iteration: int, iterations: int, start: float, end: float) -> float:
@@ -117,7 +104,7 @@ def position_check(candidate: np.ndarray, positions: np.ndarray, pbest: np.ndarr
 
 def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial: np.ndarray,
              settings: QPSOSettings, rng: np.random.Generator,
-             on_iteration: Callable[[int, float], None] | None = None) -> SwarmResult:
+             on_iteration: OnIteration | None = None) -> PopulationResult:
     """Run QPSO (Algorithm 2.3) from ``initial`` particles (P, D) inside [lower, upper].
 
     The best fitness never increases from one iteration to the next. Stops after
@@ -146,5 +133,5 @@ def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial
         if settings.stop_tolerance is not None and converged(history, settings.stop_tolerance,
                                                              settings.stop_window):
             break
-    return SwarmResult(pbest[g].copy(), float(pbest_fitness[g]), np.array(history), done,
-                       positions, pbest, pbest_fitness)
+    return PopulationResult(pbest[g].copy(), float(pbest_fitness[g]), np.array(history), done,
+                            len(positions) * (done + 1), positions, pbest, pbest_fitness)

@@ -1,0 +1,98 @@
+"""Particle swarm optimisation, (2-41) and (2-42), on the same encoding and cost as QPSO.
+
+Inertia weight decreasing linearly 0.9 -> 0.4, c1 = c2 = 2 (Table 2.3), velocities clamped to
+``velocity_limit`` times the width of each coordinate's bounds (the thesis's [-v_min, v_max];
+the fraction is not given there: 0.2 here). A coordinate that leaves its bounds is held at the
+bound and its velocity zeroed: PSO keeps its own momentum, so the QPSO regeneration of (3-36)
+does not apply. Personal bests as in QPSO, so the objective may abandon hopeless particles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from coordinator.planning.convergence import STOP_WINDOW, converged
+from coordinator.planning.population import (Objective, OnIteration, PopulationResult,
+                                             check_budget)
+from coordinator.planning.qpso import update_bests
+
+
+@dataclass(frozen=True)
+class PSOSettings:
+    population: int = 1000
+    iterations: int = 100
+    inertia_start: float = 0.9
+    inertia_end: float = 0.4
+    c1: float = 2.0
+    c2: float = 2.0
+    velocity_limit: float = 0.2
+    stop_tolerance: float | None = None
+    stop_window: int = STOP_WINDOW
+
+    def __post_init__(self) -> None:
+        check_budget(self.population, self.iterations)
+        if not self.velocity_limit > 0:
+            raise ValueError(f"velocity_limit must be > 0, got {self.velocity_limit}")
+
+    def minimise(self, objective: Objective, lower: np.ndarray, upper: np.ndarray,
+                 initial: np.ndarray, rng: np.random.Generator,
+                 on_iteration: OnIteration | None = None) -> PopulationResult:
+        return minimise(objective, lower, upper, initial, self, rng, on_iteration)
+
+
+def inertia(iteration: int, iterations: int, start: float, end: float) -> float:
+    """omega at ``iteration`` (0-based), decreasing linearly from start to end."""
+    if iterations <= 1:
+        return end
+    return start + (end - start) * iteration / (iterations - 1)
+
+
+def velocity_update(velocity: np.ndarray, positions: np.ndarray, pbest: np.ndarray,
+                    gbest: np.ndarray, omega: float, c1: float, c2: float, limit: np.ndarray,
+                    rng: np.random.Generator) -> np.ndarray:
+    """(2-41): v = omega v + c1 r1 (pbest - x) + c2 r2 (gbest - x), clamped to +-limit."""
+    r1 = rng.random(positions.shape)
+    r2 = rng.random(positions.shape)
+    v = omega * velocity + c1 * r1 * (pbest - positions) + c2 * r2 * (gbest - positions)
+    return np.clip(v, -limit, limit)
+
+
+def position_update(positions: np.ndarray, velocity: np.ndarray, lower: np.ndarray,
+                    upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(2-42): x = x + v, held inside the bounds (velocity zeroed where a bound was hit)."""
+    moved = positions + velocity
+    clipped = np.clip(moved, lower, upper)
+    return clipped, np.where(clipped != moved, 0.0, velocity)
+
+
+def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial: np.ndarray,
+             settings: PSOSettings, rng: np.random.Generator,
+             on_iteration: OnIteration | None = None) -> PopulationResult:
+    """Run PSO from ``initial`` particles (P, D) inside [lower, upper]."""
+    limit = settings.velocity_limit * (np.asarray(upper) - np.asarray(lower))
+    positions = np.array(initial, dtype=float)
+    velocity = rng.uniform(-1.0, 1.0, positions.shape) * limit
+    fitness = np.asarray(objective(positions, None), dtype=float)
+    pbest = positions.copy()
+    pbest_fitness = fitness.copy()
+    g = int(np.argmin(pbest_fitness))
+    history = [float(pbest_fitness[g])]
+    done = 0
+    for it in range(settings.iterations):
+        omega = inertia(it, settings.iterations, settings.inertia_start, settings.inertia_end)
+        velocity = velocity_update(velocity, positions, pbest, pbest[g], omega, settings.c1,
+                                   settings.c2, limit, rng)
+        positions, velocity = position_update(positions, velocity, lower, upper)
+        fitness = np.asarray(objective(positions, pbest_fitness), dtype=float)
+        pbest, pbest_fitness, g = update_bests(pbest, pbest_fitness, positions, fitness)
+        history.append(float(pbest_fitness[g]))
+        done = it + 1
+        if on_iteration is not None:
+            on_iteration(done, history[-1])
+        if settings.stop_tolerance is not None and converged(history, settings.stop_tolerance,
+                                                             settings.stop_window):
+            break
+    return PopulationResult(pbest[g].copy(), float(pbest_fitness[g]), np.array(history), done,
+                            len(positions) * (done + 1), positions, pbest, pbest_fitness)
