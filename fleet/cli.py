@@ -103,6 +103,59 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _names(text: str, valid: tuple[str, ...], what: str, aliases: dict | None = None) -> list[str]:
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise FleetInputError(f"--{what} needs at least one name; valid: {', '.join(valid)}")
+    out = []
+    for n in names:
+        n = (aliases or {}).get(n, n)
+        if n not in valid:
+            raise FleetInputError(f"unknown {what[:-1]} {n!r}; valid: {', '.join(valid)}")
+        if n not in out:
+            out.append(n)
+    return out
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    import time as _time
+
+    from coordinator.planning.decomposition import KINDS
+    from coordinator.planning.planners import ALGORITHMS, PLANAR
+    from fleet.montecarlo import (cells_for, markdown_table, plot_summary, progress_bar,
+                                  run_montecarlo, summarise)
+    from fleet.scenario import DECOMPOSITION_ALIASES, load_scenario
+    if args.runs < 1:
+        raise FleetInputError(f"--runs must be >= 1, got {args.runs}")
+    if args.jobs is not None and args.jobs < 1:
+        raise FleetInputError(f"--jobs must be >= 1, got {args.jobs}")
+    algorithms = _names(args.algorithms, ALGORITHMS, "algorithms")
+    decompositions = _names(args.decompositions, KINDS, "decompositions", DECOMPOSITION_ALIASES)
+    scenario = load_scenario(args.scenario)
+    planar = [a for a in algorithms if a in PLANAR]
+    if scenario.dims == 3 and planar:
+        raise FleetInputError(f"{', '.join(planar)} plan 2D scenarios only; {args.scenario} is 3D")
+    cells = cells_for(algorithms, decompositions)
+    started = _time.perf_counter()
+    records = run_montecarlo(scenario, args.runs, cells, args.jobs, progress_bar())
+    summary = summarise(scenario, records, cells, args.runs, _time.perf_counter() - started)
+    table = markdown_table(summary)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n")
+        (out / "results.md").write_text(table)
+        plot_summary(records, cells, out / "fitness.png", out / "convergence.png")
+    if args.json:
+        json.dump(summary, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(table)
+        if args.out:
+            print(f"wrote {args.out}/results.json, results.md, fitness.png, convergence.png")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="fleet", description="Fleet rendezvous planning for marine vehicles "
                      "riding the ocean currents.")
@@ -123,6 +176,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="scenario TOML file")
     p.add_argument("--out", required=True, metavar="FILE.npz", help="output file")
     p.set_defaults(func=cmd_field)
+
+    p = sub.add_parser("montecarlo", help="compare planners over many runs",
+                       description="Monte Carlo comparison of planners (Tables 2.4, 3.2, 3.3): "
+                       "RUNS runs per (algorithm, decomposition) on the scenario, re-drawing what "
+                       "its [montecarlo] vary list says for every run, in parallel.")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--runs", type=int, required=True, help="runs per cell")
+    p.add_argument("--algorithms", default="qpso",
+                   help="comma-separated: qpso, pso, ga, pyswarms, cmaes, rrt, rrtstar, astar, "
+                   "grid8, reference (default qpso)")
+    p.add_argument("--decompositions", default="ssd",
+                   help="comma-separated: ssd, cc, fs (aliases asd, cs) for the population "
+                   "optimisers (default ssd)")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--out", metavar="DIR", help="write results.json, results.md and PNG plots")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_montecarlo)
 
     p = sub.add_parser("bench", help="run a benchmark",
                        description="Benchmarks of speed and quality. planner: the Table 3.2 2D "

@@ -217,6 +217,25 @@ class PlannerSpec:
     budget: Budget
 
 
+VARIATIONS = ("start-goal", "currents", "obstacles")
+
+
+@dataclass(frozen=True)
+class MonteCarloSpec:
+    """What ``fleet montecarlo`` re-draws for every run (the scenario classes of Table 3.3).
+
+    Regions are boxes [[lo...], [hi...]] in metres; obstacle counts and sigmas are ranges.
+    """
+
+    vary: tuple[str, ...] = ()
+    start_region: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    goal_region: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    obstacle_region: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    obstacles: tuple[int, int] = (3, 8)
+    obstacle_sigma: tuple[float, float] = (500.0, 2000.0)
+    stop_tolerance: float = 1e-6
+
+
 @dataclass(frozen=True)
 class Scenario:
     name: str
@@ -231,7 +250,7 @@ class Scenario:
     planner: PlannerSpec
     origin: GeodeticOrigin | None = None
     description: str = ""
-    extra: dict = field(default_factory=dict)
+    montecarlo: MonteCarloSpec = field(default_factory=MonteCarloSpec)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -271,13 +290,15 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
     vehicles = _parse_vehicles(top, dims)
     rendezvous = _parse_rendezvous(top.table("rendezvous", required=True), dims)
     planner = _parse_planner(top.table("planner"), dims)
+    mc_table = top.table("montecarlo")
+    montecarlo = _parse_montecarlo(mc_table, dims) if mc_table is not None else MonteCarloSpec()
     if dims == 3 and planner.algorithm in PLANAR:
         raise ScenarioError(source, "planner.algorithm", planner.algorithm,
                             "a population optimiser for a 3D scenario (the graph and sampling "
                             "planners search 2D grids and trees)")
     top.done()
     return Scenario(name, seed, dims, source, ocean, obstacles, terrain, vehicles, rendezvous,
-                    planner, origin, description)
+                    planner, origin, description, montecarlo)
 
 
 def _parse_ocean(t: _Table, dims: int, base: Path) -> OceanSpec:
@@ -409,6 +430,36 @@ def _parse_planner(t: _Table | None, dims: int) -> PlannerSpec:
     return PlannerSpec(algorithm,
                        PathSettings(control, samples, order, decomposition, per_shell, angle),
                        Budget(population, iterations, tol, (beta[0], beta[1]), rrt_iterations))
+
+
+def _parse_montecarlo(t: _Table, dims: int) -> MonteCarloSpec:
+    vary = t.raw("vary", [])
+    if not isinstance(vary, list) or any(v not in VARIATIONS for v in vary):
+        raise t.error("vary", vary, "a list drawn from " + ", ".join(repr(v) for v in VARIATIONS))
+
+    def box(name: str):
+        if not t.has(name):
+            return None
+        v = t.raw(name)
+        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(c, list) and len(c) == dims
+                                                             for c in v)):
+            raise t.error(name, v, f"[[lo x, lo y{', lo z' if dims == 3 else ''}], [hi ...]] in metres")
+        lo = _Table(t.source, t.key(name), {"lo": v[0], "hi": v[1]})
+        a, b = lo.vector("lo", dims), lo.vector("hi", dims)
+        if any(x > y for x, y in zip(a, b)):
+            raise t.error(name, v, "lo <= hi on every axis")
+        return a, b
+
+    start_region = box("start_region")
+    goal_region = box("goal_region")
+    obstacle_region = box("obstacle_region")
+    count = t.int_vector("obstacles", 2, [3, 8], lo=0)
+    if count[0] > count[1]:
+        raise t.error("obstacles", list(count), "[min, max] with min <= max")
+    sigma = t.interval("obstacle_sigma", [500.0, 2000.0], lo=0.0, lo_open=True)
+    tol = t.number("stop_tolerance", 1e-6, lo=0.0, lo_open=True)
+    t.done()
+    return MonteCarloSpec(tuple(vary), start_region, goal_region, obstacle_region, count, sigma, tol)
 
 
 def build_currents(scenario: Scenario) -> CurrentGrid:
