@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test demo bench lint clean
+.PHONY: install test demo bench reproduce lint clean
 
 install: $(STAMP)
 
@@ -26,6 +26,9 @@ demo: install
 
 bench: install
 	$(BIN)/fleet bench planner --reference
+
+reproduce: install
+	$(BIN)/fleet reproduce --out docs/reproduction.md
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis

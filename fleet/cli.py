@@ -156,6 +156,28 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from fleet.reproduction import Budget, reproduce
+    for name in ("runs", "population", "iterations", "samples", "jobs"):
+        v = getattr(args, name)
+        if v is not None and v < 1:
+            raise FleetInputError(f"--{name} must be >= 1, got {v}")
+
+    def say(msg: str) -> None:
+        print(f"reproduce: {msg}", file=sys.stderr, flush=True)
+    r = args.runs
+    budget = Budget(**({} if r is None else dict(runs_2_4=r, runs_3_2=r, runs_3_3_2d=r,
+                                                   runs_3_3_3d=r)),
+                    population=args.population, iterations=args.iterations,
+                    samples=args.samples, jobs=args.jobs, classes=args.classes)
+    text = reproduce(budget, say)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="fleet", description="Fleet rendezvous planning for marine vehicles "
                      "riding the ocean currents.")
@@ -193,6 +215,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="write results.json, results.md and PNG plots")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_montecarlo)
+
+    p = sub.add_parser("reproduce", help="re-run the thesis comparisons, write the report",
+                       description="Re-run the comparisons of Tables 2.4, 3.2 and 3.3 on the "
+                       "scenarios in scenarios/thesis and write a markdown report with the "
+                       "thesis's numbers beside ours and a verdict per claim.")
+    p.add_argument("--out", default="docs/reproduction.md", help="report file (default %(default)s)")
+    p.add_argument("--runs", type=int, help="runs per cell for every table (default: 20/20/10/4)")
+    p.add_argument("--population", type=int, help="override every scenario's population")
+    p.add_argument("--iterations", type=int, help="override every scenario's iterations")
+    p.add_argument("--samples", type=int, help="override every scenario's B-spline samples")
+    p.add_argument("--classes", type=int, default=10, choices=range(1, 11), metavar="1-10",
+                   help="how many of the ten Table 3.3 classes to run (default 10)")
+    p.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("bench", help="run a benchmark",
                        description="Benchmarks of speed and quality. planner: the Table 3.2 2D "

@@ -10,8 +10,8 @@ numba thread each) and report:
 * iterations until the stopping rule (3-41) fires (or the budget),
 * CPU seconds per run,
 * wins and losses per run among the cells (Table 3.3): the lowest fitness wins, the highest
-  loses; an infeasible run is worse than any feasible one, and a run index where every cell is
-  infeasible counts for nobody.
+  loses (ties count for every tied cell); an infeasible run is worse than any feasible one, and
+  a run index where every cell is infeasible (or all are equal) counts for nobody.
 """
 
 from __future__ import annotations
@@ -199,8 +199,11 @@ def wins_losses(records: list[RunRecord], cells: list[Cell]) -> tuple[dict, dict
         worst = max(key)
         if best == worst:
             continue
-        wins[group[key.index(best)].cell.label] += 1
-        losses[group[key.index(worst)].cell.label] += 1
+        for r, k in zip(group, key):
+            if k == best:
+                wins[r.cell.label] += 1
+            if k == worst:
+                losses[r.cell.label] += 1
     return wins, losses
 
 

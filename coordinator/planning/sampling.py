@@ -112,6 +112,16 @@ class RRTSettings:
 # --------------------------------------------------------------------------- compiled tree
 
 @numba.njit(cache=True)
+def _edge(ax: float, ay: float, bx: float, by: float, t: float, pieces: int, speed: float,
+          field: tuple, obstacles: tuple, terrain: tuple, use_terrain: bool, lower: np.ndarray,
+          upper: np.ndarray, clearance: float) -> float:
+    """:func:`coordinator.planning.graph._edge_time`, compiled once (not inlined at each of
+    the tree's call sites, which would multiply the compile time)."""
+    return _edge_time(ax, ay, bx, by, t, pieces, speed, field, obstacles, terrain, use_terrain,
+                      lower, upper, clearance)
+
+
+@numba.njit(cache=True)
 def _unlink(first_child: np.ndarray, next_sibling: np.ndarray, parent: int, child: int) -> None:
     """Remove ``child`` from ``parent``'s list of children."""
     k = first_child[parent]
@@ -213,8 +223,8 @@ def _grow(start: np.ndarray, goal: np.ndarray, t0: float, draws: np.ndarray, goa
             continue
         # The parent: p_near, or (RRT*) the neighbour that reaches p_new earliest.
         evaluations += 1
-        dt = _edge_time(xs[near], ys[near], qx, qy, t[near], substeps, speed, field, obstacles,
-                        terrain, use_terrain, lower, upper, clearance)
+        dt = _edge(xs[near], ys[near], qx, qy, t[near], substeps, speed, field, obstacles,
+                   terrain, use_terrain, lower, upper, clearance)
         best_parent = near if dt >= 0.0 else -1
         best_t = t[near] + dt if dt >= 0.0 else np.inf
         count = 0
@@ -230,8 +240,8 @@ def _grow(start: np.ndarray, goal: np.ndarray, t0: float, draws: np.ndarray, goa
                 if i == near:
                     continue
                 evaluations += 1
-                dt = _edge_time(xs[i], ys[i], qx, qy, t[i], substeps, speed, field, obstacles,
-                                terrain, use_terrain, lower, upper, clearance)
+                dt = _edge(xs[i], ys[i], qx, qy, t[i], substeps, speed, field, obstacles,
+                           terrain, use_terrain, lower, upper, clearance)
                 if dt >= 0.0 and t[i] + dt < best_t:
                     best_t = t[i] + dt
                     best_parent = i
@@ -251,8 +261,8 @@ def _grow(start: np.ndarray, goal: np.ndarray, t0: float, draws: np.ndarray, goa
                 if q == best_parent or q == 0:
                     continue
                 evaluations += 1
-                dt = _edge_time(qx, qy, xs[q], ys[q], best_t, substeps, speed, field, obstacles,
-                                terrain, use_terrain, lower, upper, clearance)
+                dt = _edge(qx, qy, xs[q], ys[q], best_t, substeps, speed, field, obstacles,
+                           terrain, use_terrain, lower, upper, clearance)
                 if dt < 0.0 or not best_t + dt < t[q]:
                     continue
                 # Propagate to the subtree of q; apply only if it stays feasible and no later.
@@ -269,9 +279,9 @@ def _grow(start: np.ndarray, goal: np.ndarray, t0: float, draws: np.ndarray, goa
                     ch = first_child[u]
                     while ch >= 0:
                         evaluations += 1
-                        de = _edge_time(xs[u], ys[u], xs[ch], ys[ch], new_t[u], substeps, speed,
-                                        field, obstacles, terrain, use_terrain, lower, upper,
-                                        clearance)
+                        de = _edge(xs[u], ys[u], xs[ch], ys[ch], new_t[u], substeps, speed,
+                                   field, obstacles, terrain, use_terrain, lower, upper,
+                                   clearance)
                         if de < 0.0 or new_t[u] + de > t[ch]:
                             good = False
                             break
@@ -308,8 +318,8 @@ def _grow(start: np.ndarray, goal: np.ndarray, t0: float, draws: np.ndarray, goa
         if not near_goal[i]:
             continue
         evaluations += 1
-        dt = _edge_time(xs[i], ys[i], gx, gy, t[i], substeps, speed, field, obstacles, terrain,
-                        use_terrain, lower, upper, clearance)
+        dt = _edge(xs[i], ys[i], gx, gy, t[i], substeps, speed, field, obstacles, terrain,
+                   use_terrain, lower, upper, clearance)
         if dt >= 0.0 and t[i] + dt < best_goal:
             best_goal = t[i] + dt
             best_node = i
