@@ -133,18 +133,8 @@ def reproduce(budget: Budget, progress: Callable[[str], None] | None = None,
              "that they show the opposite ordering at that level, *not shown* that the "
              "difference is not significant at these run counts.", ""]
     decomps = ["fs", "cc", "ssd"]
-    outside_algos = []
-    if outside:
-        try:
-            import cmaes  # noqa: F401
-            outside_algos.append("cmaes")
-        except ImportError:
-            pass
-        try:
-            import pyswarms  # noqa: F401
-            outside_algos.append("pyswarms")
-        except ImportError:
-            pass
+    from coordinator.planning.external import baseline_available
+    outside_algos = [a for a in ("pyswarms", "cmaes") if outside and baseline_available(a)]
 
     # ---- Table 2.4
     parts += ["## Table 2.4: QPSO against PSO, GA, A*, RRT and RRT* (2.5)", "",

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from coordinator.planning.external import baseline_available
 from coordinator.planning.ga import GASettings, heuristic_crossover, roulette, uniform_mutation
 from coordinator.planning.graph import astar_plan, grid8_plan
 from coordinator.planning.path import PathProblem, PathSettings, plan_path
@@ -81,8 +82,8 @@ def test_every_named_planner_plans_a_calm_crossing():
     best = problem.length / 2.0
     budget = Budget(population=40, iterations=20, rrt_iterations=300)
     for name in ALGORITHMS:
-        if name in ("pyswarms", "cmaes"):
-            pytest.importorskip(name)
+        if name in ("pyswarms", "cmaes") and not baseline_available(name):
+            pytest.skip(f"{name} is not installed (the baselines extra)")
         p = plan(name, problem, PathSettings(4, 200), budget, np.random.default_rng(0))
         assert p.feasible, name
         # Plain RRT is the roughest (thesis Table 2.4: ~47 % above QPSO).

@@ -22,7 +22,7 @@ from coordinator.planning.path import PathProblem, PathSettings, plan_path
 from sim_ocean.model.grid import uniform_grid
 from sim_ocean.model.world import World
 
-HAS_PYSWARMS = importlib.util.find_spec("pyswarms") is not None
+HAS_PYSWARMS = external.baseline_available("pyswarms")
 LOWER = np.full(5, -2.0)
 UPPER = np.full(5, 2.0)
 
@@ -228,6 +228,11 @@ for s in (PySwarmsSettings(4, 2), CMAESSettings(4, 2)):
                          timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["ok", "ok"]
+
+
+def test_availability_without_import():
+    assert external.baseline_available("cmaes") == (importlib.util.find_spec("cmaes") is not None)
+    assert not external.baseline_available("no_such_package_here")
 
 
 def test_settings_are_checked():

@@ -48,6 +48,14 @@ NON_FINITE_STAND_IN = 1e300
 INSTALL_HINT = "pip install 'fleet-rendezvous[baselines]'"
 
 
+def baseline_available(package: str) -> bool:
+    """Whether ``package`` ("pyswarms" or "cmaes") is installed, without importing it
+    (importing pyswarms reconfigures logging and writes ``report.log``; see
+    :func:`_pyswarms_logging_contained`)."""
+    from importlib.util import find_spec
+    return find_spec(package) is not None
+
+
 # --- shared machinery -------------------------------------------------------------------------
 
 class _Box:
