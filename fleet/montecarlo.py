@@ -20,8 +20,9 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 import multiprocessing
 
@@ -147,33 +148,42 @@ def cells_for(algorithms: list[str], decompositions: list[str]) -> list[Cell]:
     return out
 
 
-def run_montecarlo(scenario: Scenario, runs: int, cells: list[Cell], jobs: int | None = None,
-                   progress: Callable[[int, int], None] | None = None) -> list[RunRecord]:
-    """All runs of all cells, in parallel over ``jobs`` worker processes."""
-    tasks = [(scenario, cell, r) for r in range(runs) for cell in cells]
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks)))
-    records: list[RunRecord] = []
+@contextmanager
+def worker_pool(jobs: int | None = None) -> Iterator[ProcessPoolExecutor | None]:
+    """A pool of ``jobs`` worker processes (all cores by default), each with one numba
+    thread; None when one job is asked for (runs then stay in this process)."""
+    jobs = max(1, jobs or os.cpu_count() or 1)
     if jobs == 1:
-        for k, t in enumerate(tasks):
-            records.append(_task(t))
-            if progress:
-                progress(k + 1, len(tasks))
-        return records
+        yield None
+        return
     saved = os.environ.get("NUMBA_NUM_THREADS")
     os.environ["NUMBA_NUM_THREADS"] = "1"
     try:
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=jobs, mp_context=context,
                                  initializer=_init_worker) as pool:
-            for k, rec in enumerate(pool.map(_task, tasks, chunksize=1)):
-                records.append(rec)
-                if progress:
-                    progress(k + 1, len(tasks))
+            yield pool
     finally:
         if saved is None:
             os.environ.pop("NUMBA_NUM_THREADS", None)
         else:
             os.environ["NUMBA_NUM_THREADS"] = saved
+
+
+def run_montecarlo(scenario: Scenario, runs: int, cells: list[Cell], jobs: int | None = None,
+                   progress: Callable[[int, int], None] | None = None,
+                   pool: ProcessPoolExecutor | None = None) -> list[RunRecord]:
+    """All runs of all cells, in parallel over ``jobs`` worker processes (or ``pool``)."""
+    tasks = [(scenario, cell, r) for r in range(runs) for cell in cells]
+    if pool is None and (jobs or os.cpu_count() or 1) > 1 and len(tasks) > 1:
+        with worker_pool(min(jobs or os.cpu_count() or 1, len(tasks))) as own:
+            return run_montecarlo(scenario, runs, cells, jobs, progress, own)
+    results = pool.map(_task, tasks, chunksize=1) if pool is not None else map(_task, tasks)
+    records: list[RunRecord] = []
+    for k, rec in enumerate(results):
+        records.append(rec)
+        if progress:
+            progress(k + 1, len(tasks))
     return records
 
 
