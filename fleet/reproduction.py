@@ -257,8 +257,9 @@ def _reproduce(budget: Budget, progress: Callable[[str], None] | None, outside: 
                      f"CC/CS {thesis_total['cc'][0]}/{thesis_total['cc'][1]}, SSD "
                      f"{thesis_total['ssd'][0]}/{thesis_total['ssd'][1]}).")
         parts.append(f"- SSD wins most often: {_verdict(most_wins == 'ssd')} (most wins: "
-                     f"{most_wins.upper()}); SSD loses least often: "
-                     f"{_verdict(fewest_losses == 'ssd')} (fewest losses: {fewest_losses.upper()}).")
+                     f"{most_wins.upper()})")
+        parts.append(f"- SSD loses least often: {_verdict(fewest_losses == 'ssd')} (fewest "
+                     f"losses: {fewest_losses.upper()})")
         parts.append("")
     claims = [line for line in parts if line.startswith("- ") and "**" in line]
     summary = ["## Verdicts at a glance", ""]
