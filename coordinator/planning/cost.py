@@ -374,10 +374,14 @@ def evaluate_points(points: np.ndarray, speed: float, world: World, t0: float = 
     return evaluate_paths(np.asarray(points, dtype=float)[None], speed, world, t0)
 
 
-def fitness(costs: PathCosts, length: float, speed: float) -> np.ndarray:
-    """The fitness to minimise: T, plus the infeasibility penalty of the module docstring."""
-    scale = PENALTY * length / speed
-    penalty = np.where(costs.violation > 0.0, scale * (1.0 + costs.violation / max(length, 1.0)), 0.0)
+def fitness(costs: PathCosts, length: float | np.ndarray, speed: float | np.ndarray) -> np.ndarray:
+    """The fitness to minimise: T, plus the infeasibility penalty of the module docstring.
+
+    ``length`` (the straight start-goal distance l) and ``speed`` may be per path.
+    """
+    scale = PENALTY * np.asarray(length) / np.asarray(speed)
+    penalty = np.where(costs.violation > 0.0,
+                       scale * (1.0 + costs.violation / np.maximum(length, 1.0)), 0.0)
     f = costs.time + penalty
     return f if costs.abandoned is None else np.where(costs.abandoned, np.inf, f)
 

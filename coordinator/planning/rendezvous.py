@@ -1,0 +1,377 @@
+"""Rendezvous planning for a fleet: DSSD-QPSO with the rendezvous point and the speeds as
+decision variables (thesis chapter 5).
+
+A particle (Figure 5.3) holds, for every vehicle, m control points in that vehicle's own shells
+(the distributed shell space decomposition of 5.5), then the rendezvous point's coordinates
+(when the scheme optimises it), then the speed module: one operational-speed fraction per
+vehicle (5.4.2). The shells are stored *relative* to the particle's own rendezvous point: a
+control point is (s / l, theta - theta_G[, phi - phi_G]) with l the distance from the vehicle's
+start to the particle's point and theta_G, phi_G its heading; so each particle's shells follow
+its point, and the bounds stay fixed boxes for the optimiser.
+
+Rendezvous point schemes (5.4.1): ``fixed`` (given), ``centroid`` (5-5), ``mass-centre``
+(5-6), ``optimized-full-scale`` (5-7: anywhere in the box spanned by the starts) and
+``optimized-mass-centre`` (5-8: within radius R of the mass centre). With an ASV in the fleet
+the point is at the surface (z = 0), and an ASV's control points stay at z = 0.
+
+Cost (5-2)..(5-4): F = M + p S + the infeasibility penalties of
+:mod:`coordinator.planning.cost`, with M the sum of travel times and S the sum of waits for
+the last arrival; energy (5-9), (5-10) and waiting energy (5-11) are reported.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from coordinator.planning.bspline import path_points, subdivision_band
+from coordinator.planning.cost import energy, evaluate_points, evaluate_polygons, fitness
+from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE, decompose
+from coordinator.planning.path import PathPlan, PathSettings, finish_plan, infeasible_plan
+from coordinator.planning.path import PathProblem
+from coordinator.planning.population import OnIteration, OptimiserSettings
+from sim_ocean.model.world import World
+
+SCHEMES = ("fixed", "centroid", "mass-centre", "optimized-full-scale", "optimized-mass-centre")
+DEFAULT_SPEED_WINDOW = (0.9, 1.0)
+
+
+@dataclass(frozen=True, eq=False)
+class FleetVehicle:
+    """One vehicle: full water speed (m/s), the window of speed fractions it may choose
+    (5.4.2) and the drag constant K of (5-9). An ASV stays at the surface."""
+
+    id: str
+    start: np.ndarray
+    speed: float
+    kind: str = "auv"
+    speed_window: tuple[float, float] = DEFAULT_SPEED_WINDOW
+    drag_constant: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", np.asarray(self.start, dtype=float))
+        lo, hi = self.speed_window
+        if not self.speed > 0:
+            raise ValueError(f"vehicle {self.id}: speed must be > 0, got {self.speed}")
+        if not 0.0 < lo <= hi:
+            raise ValueError(f"vehicle {self.id}: speed window {self.speed_window} needs 0 < min <= max")
+
+
+@dataclass(frozen=True, eq=False)
+class RendezvousProblem:
+    """Bring ``vehicles`` together through ``world``: where (``scheme``) and how fast."""
+
+    world: World
+    vehicles: tuple[FleetVehicle, ...]
+    scheme: str = "optimized-mass-centre"
+    point: np.ndarray | None = None
+    search_radius: float | None = None
+    waiting_weight: float = 1.0
+    optimise_speed: bool = True
+    t0: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"unknown rendezvous scheme {self.scheme!r}; valid: {', '.join(SCHEMES)}")
+        if not self.vehicles:
+            raise ValueError("a rendezvous needs at least one vehicle")
+        if self.scheme == "fixed" and self.point is None:
+            raise ValueError("the fixed scheme needs a rendezvous point")
+
+    @property
+    def dims(self) -> int:
+        return self.world.dims
+
+    @property
+    def surface(self) -> bool:
+        """True when the point must be at the surface (an ASV takes part, or the world is 2D)."""
+        return self.dims == 2 or any(v.kind == "asv" for v in self.vehicles)
+
+    def starts(self) -> np.ndarray:
+        return np.stack([v.start for v in self.vehicles])
+
+    def speeds(self) -> np.ndarray:
+        return np.array([v.speed for v in self.vehicles])
+
+
+def centroid(starts: np.ndarray) -> np.ndarray:
+    """(5-5): the mean of the start positions."""
+    return np.asarray(starts, dtype=float).mean(axis=0)
+
+
+def mass_centre(starts: np.ndarray, speeds: np.ndarray) -> np.ndarray:
+    """(5-6): the start positions weighted by the vehicles' speeds."""
+    w = np.asarray(speeds, dtype=float)
+    return (np.asarray(starts, dtype=float) * w[:, None]).sum(axis=0) / w.sum()
+
+
+def base_point(problem: RendezvousProblem) -> np.ndarray:
+    """The deterministic point of the scheme (the centre of the search for the optimised ones)."""
+    if problem.scheme == "fixed":
+        g = np.asarray(problem.point, dtype=float)
+    elif problem.scheme == "centroid" or problem.scheme == "optimized-full-scale":
+        g = centroid(problem.starts())
+    else:
+        g = mass_centre(problem.starts(), problem.speeds())
+    if problem.surface and problem.dims == 3:
+        g = g.copy()
+        g[2] = 0.0
+    return g
+
+
+def default_search_radius(problem: RendezvousProblem) -> float:
+    """R of (5-8) when none is given: half the mean distance from the starts to the mass centre."""
+    g = mass_centre(problem.starts(), problem.speeds())
+    return 0.5 * float(np.mean(np.linalg.norm(problem.starts() - g, axis=1)))
+
+
+@dataclass(frozen=True, eq=False)
+class DSSDEncoding:
+    """The particle layout of Figure 5.3 and its bounds (see the module docstring)."""
+
+    problem: RendezvousProblem
+    settings: PathSettings
+    shell_lower: np.ndarray   # (m, k) normalised shell bounds, shared by every vehicle
+    shell_upper: np.ndarray
+    point_lower: np.ndarray   # bounds of the rendezvous-point variables (empty when fixed)
+    point_upper: np.ndarray
+    speed_lower: np.ndarray   # (n,) speed fractions
+    speed_upper: np.ndarray
+    centre: np.ndarray        # the scheme's deterministic point
+    radius: float
+
+    @property
+    def n_vehicles(self) -> int:
+        return len(self.problem.vehicles)
+
+    @property
+    def k(self) -> int:
+        return self.shell_lower.shape[1]
+
+    @property
+    def lower(self) -> np.ndarray:
+        return np.concatenate([np.tile(self.shell_lower.reshape(-1), self.n_vehicles),
+                               self.point_lower, self.speed_lower])
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.concatenate([np.tile(self.shell_upper.reshape(-1), self.n_vehicles),
+                               self.point_upper, self.speed_upper])
+
+    def initial(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        lo, hi = self.lower, self.upper
+        return lo + rng.random((count, lo.size)) * (hi - lo)
+
+    def points(self, particles: np.ndarray) -> np.ndarray:
+        """The rendezvous point (P, d) of every particle."""
+        n_ctrl = self.n_vehicles * self.shell_lower.size
+        q = particles[:, n_ctrl:n_ctrl + self.point_lower.size]
+        p = len(particles)
+        scheme = self.problem.scheme
+        if scheme in ("fixed", "centroid", "mass-centre"):
+            return np.broadcast_to(self.centre, (p, self.centre.size)).copy()
+        if scheme == "optimized-full-scale":
+            out = np.broadcast_to(self.centre, (p, self.centre.size)).copy()
+            out[:, :q.shape[1]] = q
+            return out
+        # optimized-mass-centre (5-8): G = G_m + R A with R = rho, angles theta (and phi).
+        rho, theta = q[:, 0], q[:, 1]
+        out = np.broadcast_to(self.centre, (p, self.centre.size)).copy()
+        if q.shape[1] == 3:
+            phi = q[:, 2]
+            out += np.stack([rho * np.cos(theta) * np.sin(phi), rho * np.sin(theta) * np.sin(phi),
+                             rho * np.cos(phi)], axis=1)
+        else:
+            out[:, 0] += rho * np.cos(theta)
+            out[:, 1] += rho * np.sin(theta)
+        return out
+
+    def speed_fractions(self, particles: np.ndarray) -> np.ndarray:
+        return particles[:, particles.shape[1] - self.n_vehicles:]
+
+    def polygons(self, particles: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Control polygons (P, n, m + 2, d): each vehicle's start, control points, the goal."""
+        p = len(particles)
+        m, k = self.shell_lower.shape
+        d = self.problem.dims
+        ctrl = particles[:, :self.n_vehicles * m * k].reshape(p, self.n_vehicles, m, k)
+        out = np.empty((p, self.n_vehicles, m + 2, d))
+        for i, vehicle in enumerate(self.problem.vehicles):
+            delta = goals - vehicle.start
+            dist = np.linalg.norm(delta, axis=1)
+            heading = np.arctan2(delta[:, 1], delta[:, 0])
+            s = ctrl[:, i, :, 0] * dist[:, None]
+            theta = heading[:, None] + ctrl[:, i, :, 1]
+            if d == 2:
+                offset = np.stack([s * np.cos(theta), s * np.sin(theta)], axis=2)
+            else:
+                polar = np.arccos(np.clip(np.divide(delta[:, 2], dist, out=np.zeros_like(dist),
+                                                    where=dist > 0), -1.0, 1.0))
+                phi = np.clip(polar[:, None] + ctrl[:, i, :, 2], 0.0, np.pi)
+                if vehicle.kind == "asv":
+                    phi = np.full_like(phi, np.pi / 2)
+                offset = np.stack([s * np.sin(phi) * np.cos(theta), s * np.sin(phi) * np.sin(theta),
+                                   s * np.cos(phi)], axis=2)
+            out[:, i, 0] = vehicle.start
+            out[:, i, 1:-1] = vehicle.start + offset
+            out[:, i, -1] = goals
+        return out
+
+
+def encode(problem: RendezvousProblem, settings: PathSettings) -> DSSDEncoding:
+    """The DSSD particle layout for ``problem`` (see the module docstring)."""
+    d = problem.dims
+    unit = np.zeros(d)
+    unit[0] = 1.0
+    shells = decompose(settings.decomposition, np.zeros(d), unit, settings.control_points,
+                       settings.per_shell, settings.opening_angle)
+    lower = shells.lower.copy()
+    upper = shells.upper.copy()
+    if d == 3:   # polar angles as offsets from the heading's own polar angle (pi/2 for +x)
+        lower[:, 2] -= np.pi / 2
+        upper[:, 2] -= np.pi / 2
+    centre = base_point(problem)
+    radius = 0.0
+    scheme = problem.scheme
+    starts = problem.starts()
+    if scheme == "optimized-full-scale":
+        p_lo, p_hi = starts.min(axis=0), starts.max(axis=0)            # (5-7)
+        if problem.surface and d == 3:
+            p_lo, p_hi = p_lo[:2], p_hi[:2]
+    elif scheme == "optimized-mass-centre":
+        radius = problem.search_radius if problem.search_radius is not None else \
+            default_search_radius(problem)
+        if d == 3 and not problem.surface:
+            p_lo, p_hi = np.array([0.0, 0.0, 0.0]), np.array([radius, 2 * np.pi, np.pi])
+        else:
+            p_lo, p_hi = np.array([0.0, 0.0]), np.array([radius, 2 * np.pi])
+    else:
+        p_lo, p_hi = np.zeros(0), np.zeros(0)
+    n = len(problem.vehicles)
+    if problem.optimise_speed:
+        s_lo = np.array([v.speed_window[0] for v in problem.vehicles])
+        s_hi = np.array([v.speed_window[1] for v in problem.vehicles])
+    else:
+        s_lo = s_hi = np.ones(n)
+    return DSSDEncoding(problem, settings, lower, upper, np.asarray(p_lo, float),
+                        np.asarray(p_hi, float), s_lo, s_hi, centre, radius)
+
+
+@dataclass(frozen=True, eq=False)
+class FleetCost:
+    """Per particle and vehicle: travel times, violations, speeds; per particle: F."""
+
+    time: np.ndarray        # (P, n)
+    violation: np.ndarray   # (P, n)
+    speed: np.ndarray       # (P, n) m/s
+    fitness: np.ndarray     # (P,)
+
+
+def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
+    """Decode, subdivide and score every vehicle's path: F = M + p S + penalties (5-2)."""
+    problem = encoding.problem
+    settings = encoding.settings
+    goals = encoding.points(particles)
+    polygons = encoding.polygons(particles, goals)
+    p, n = polygons.shape[:2]
+    speeds = encoding.speed_fractions(particles) * problem.speeds()[None, :]
+    band = subdivision_band(settings.control_points + 2, settings.order, settings.samples)
+    costs = evaluate_polygons(polygons.reshape(p * n, *polygons.shape[2:]), band,
+                              speeds.reshape(-1), problem.world, problem.t0)
+    time = costs.time.reshape(p, n)
+    violation = costs.violation.reshape(p, n)
+    length = np.linalg.norm(goals[:, None, :] - problem.starts()[None], axis=2)
+    full = np.broadcast_to(problem.speeds()[None, :], (p, n))
+    per_vehicle = fitness(costs, length.reshape(-1), full.reshape(-1)).reshape(p, n)
+    waits = time.max(axis=1, keepdims=True) - time
+    total = per_vehicle.sum(axis=1) + problem.waiting_weight * waits.sum(axis=1)   # (5-2)..(5-4)
+    return FleetCost(time, violation, speeds, total)
+
+
+@dataclass(frozen=True, eq=False)
+class RendezvousPlan:
+    """The fleet's plan: the point, each vehicle's path and speed, and the figures of ch. 5."""
+
+    point: np.ndarray
+    plans: dict[str, PathPlan]
+    fitness: float
+    history: np.ndarray
+    iterations: int
+    evaluations: int
+    scheme: str
+    search_radius: float
+    waiting_weight: float
+
+    @property
+    def feasible(self) -> bool:
+        return all(p.feasible for p in self.plans.values())
+
+    @property
+    def M(self) -> float:
+        """(5-3): the sum of travel times."""
+        return float(sum(p.travel_time for p in self.plans.values()))
+
+    def waits(self) -> dict[str, float]:
+        last = max(p.travel_time for p in self.plans.values())
+        return {k: last - p.travel_time for k, p in self.plans.items()}
+
+    @property
+    def S(self) -> float:
+        """(5-4): the sum of waits for the last arrival."""
+        return float(sum(self.waits().values()))
+
+    @property
+    def E(self) -> float:
+        """(5-10): the fleet's propulsion energy."""
+        return float(sum(p.energy for p in self.plans.values()))
+
+    def waiting_energy(self, drag: dict[str, float]) -> float:
+        """(5-11): e = sum V^3 K dT."""
+        return float(sum(p.speed ** 3 * drag.get(k, 1.0) * self.waits()[k]
+                         for k, p in self.plans.items()))
+
+
+def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
+                    optimiser: OptimiserSettings, rng: np.random.Generator,
+                    on_iteration: OnIteration | None = None) -> RendezvousPlan:
+    """Plan the fleet's rendezvous with DSSD and the given population optimiser (ch. 5)."""
+    for v in problem.vehicles:
+        why = problem.world.point_problem(v.start, problem.t0)
+        if why:
+            return _infeasible(problem, f"{v.id} start: {why}")
+    enc = encode(problem, settings)
+
+    def objective(particles: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
+        return fleet_cost(enc, particles).fitness
+
+    result = optimiser.minimise(objective, enc.lower, enc.upper,
+                                enc.initial(optimiser.population, rng), rng, on_iteration)
+    best = result.best[None]
+    goal = enc.points(best)[0]
+    why = problem.world.point_problem(goal, problem.t0)
+    polygons = enc.polygons(best, enc.points(best))[0]
+    speeds = enc.speed_fractions(best)[0] * problem.speeds()
+    plans = {}
+    for i, v in enumerate(problem.vehicles):
+        sub = PathProblem(problem.world, v.start, goal, float(speeds[i]), problem.t0,
+                          v.drag_constant)
+        if why:
+            plans[v.id] = infeasible_plan(sub, f"rendezvous point: {why}")
+            continue
+        path = path_points(polygons[i], settings.order, settings.samples)
+        plans[v.id] = finish_plan(sub, path, polygons[i, 1:-1], result.history,
+                                  result.iterations, result.evaluations)
+    return RendezvousPlan(goal, plans, float(result.best_fitness), result.history,
+                          result.iterations, result.evaluations, problem.scheme, enc.radius,
+                          problem.waiting_weight)
+
+
+def _infeasible(problem: RendezvousProblem, reason: str) -> RendezvousPlan:
+    goal = base_point(problem)
+    plans = {v.id: infeasible_plan(PathProblem(problem.world, v.start, goal, v.speed,
+                                               problem.t0, v.drag_constant), reason)
+             for v in problem.vehicles}
+    return RendezvousPlan(goal, plans, float("inf"), np.zeros(0), 0, 0, problem.scheme, 0.0,
+                          problem.waiting_weight)
