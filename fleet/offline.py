@@ -1,9 +1,11 @@
 """``fleet plan``: plan every vehicle's path in one process, no Zenoh, and report it.
 
-With ``[rendezvous] scheme = "fixed"`` each vehicle is planned to the given point on its own
-(a single vehicle is the plain path-planning problem of chapters 2-3). The fleet figures follow
-(5-2)..(5-10): M = sum of travel times, S = sum of waits for the last arrival, E = sum V^3 K T,
-fitness F = sum of per-vehicle fitness + p S with p = ``waiting_weight``.
+A single vehicle to a fixed point is the path-planning problem of chapters 2-3. A fleet (or
+any scheme that chooses the point) planned with a population optimiser is one DSSD rendezvous
+problem (chapter 5): paths, point and speeds together. The graph and sampling planners plan each
+vehicle on its own to the scheme's deterministic point. The fleet figures follow (5-2)..(5-11):
+M = sum of travel times, S = sum of waits for the last arrival, E = sum V^3 K T, waiting
+energy e = sum V^3 K dT, fitness F = sum of per-vehicle fitness + p S (p = ``waiting_weight``).
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from coordinator.planning.path import PathPlan, PathProblem
-from coordinator.planning.planners import POPULATION, plan
+from coordinator.planning.planners import POPULATION, optimiser, plan
+from coordinator.planning.rendezvous import (FleetVehicle, RendezvousProblem, base_point,
+                                             plan_rendezvous)
 from fleet.scenario import STREAM_PLANNER, Scenario, build_world, stream
 from sim_ocean.model.world import World
 
@@ -30,6 +34,9 @@ class FleetPlan:
     plans: dict[str, PathPlan]
     rendezvous_point: np.ndarray
     planner_seconds: float
+    joint_fitness: float | None = None
+    history: np.ndarray | None = None
+    search_radius: float | None = None
 
     @property
     def feasible(self) -> bool:
@@ -52,7 +59,17 @@ class FleetPlan:
         return float(sum(p.energy for p in self.plans.values()))
 
     @property
+    def e(self) -> float:
+        """(5-11): energy spent waiting for the last arrival."""
+        last = max(self.times().values())
+        drag = {v.id: v.drag_constant for v in self.scenario.vehicles}
+        return float(sum(p.speed ** 3 * drag[k] * (last - p.travel_time)
+                         for k, p in self.plans.items()))
+
+    @property
     def fitness(self) -> float:
+        if self.joint_fitness is not None:
+            return self.joint_fitness
         return float(sum(p.fitness for p in self.plans.values())
                      + self.scenario.rendezvous.waiting_weight * self.S)
 
@@ -67,9 +84,27 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
                   world: World | None = None) -> FleetPlan:
     """Plan all vehicles of ``scenario`` with its planner settings."""
     world = world or build_world(scenario)
-    point = np.asarray(scenario.rendezvous.point, dtype=float)
-    plans: dict[str, PathPlan] = {}
     spec = scenario.planner
+    rv = scenario.rendezvous
+    joint = spec.algorithm in POPULATION and (len(scenario.vehicles) > 1 or rv.scheme != "fixed")
+    problem = RendezvousProblem(
+        world, tuple(FleetVehicle(v.id, np.asarray(v.start, float), v.speed, v.kind,
+                                  v.speed_window, v.drag_constant) for v in scenario.vehicles),
+        rv.scheme, None if rv.point is None else np.asarray(rv.point, float), rv.search_radius,
+        rv.waiting_weight, rv.optimise_speed)
+    if joint:
+        report = None
+        if progress is not None:
+            def report(it: int, best: float) -> None:
+                progress("fleet", it, spec.budget.iterations, best)
+        started = time.perf_counter()
+        result = plan_rendezvous(problem, spec.path, optimiser(spec.algorithm, spec.budget),
+                                 stream(scenario.seed, STREAM_PLANNER, 0), report)
+        return FleetPlan(scenario, world, result.plans, result.point,
+                         time.perf_counter() - started, result.fitness, result.history,
+                         result.search_radius)
+    point = base_point(problem)
+    plans: dict[str, PathPlan] = {}
     started = time.perf_counter()
     for index, vehicle in enumerate(scenario.vehicles):
         problem = PathProblem(world, np.asarray(vehicle.start, dtype=float), point, vehicle.speed,
@@ -115,7 +150,9 @@ def plan_report(fleet: FleetPlan) -> dict:
         "M": _num(fleet.M),
         "S": _num(fleet.S),
         "E": _num(fleet.E),
+        "e": _num(fleet.e) if fleet.feasible else None,
         "rendezvous_point": [float(v) for v in fleet.rendezvous_point],
+        "scheme": fleet.scenario.rendezvous.scheme,
         "planner_seconds": float(fleet.planner_seconds),
         "scenario": fleet.scenario.name,
         "seed": fleet.scenario.seed,

@@ -30,7 +30,6 @@ from sim_ocean.model.vortices import LayerProfile, VortexDrift
 from sim_ocean.model.world import World
 
 SCHEMES = ("fixed", "centroid", "mass-centre", "optimized-full-scale", "optimized-mass-centre")
-SUPPORTED_SCHEMES = ("fixed",)
 DECOMPOSITION_ALIASES = {"asd": "ssd", "cs": "cc"}
 VEHICLE_KINDS = ("auv", "asv")
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$")
@@ -201,6 +200,7 @@ class Vehicle:
     start: tuple[float, ...]
     speed: float
     drag_constant: float = 1.0
+    speed_window: tuple[float, float] = (0.9, 1.0)
 
 
 @dataclass(frozen=True)
@@ -208,6 +208,8 @@ class Rendezvous:
     scheme: str
     point: tuple[float, ...] | None
     waiting_weight: float = 1.0
+    search_radius: float | None = None
+    optimise_speed: bool = True
 
 
 @dataclass(frozen=True)
@@ -292,6 +294,14 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
     planner = _parse_planner(top.table("planner"), dims)
     mc_table = top.table("montecarlo")
     montecarlo = _parse_montecarlo(mc_table, dims) if mc_table is not None else MonteCarloSpec()
+    if rendezvous.scheme != "fixed" and len(vehicles) < 2:
+        raise ScenarioError(source, "rendezvous.scheme", rendezvous.scheme,
+                            "'fixed' for a single vehicle (the other schemes choose a meeting "
+                            "point for two or more)")
+    if rendezvous.scheme.startswith("optimized") and planner.algorithm in PLANAR:
+        raise ScenarioError(source, "planner.algorithm", planner.algorithm,
+                            f"a population optimiser for the {rendezvous.scheme} scheme (the "
+                            "point is a decision variable)")
     if dims == 3 and planner.algorithm in PLANAR:
         raise ScenarioError(source, "planner.algorithm", planner.algorithm,
                             "a population optimiser for a 3D scenario (the graph and sampling "
@@ -389,23 +399,36 @@ def _parse_vehicles(top: _Table, dims: int) -> tuple[Vehicle, ...]:
             raise t.error("start[2]", start[2], "z <= 0 (z is up; depth = -z)")
         speed = t.number("speed", lo=0.0, lo_open=True)
         drag = t.number("drag_constant", 1.0, lo=0.0, lo_open=True)
+        window = t.vector("speed_window", 2, [0.9, 1.0], lo=0.0, lo_open=True)
+        if window[0] > window[1]:
+            raise t.error("speed_window", list(window),
+                          f"[min, max] fractions of full speed with min <= max (vehicle {vid})")
+        if window[1] > 1.0:
+            raise t.error("speed_window[1]", window[1], "<= 1.0 (a fraction of the full speed)")
+        for other in out:
+            if np.allclose(other.start, start):
+                raise t.error("start", list(start), f"a start of its own ({other.id} starts "
+                              "there too)")
         t.done()
-        out.append(Vehicle(vid, kind, start, speed, drag))
+        out.append(Vehicle(vid, kind, start, speed, drag, window))
     return tuple(out)
 
 
 def _parse_rendezvous(t: _Table, dims: int) -> Rendezvous:
     scheme = t.string("scheme", "fixed", choices=SCHEMES)
-    if scheme not in SUPPORTED_SCHEMES:
-        raise t.error("scheme", scheme, "'fixed' in this version (the multi-vehicle rendezvous "
-                      "schemes come with the DSSD rendezvous planner)")
     point = t.vector("point", dims) if scheme == "fixed" else (
         t.vector("point", dims, None) if t.has("point") else None)
+    if point is not None and scheme != "fixed":
+        raise t.error("point", list(point), f"no point: the {scheme} scheme chooses it")
     if dims == 3 and point is not None and point[2] > 0.0:
         raise t.error("point[2]", point[2], "z <= 0 (z is up; depth = -z)")
     weight = t.number("waiting_weight", 1.0, lo=0.0)
+    radius = t.number("search_radius", None, lo=0.0, lo_open=True) if t.has("search_radius") else None
+    optimise = t.raw("optimise_speed", True)
+    if not isinstance(optimise, bool):
+        raise t.error("optimise_speed", optimise, "true or false")
     t.done()
-    return Rendezvous(scheme, point, weight)
+    return Rendezvous(scheme, point, weight, radius, optimise)
 
 
 def _parse_planner(t: _Table | None, dims: int) -> PlannerSpec:

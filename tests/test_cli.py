@@ -190,8 +190,8 @@ BAD_EDITS = [
     ("sigma-zero", lambda t: t.replace("sigma = 150.0", "sigma = 0.0"), "obstacles[1].sigma"),
     ("start-3d", lambda t: t.replace("start = [500.0, 500.0]", "start = [500.0, 500.0, 0.0]"),
      "vehicles[0].start"),
-    ("scheme-centroid", lambda t: t.replace('scheme = "fixed"', 'scheme = "centroid"'),
-     "rendezvous.scheme"),
+    ("scheme-centroid-with-point", lambda t: t.replace('scheme = "fixed"', 'scheme = "centroid"'),
+     "rendezvous.point"),
     ("scheme-unknown", lambda t: t.replace('scheme = "fixed"', 'scheme = "nearest"'),
      "rendezvous.scheme"),
     ("dims-four", lambda t: t.replace("seed = 5", "seed = 5\ndims = 4"), "dims"),
@@ -365,12 +365,18 @@ def test_two_vehicle_fleet_figures(tmp_path):
     assert report["feasible"] is True
     t1 = report["vehicles"]["auv1"]["travel_time_s"]
     t2 = report["vehicles"]["auv2"]["travel_time_s"]
-    # still water: at least the straight-line times
-    assert t1 >= 1300.0 / 2.0 * (1 - 1e-9) and t2 >= math.dist((2800, 2800), (1500, 1500)) / 1.0 * (1 - 1e-9)
+    v1 = report["vehicles"]["auv1"]["speed_mps"]
+    v2 = report["vehicles"]["auv2"]["speed_mps"]
+    # A fleet is planned jointly (DSSD): each speed within its default window 0.9-1.0 of full.
+    assert 0.9 * 2.0 - 1e-12 <= v1 <= 2.0 and 0.9 * 1.0 - 1e-12 <= v2 <= 1.0
+    # still water: at least the straight-line times at the chosen speeds
+    assert t1 >= 1300.0 / v1 * (1 - 1e-9) and t2 >= math.dist((2800, 2800), (1500, 1500)) / v2 * (1 - 1e-9)
     assert report["M"] == pytest.approx(t1 + t2, rel=1e-12)
     assert report["S"] == pytest.approx(abs(t1 - t2), rel=1e-9)
-    assert report["E"] == pytest.approx(8.0 * t1 + 1.0 * t2, rel=1e-12)
-    assert report["fitness"] == pytest.approx(t1 + t2 + 2.0 * abs(t1 - t2), rel=1e-9)
+    assert report["E"] == pytest.approx(v1 ** 3 * t1 + v2 ** 3 * t2, rel=1e-12)
+    assert report["fitness"] == pytest.approx(t1 + t2 + 2.0 * abs(t1 - t2), rel=1e-6)
+    # the slow vehicle goes flat out and the fast one slows to shorten the wait
+    assert v2 == pytest.approx(1.0, rel=0.01) and v1 == pytest.approx(0.9 * 2.0, rel=0.01)
     np.testing.assert_allclose(report["vehicles"]["auv2"]["path"][0], [2800.0, 2800.0], atol=1e-6)
     np.testing.assert_allclose(report["vehicles"]["auv2"]["path"][-1], [1500.0, 1500.0], atol=1e-6)
 

@@ -209,11 +209,13 @@ class DSSDEncoding:
             else:
                 polar = np.arccos(np.clip(np.divide(delta[:, 2], dist, out=np.zeros_like(dist),
                                                     where=dist > 0), -1.0, 1.0))
-                phi = np.clip(polar[:, None] + ctrl[:, i, :, 2], 0.0, np.pi)
-                if vehicle.kind == "asv":
-                    phi = np.full_like(phi, np.pi / 2)
-                offset = np.stack([s * np.sin(phi) * np.cos(theta), s * np.sin(phi) * np.sin(theta),
-                                   s * np.cos(phi)], axis=2)
+                if vehicle.kind == "asv":    # horizontal shells: the ASV stays at z = 0
+                    offset = np.stack([s * np.cos(theta), s * np.sin(theta), np.zeros_like(s)],
+                                      axis=2)
+                else:
+                    phi = np.clip(polar[:, None] + ctrl[:, i, :, 2], 0.0, np.pi)
+                    offset = np.stack([s * np.sin(phi) * np.cos(theta),
+                                       s * np.sin(phi) * np.sin(theta), s * np.cos(phi)], axis=2)
             out[:, i, 0] = vehicle.start
             out[:, i, 1:-1] = vehicle.start + offset
             out[:, i, -1] = goals

@@ -1,0 +1,117 @@
+"""The DSSD rendezvous planner (thesis chapter 5): points, speeds, simultaneity."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coordinator.planning.path import PathSettings
+from coordinator.planning.qpso import QPSOSettings
+from coordinator.planning.rendezvous import (FleetVehicle, RendezvousProblem, centroid, encode,
+                                             mass_centre, plan_rendezvous)
+from sim_ocean.model.grid import uniform_grid
+from sim_ocean.model.ocean import VortexOcean, vortex_ocean
+from sim_ocean.model.world import World
+
+
+def test_centroid_and_mass_centre_formulas():
+    starts = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 30.0]])
+    np.testing.assert_allclose(centroid(starts), [10.0 / 3, 10.0])                      # (5-5)
+    np.testing.assert_allclose(mass_centre(starts, np.array([3.0, 1.0, 2.0])),
+                               [10.0 / 6, 60.0 / 6])                                     # (5-6)
+
+
+def test_two_vehicles_in_a_uniform_current_meet_at_the_known_point_and_time():
+    # A 0.5 m/s current along x; both vehicles 2 m/s; the meeting point fixed half way in x.
+    # F = M + p S = (1 - p) ta + (1 + p) tb when a (with the current) is early:
+    # p < 1 rewards a short ta (straight, flat out, then wait), p > 1 a long one (a spends
+    # the wait travelling: slower or a longer path), so that S -> 0.
+    world = World(uniform_grid((40000.0, 20000.0), (0.5, 0.0)))
+    a = FleetVehicle("a", np.array([2000.0, 10000.0]), 2.0)
+    b = FleetVehicle("b", np.array([38000.0, 10000.0]), 2.0)
+    point = np.array([20000.0, 10000.0])
+    plans = {}
+    for p in (0.5, 2.0):
+        problem = RendezvousProblem(world, (a, b), "fixed", point, waiting_weight=p)
+        plans[p] = plan_rendezvous(problem, PathSettings(4, 300), QPSOSettings(200, 60),
+                                   np.random.default_rng(1))
+    hurry, together = plans[0.5], plans[2.0]
+    assert hurry.feasible and together.feasible
+    # p < 1: both straight at full speed; the closed forms L/(V + c) and L/(V - c).
+    assert hurry.plans["a"].speed == pytest.approx(2.0, rel=1e-3)
+    assert hurry.plans["a"].travel_time == pytest.approx(18000.0 / 2.5, rel=2e-3)
+    assert hurry.plans["b"].travel_time == pytest.approx(18000.0 / 1.5, rel=2e-3)
+    ta, tb = hurry.plans["a"].travel_time, hurry.plans["b"].travel_time
+    va, vb = hurry.plans["a"].speed, hurry.plans["b"].speed
+    assert hurry.S == pytest.approx(tb - ta, rel=1e-9)
+    assert hurry.E == pytest.approx(va ** 3 * ta + vb ** 3 * tb, rel=1e-12)
+    # p > 1: b cannot be faster than L/(V - c); a arrives with it.
+    assert together.plans["b"].travel_time == pytest.approx(18000.0 / 1.5, rel=2e-3)
+    assert together.S <= 0.01 * together.M
+
+
+def test_optimised_point_makes_the_arrivals_simultaneous():
+    world = World(uniform_grid((40000.0, 20000.0), (0.5, 0.0)))
+    a = FleetVehicle("a", np.array([2000.0, 10000.0]), 2.0)
+    b = FleetVehicle("b", np.array([38000.0, 10000.0]), 2.0)
+    problem = RendezvousProblem(world, (a, b), "optimized-full-scale", optimise_speed=False)
+    plan = plan_rendezvous(problem, PathSettings(4, 300), QPSOSettings(300, 80),
+                           np.random.default_rng(2))
+    # Same speed, the current carries a: they meet where x_a / (V + c) = x_b / (V - c).
+    # Any point on that locus with straight paths; times equal.
+    assert plan.S <= 0.005 * plan.M
+    ta = plan.plans["a"].travel_time
+    x = plan.point[0]
+    assert ta == pytest.approx(np.hypot(x - 2000.0, plan.point[1] - 10000.0) / 2.5, rel=0.01)
+
+
+@pytest.fixture(scope="module")
+def eddies():
+    grid = vortex_ocean(VortexOcean((60000.0, 60000.0), (61, 61), 25), np.random.default_rng(8))
+    world = World(grid)
+    vehicles = (FleetVehicle("auv1", np.array([5000.0, 5000.0]), 2.5),
+                FleetVehicle("auv2", np.array([20000.0, 55000.0]), 1.5),
+                FleetVehicle("asv", np.array([55000.0, 25000.0]), 2.0, "asv"))
+    return world, vehicles
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_optimised_mass_centre_never_worse_than_the_mass_centre(eddies, seed):
+    world, vehicles = eddies
+    settings = PathSettings(6, 400)
+    results = {}
+    for scheme in ("mass-centre", "optimized-mass-centre"):
+        problem = RendezvousProblem(world, vehicles, scheme)
+        results[scheme] = plan_rendezvous(problem, settings, QPSOSettings(300, 60),
+                                          np.random.default_rng(seed))
+    assert results["optimized-mass-centre"].fitness <= results["mass-centre"].fitness
+    assert results["optimized-mass-centre"].S < results["mass-centre"].S
+    opt = results["optimized-mass-centre"]
+    g_m = mass_centre(np.stack([v.start for v in vehicles]), np.array([v.speed for v in vehicles]))
+    assert np.linalg.norm(opt.point - g_m) <= opt.search_radius * (1 + 1e-9)
+
+
+def test_speed_module_stays_within_each_window(eddies):
+    world, vehicles = eddies
+    vehicles = tuple(FleetVehicle(v.id, v.start, v.speed, v.kind, (0.6, 0.8)) for v in vehicles)
+    problem = RendezvousProblem(world, vehicles, "centroid")
+    plan = plan_rendezvous(problem, PathSettings(6, 300), QPSOSettings(100, 20),
+                           np.random.default_rng(3))
+    for v in vehicles:
+        assert 0.6 * v.speed - 1e-12 <= plan.plans[v.id].speed <= 0.8 * v.speed + 1e-12
+    enc = encode(problem, PathSettings(6, 300))
+    parts = enc.initial(500, np.random.default_rng(4))
+    fractions = enc.speed_fractions(parts)
+    assert fractions.min() >= 0.6 and fractions.max() <= 0.8
+
+
+def test_asv_stays_on_the_surface_in_3d():
+    world = World(uniform_grid((10000.0, 10000.0, 300.0), (0.1, 0.0, 0.0)))
+    vehicles = (FleetVehicle("auv", np.array([1000.0, 1000.0, -150.0]), 1.5),
+                FleetVehicle("asv", np.array([9000.0, 8000.0, 0.0]), 2.0, "asv"))
+    problem = RendezvousProblem(world, vehicles, "optimized-mass-centre")
+    plan = plan_rendezvous(problem, PathSettings(6, 300), QPSOSettings(100, 20),
+                           np.random.default_rng(5))
+    assert plan.point[2] == 0.0                        # an ASV meets at the surface
+    np.testing.assert_array_equal(plan.plans["asv"].path[:, 2], 0.0)
+    assert plan.plans["auv"].path[-1, 2] == 0.0
