@@ -102,9 +102,62 @@ def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
     return result
 
 
+FLEET_3AMV = {
+    "name": "fleet-3amv",
+    "seed": 7,
+    "dims": 2,
+    "ocean": {"size": [99000.0, 99000.0], "grid": [100, 100], "vortices": 50},
+    "vehicles": [{"id": "auv1", "start": [10000.0, 10000.0], "speed": 3.0},
+                 {"id": "auv2", "start": [40000.0, 90000.0], "speed": 1.5},
+                 {"id": "asv1", "kind": "asv", "start": [90000.0, 40000.0], "speed": 2.0}],
+    "rendezvous": {"scheme": "optimized-mass-centre"},
+    "planner": {"algorithm": "qpso", "decomposition": "ssd", "population": 1000,
+                "iterations": 100, "control_points": 6, "samples": 1152},
+}
+
+
+def bench_rendezvous(repeats: int = 5) -> dict:
+    """3 vehicles, population 1000, 100 iterations, 6 control points, 1152 samples (issue 4)."""
+    from fleet.offline import plan_scenario
+    scenario = parse_scenario(FLEET_3AMV, "bench:fleet-3amv")
+    world = build_world(scenario)
+    cpu: list[float] = []
+
+    def run():
+        t = time.perf_counter()
+        c = time.process_time()
+        fleet = plan_scenario(scenario, world=world)
+        cpu.append(time.process_time() - c)
+        return time.perf_counter() - t, fleet
+
+    first, _ = run()
+    timed = [run() for _ in range(repeats)]
+    seconds = statistics.median(t for t, _ in timed)
+    fleet = timed[0][1]
+    points = 3 * 1000 * 101 * 1152
+    return {
+        "benchmark": "rendezvous",
+        "workload": "3 vehicles (thesis 5.6.2 starts and speeds), optimized mass-centre point, "
+                    "speed module, QPSO-DSSD 1000 particles x 100 iterations, 6 control points, "
+                    "1152 samples",
+        "seconds": seconds,
+        "runs_seconds": [t for t, _ in timed],
+        "cpu_seconds": statistics.median(cpu[1:]),
+        "first_run_seconds": first,
+        "compile_seconds": max(first - seconds, 0.0),
+        "path_points_per_second": points / seconds,
+        "M": fleet.M, "S": fleet.S, "E": fleet.E,
+        "S_over_M": fleet.S / fleet.M,
+        "rendezvous_point": [float(v) for v in fleet.rendezvous_point],
+        "feasible": fleet.feasible,
+    }
+
+
 def run_benchmark(name: str, repeats: int = 5, reference: bool = False) -> dict:
     if repeats < 1:
         raise FleetInputError(f"--repeats must be >= 1, got {repeats}")
     if name == "planner":
         return bench_planner(repeats, reference)
-    raise FleetInputError(f"unknown benchmark {name!r}; valid: planner")
+    if name == "rendezvous":
+        return bench_rendezvous(repeats)
+    raise FleetInputError(f"unknown benchmark {name!r}; valid: planner, rendezvous")
