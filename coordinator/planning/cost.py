@@ -131,19 +131,36 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
                 z0[c] += wgt * pts[f, 2, c]
     for i in range(1, n_samples):
         # Pass 1: the next sample of every path.
-        for c in range(active):
-            x1[c] = 0.0
-            y1[c] = 0.0
-            z1[c] = 0.0
-        for b in range(band):
-            wgt = weights[i, b]
-            f = first[i] + b
+        # The cubic B-spline's band of 4 (the default order) written out: one pass, no
+        # read-modify-write of x1 per band entry.
+        f = first[i]
+        if band == 4:
+            w0 = weights[i, 0]
+            w1 = weights[i, 1]
+            w2 = weights[i, 2]
+            w3 = weights[i, 3]
             for c in range(active):
-                x1[c] += wgt * pts[f, 0, c]
-                y1[c] += wgt * pts[f, 1, c]
+                x1[c] = (w0 * pts[f, 0, c] + w1 * pts[f + 1, 0, c] + w2 * pts[f + 2, 0, c]
+                         + w3 * pts[f + 3, 0, c])
+                y1[c] = (w0 * pts[f, 1, c] + w1 * pts[f + 1, 1, c] + w2 * pts[f + 2, 1, c]
+                         + w3 * pts[f + 3, 1, c])
             if is3d:
                 for c in range(active):
-                    z1[c] += wgt * pts[f, 2, c]
+                    z1[c] = (w0 * pts[f, 2, c] + w1 * pts[f + 1, 2, c] + w2 * pts[f + 2, 2, c]
+                             + w3 * pts[f + 3, 2, c])
+        else:
+            for c in range(active):
+                x1[c] = 0.0
+                y1[c] = 0.0
+                z1[c] = 0.0
+            for b in range(band):
+                wgt = weights[i, b]
+                for c in range(active):
+                    x1[c] += wgt * pts[f + b, 0, c]
+                    y1[c] += wgt * pts[f + b, 1, c]
+                if is3d:
+                    for c in range(active):
+                        z1[c] += wgt * pts[f + b, 2, c]
         # Pass 2: the current at each segment's midpoint when the vehicle sets out on it.
         if static_2d:
             # Locating the cells vectorises; the lookups that follow are the only gathers.
