@@ -331,8 +331,9 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     goal = polygons[0, -1].copy()
     if bound is not None and not np.all(polygons[:, -1] == goal):
         raise ValueError("a bound needs paths that share their last point")
-    size = min(CHUNK, n_paths)
-    n_chunks = -(-n_paths // size)
+    # At most CHUNK paths a chunk, spread evenly so that little padding is computed.
+    n_chunks = -(-n_paths // CHUNK)
+    size = -(-n_paths // n_chunks)
     pad = n_chunks * size - n_paths
     columns = [v, limit, base, per_m, top]
     if pad:
