@@ -203,7 +203,10 @@ def test_shipped_scenarios_parse(path):
     assert s.dims in (2, 3)
     assert len(s.vehicles) >= 1
     assert all(len(v.start) == s.dims for v in s.vehicles)
-    assert len(s.rendezvous.point) == s.dims
+    if s.rendezvous.scheme == "fixed":
+        assert len(s.rendezvous.point) == s.dims
+    else:
+        assert s.rendezvous.point is None and len(s.vehicles) >= 2
 
 
 @pytest.mark.parametrize("given,expected", [("asd", "ssd"), ("cs", "cc"), ("ssd", "ssd"),
