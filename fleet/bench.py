@@ -153,6 +153,46 @@ def bench_rendezvous(repeats: int = 5) -> dict:
     }
 
 
+def optimality_problem(seed: int) -> PathProblem:
+    """A seeded field for the optimality benchmark: 50 km, 15 vortices, random start and
+    goal across it, two obstacles a third and two thirds of the way, up to 3 km off the line."""
+    from sim_ocean.model.obstacles import Obstacles
+    from sim_ocean.model.ocean import VortexOcean, vortex_ocean
+    from sim_ocean.model.world import World
+    rng = np.random.default_rng([seed, 99])
+    grid = vortex_ocean(VortexOcean((49000.0, 49000.0), (50, 50), 15), rng)
+    start = rng.uniform(1000.0, 12000.0, size=2)
+    goal = rng.uniform(37000.0, 48000.0, size=2)
+    along = start + np.outer([0.35, 0.65], goal - start)
+    normal = np.array([-(goal - start)[1], (goal - start)[0]]) / np.linalg.norm(goal - start)
+    centres = along + np.outer(rng.uniform(-3000.0, 3000.0, size=2), normal)
+    obstacles = Obstacles(centres, np.zeros((2, 2)), np.array([900.0, 700.0]), np.zeros(2))
+    return PathProblem(World(grid, obstacles), start, goal, 1.5)
+
+
+def bench_optimality(fields: int = 12, seeds: int = 2) -> dict:
+    """QPSO-ASD (1000 x 100) against the near-optimal reference and the 8-connected grid."""
+    from coordinator.planning.graph import grid8_plan, reference_plan
+    from coordinator.planning.path import PathSettings
+    from coordinator.planning.qpso import QPSOSettings
+    vs_ref, vs_grid8 = [], []
+    for f in range(fields):
+        problem = optimality_problem(f)
+        ref = reference_plan(problem).travel_time
+        g8 = grid8_plan(problem).travel_time
+        for s in range(seeds):
+            t = plan_path(problem, PathSettings(6, 1152), QPSOSettings(1000, 100),
+                          np.random.default_rng(s)).travel_time
+            vs_ref.append(t / ref - 1.0)
+            vs_grid8.append(t / g8 - 1.0)
+    a, b = np.array(vs_ref), np.array(vs_grid8)
+    return {"benchmark": "optimality", "runs": int(a.size),
+            "vs_reference_mean": float(a.mean()), "vs_reference_worst": float(a.max()),
+            "within_half_percent": int((a <= 0.005).sum()),
+            "vs_grid8_mean": float(b.mean()), "vs_grid8_worst": float(b.max()),
+            "vs_reference": a.tolist(), "vs_grid8": b.tolist()}
+
+
 def run_benchmark(name: str, repeats: int = 5, reference: bool = False) -> dict:
     if repeats < 1:
         raise FleetInputError(f"--repeats must be >= 1, got {repeats}")
@@ -160,4 +200,6 @@ def run_benchmark(name: str, repeats: int = 5, reference: bool = False) -> dict:
         return bench_planner(repeats, reference)
     if name == "rendezvous":
         return bench_rendezvous(repeats)
-    raise FleetInputError(f"unknown benchmark {name!r}; valid: planner, rendezvous")
+    if name == "optimality":
+        return bench_optimality()
+    raise FleetInputError(f"unknown benchmark {name!r}; valid: planner, rendezvous, optimality")

@@ -234,8 +234,10 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Benchmarks of speed and quality. planner: the Table 3.2 2D "
                        "workload (50 vortices, 100 x 100 grid at 1 km, 1000 particles, 100 "
                        "iterations, 6 control points, 1152 samples). rendezvous: three vehicles "
-                       "planned together with DSSD at the same budget.")
-    p.add_argument("name", choices=("planner", "rendezvous"), help="which benchmark")
+                       "planned together with DSSD at the same budget. optimality: QPSO-ASD "
+                       "against the near-optimal reference on 12 seeded fields x 2 seeds.")
+    p.add_argument("name", choices=("planner", "rendezvous", "optimality"),
+                   help="which benchmark")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--repeats", type=int, default=5, help="timed runs after the warm-up (default 5)")
     p.add_argument("--reference", action="store_true",

@@ -4,7 +4,8 @@ The reference is time-dependent Dijkstra on a grid 4x finer than the field with 
 the 8-connected search on the field grid is the A*-like baseline. Target (issue 2): QPSO-ASD
 within 0.5 % of the reference and at least 2 % better than the 8-connected path. Measured over
 12 fields x 2 seeds (docs/planner.md): mean -0.13 % against the reference, 23 of 24 runs within
-0.5 % (worst +0.62 %: a local optimum), -3.7 % against the 8-connected path.
+0.5 % (worst +0.62 %: a local optimum), -3.8 % against the 8-connected path
+(`fleet bench optimality`).
 """
 
 from __future__ import annotations
@@ -13,24 +14,9 @@ import numpy as np
 import pytest
 
 from coordinator.planning.graph import grid8_plan, reference_plan
-from coordinator.planning.path import PathProblem, PathSettings, plan_path
+from coordinator.planning.path import PathSettings, plan_path
 from coordinator.planning.qpso import QPSOSettings
-from sim_ocean.model.obstacles import Obstacles
-from sim_ocean.model.ocean import VortexOcean, vortex_ocean
-from sim_ocean.model.world import World
-
-
-def seeded_problem(seed: int) -> PathProblem:
-    rng = np.random.default_rng([seed, 99])
-    grid = vortex_ocean(VortexOcean((49000.0, 49000.0), (50, 50), 15), rng)
-    start = rng.uniform(1000.0, 12000.0, size=2)
-    goal = rng.uniform(37000.0, 48000.0, size=2)
-    # Two obstacles a third and two thirds of the way, off the straight line by up to 3 km.
-    along = start + np.outer([0.35, 0.65], goal - start)
-    normal = np.array([-(goal - start)[1], (goal - start)[0]]) / np.linalg.norm(goal - start)
-    centres = along + np.outer(rng.uniform(-3000.0, 3000.0, size=2), normal)
-    obstacles = Obstacles(centres, np.zeros((2, 2)), np.array([900.0, 700.0]), np.zeros(2))
-    return PathProblem(World(grid, obstacles), start, goal, 1.5)
+from fleet.bench import optimality_problem as seeded_problem
 
 
 SEEDS = range(6)
