@@ -122,9 +122,9 @@ def base_point(problem: RendezvousProblem) -> np.ndarray:
 
 
 def default_search_radius(problem: RendezvousProblem) -> float:
-    """R of (5-8) when none is given: half the mean distance from the starts to the mass centre."""
+    """R of (5-8) when none is given: the mean distance from the starts to the mass centre."""
     g = mass_centre(problem.starts(), problem.speeds())
-    return 0.5 * float(np.mean(np.linalg.norm(problem.starts() - g, axis=1)))
+    return float(np.mean(np.linalg.norm(problem.starts() - g, axis=1)))
 
 
 @dataclass(frozen=True, eq=False)
