@@ -153,6 +153,38 @@ def bench_rendezvous(repeats: int = 5) -> dict:
     }
 
 
+def bench_scaling(sizes: tuple[int, ...] = (2, 5, 10, 20)) -> dict:
+    """Rendezvous planning time against fleet size (issue 4: about linear).
+
+    Fleets of n vehicles start evenly on a 40 km circle in the Table 3.2 field (speeds 1.5 to
+    2.5 m/s in turn) and meet at an optimised mass-centre point; 1000 particles x 100
+    iterations, 6 control points, 1152 samples, as the rendezvous benchmark.
+    """
+    from fleet.offline import plan_scenario
+    rows = []
+    for n in sizes:
+        angles = 2 * np.pi * np.arange(n) / n
+        vehicles = [{"id": f"v{k}", "start": [49500.0 + 40000.0 * np.cos(a),
+                                              49500.0 + 40000.0 * np.sin(a)],
+                     "speed": 1.5 + (k % 3) * 0.5} for k, a in enumerate(angles)]
+        data = dict(FLEET_3AMV, name=f"scaling-{n}", vehicles=vehicles)
+        scenario = parse_scenario(data, f"bench:scaling-{n}")
+        world = build_world(scenario)
+        plan_scenario(scenario, world=world)          # warm-up
+        t = time.perf_counter()
+        fleet = plan_scenario(scenario, world=world)
+        seconds = time.perf_counter() - t
+        rows.append({"vehicles": n, "seconds": seconds, "seconds_per_vehicle": seconds / n,
+                     "M": fleet.M, "S": fleet.S, "S_over_M": fleet.S / fleet.M,
+                     "feasible": fleet.feasible})
+    n = np.array([r["vehicles"] for r in rows], dtype=float)
+    s = np.array([r["seconds"] for r in rows])
+    slope, intercept = np.polyfit(n, s, 1)
+    return {"benchmark": "scaling", "rows": rows, "linear_fit_seconds_per_vehicle": float(slope),
+            "linear_fit_intercept_seconds": float(intercept),
+            "linear_fit_max_relative_residual": float(np.max(np.abs(s - (slope * n + intercept)) / s))}
+
+
 def optimality_problem(seed: int) -> PathProblem:
     """A seeded field for the optimality benchmark: 50 km, 15 vortices, random start and
     goal across it, two obstacles a third and two thirds of the way, up to 3 km off the line."""
@@ -202,4 +234,7 @@ def run_benchmark(name: str, repeats: int = 5, reference: bool = False) -> dict:
         return bench_rendezvous(repeats)
     if name == "optimality":
         return bench_optimality()
-    raise FleetInputError(f"unknown benchmark {name!r}; valid: planner, rendezvous, optimality")
+    if name == "scaling":
+        return bench_scaling()
+    raise FleetInputError(f"unknown benchmark {name!r}; valid: planner, rendezvous, optimality, "
+                          "scaling")

@@ -235,8 +235,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "workload (50 vortices, 100 x 100 grid at 1 km, 1000 particles, 100 "
                        "iterations, 6 control points, 1152 samples). rendezvous: three vehicles "
                        "planned together with DSSD at the same budget. optimality: QPSO-ASD "
-                       "against the near-optimal reference on 12 seeded fields x 2 seeds.")
-    p.add_argument("name", choices=("planner", "rendezvous", "optimality"),
+                       "against the near-optimal reference on 12 seeded fields x 2 seeds. scaling: "
+                       "rendezvous planning time for fleets of 2 to 20 vehicles.")
+    p.add_argument("name", choices=("planner", "rendezvous", "optimality", "scaling"),
                    help="which benchmark")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--repeats", type=int, default=5, help="timed runs after the warm-up (default 5)")

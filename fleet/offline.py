@@ -21,6 +21,7 @@ from coordinator.planning.path import PathPlan, PathProblem
 from coordinator.planning.planners import POPULATION, optimiser, plan
 from coordinator.planning.rendezvous import (FleetVehicle, RendezvousProblem, base_point,
                                              plan_rendezvous)
+from fleet.errors import ScenarioError
 from fleet.scenario import STREAM_PLANNER, Scenario, build_world, stream
 from sim_ocean.model.world import World
 
@@ -93,6 +94,11 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
         rv.scheme, None if rv.point is None else np.asarray(rv.point, float), rv.search_radius,
         rv.waiting_weight, rv.optimise_speed)
     if joint:
+        for i, v in enumerate(scenario.vehicles):
+            why = world.point_problem(np.asarray(v.start, float))
+            if why:
+                raise ScenarioError(scenario.source, f"vehicles[{i}].start", list(v.start),
+                                    f"a start clear of obstacles and land for {v.id} ({why})")
         report = None
         if progress is not None:
             def report(it: int, best: float) -> None:

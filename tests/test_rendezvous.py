@@ -115,3 +115,35 @@ def test_asv_stays_on_the_surface_in_3d():
     assert plan.point[2] == 0.0                        # an ASV meets at the surface
     np.testing.assert_array_equal(plan.plans["asv"].path[:, 2], 0.0)
     assert plan.plans["auv"].path[-1, 2] == 0.0
+
+
+def test_fleet_vehicle_starting_in_an_obstacle_exits_2_naming_it(tmp_path, capsys):
+    from fleet.cli import main
+    path = tmp_path / "fleet.toml"
+    path.write_text("""
+name = "fleet"
+[ocean]
+size = [20000.0, 20000.0]
+grid = [21, 21]
+uniform = [0.0, 0.0]
+[[obstacles]]
+position = [15000.0, 15000.0]
+sigma = 500.0
+[[vehicles]]
+id = "a"
+start = [1000.0, 1000.0]
+speed = 2.0
+[[vehicles]]
+id = "b"
+start = [15200.0, 15000.0]
+speed = 2.0
+[rendezvous]
+scheme = "centroid"
+[planner]
+population = 10
+iterations = 2
+""")
+    assert main(["plan", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "vehicles[1].start" in err and "for b" in err and "obstacle" in err
+    assert len(err.splitlines()) == 1
