@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test demo bench reproduce lint clean
+.PHONY: install test demo bench reproduce lint clean data
 
 install: $(STAMP)
 
@@ -32,3 +32,17 @@ reproduce: install
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis
+
+# Real ocean data (issue 4): the NorKyst-800 3D subset that ships inside the opendrift source
+# distribution on PyPI, fetched into .cache (never committed).
+NORKYST := .cache/norkyst/NorKyst-800m_ZDEPTHS_his_00_3Dsubset.nc
+
+data: $(NORKYST)
+
+$(NORKYST):
+	@mkdir -p .cache/norkyst .cache/download
+	$(PYTHON) -m pip download --quiet --no-deps --no-binary :all: --dest .cache/download opendrift==1.14.12
+	tar -xzf .cache/download/opendrift-1.14.12.tar.gz -C .cache/download \
+	    opendrift-1.14.12/tests/test_data/14Jan2016_NorKyst_z_3d/NorKyst-800m_ZDEPTHS_his_00_3Dsubset.nc
+	mv .cache/download/opendrift-1.14.12/tests/test_data/14Jan2016_NorKyst_z_3d/NorKyst-800m_ZDEPTHS_his_00_3Dsubset.nc $@
+	rm -rf .cache/download

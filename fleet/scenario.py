@@ -361,9 +361,11 @@ def _parse_obstacles(tables: list[_Table], dims: int) -> Obstacles:
 
 
 def _parse_terrain(t: _Table) -> TerrainSpec:
-    kind = t.string("kind", "fbm", choices=("fbm", "flat"))
+    kind = t.string("kind", "fbm", choices=("fbm", "flat", "netcdf"))
     clearance = t.number("clearance", 0.0, lo=0.0)
-    if kind == "flat":
+    if kind == "netcdf":
+        spec = TerrainSpec("netcdf", clearance=clearance)
+    elif kind == "flat":
         spec = TerrainSpec("flat", depth=t.number("depth", lo=0.0, lo_open=True), clearance=clearance)
     else:
         hurst = t.number("hurst", 0.8, lo=0.0, lo_open=True)
@@ -489,22 +491,22 @@ def build_currents(scenario: Scenario) -> CurrentGrid:
     """The current field of the scenario (drawn from the ocean stream of the seed)."""
     o = scenario.ocean
     if o.file is not None:
-        return _load_netcdf(o.file, scenario)
+        return _load_netcdf(o.file, scenario)[0]
     if o.uniform is not None:
         return uniform_grid(o.size, o.uniform, (o.grid[0], o.grid[1]))
     assert o.vortices is not None
     return vortex_ocean(o.vortices, stream(scenario.seed, STREAM_OCEAN))
 
 
-def _load_netcdf(path: Path, scenario: Scenario) -> CurrentGrid:
+def _load_netcdf(path: Path, scenario: Scenario) -> tuple[CurrentGrid, Terrain | None]:
     import xarray as xr
 
-    from sim_ocean.model.netcdf import CurrentDataError, currents_from_dataset
+    from sim_ocean.model.netcdf import CurrentDataError, gridded_from_dataset
     if not path.exists():
         raise ScenarioError(scenario.source, "ocean.file", str(path), "an existing NetCDF file")
     try:
         with xr.open_dataset(path) as ds:
-            grid = currents_from_dataset(ds, scenario.origin)
+            grid, terrain = gridded_from_dataset(ds, scenario.origin)
     except CurrentDataError as err:
         raise FleetInputError(f"{path}: {err}") from err
     except (OSError, ValueError) as err:
@@ -512,7 +514,7 @@ def _load_netcdf(path: Path, scenario: Scenario) -> CurrentGrid:
     if grid.dims != scenario.dims:
         raise ScenarioError(scenario.source, "dims", scenario.dims,
                             f"{grid.dims} to match the {grid.dims}D currents in {path.name}")
-    return grid
+    return grid, terrain
 
 
 def build_terrain(scenario: Scenario, currents: CurrentGrid) -> Terrain | None:
@@ -527,8 +529,17 @@ def build_terrain(scenario: Scenario, currents: CurrentGrid) -> Terrain | None:
 
 def build_world(scenario: Scenario) -> World:
     """Currents, obstacles and terrain of the scenario as the planner and simulator see them."""
-    currents = build_currents(scenario)
-    terrain = build_terrain(scenario, currents)
+    if scenario.terrain is not None and scenario.terrain.kind == "netcdf":
+        if scenario.ocean.file is None:
+            raise ScenarioError(scenario.source, "terrain.kind", "netcdf",
+                                "'fbm' or 'flat' (netcdf takes the bathymetry of ocean.file)")
+        currents, terrain = _load_netcdf(scenario.ocean.file, scenario)
+        if terrain is None:
+            raise FleetInputError(f"{scenario.ocean.file}: no bathymetry (sea_floor_depth_below_"
+                                  "sea_level, h, bathymetry, deptho) for terrain.kind = 'netcdf'")
+    else:
+        currents = build_currents(scenario)
+        terrain = build_terrain(scenario, currents)
     if len(scenario.obstacles) and scenario.dims == 2 and np.any(scenario.obstacles.position[:, 2]):
         raise FleetInputError("2D obstacles must not have a z coordinate")
     clearance = scenario.terrain.clearance if scenario.terrain is not None else 0.0

@@ -219,6 +219,12 @@ class DSSDEncoding:
             out[:, i, 0] = vehicle.start
             out[:, i, 1:-1] = vehicle.start + offset
             out[:, i, -1] = goals
+        if d == 3:
+            # Ocean domains are flat (hundreds of metres deep, tens of km wide): shells that
+            # open as far vertically as horizontally would leave the water column, so control
+            # points are held inside it; the B-spline stays in their convex hull.
+            z = out[:, :, 1:-1, 2]
+            np.clip(z, self.problem.world.lower[2], self.problem.world.upper[2], out=z)
         return out
 
 

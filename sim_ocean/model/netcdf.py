@@ -15,6 +15,7 @@ import xarray as xr
 
 from protocols.geodesy import GeodeticOrigin
 from sim_ocean.model.grid import CurrentGrid
+from sim_ocean.model.terrain import Terrain
 
 U_NAMES = ("u", "uo", "water_u", "ucur", "u_eastward", "eastward_velocity", "east_vel")
 V_NAMES = ("v", "vo", "water_v", "vcur", "v_northward", "northward_velocity", "north_vel")
@@ -30,6 +31,13 @@ LON_NAMES = ("lon", "longitude", "nav_lon", "LON", "Longitude")
 LAT_NAMES = ("lat", "latitude", "nav_lat", "LAT", "Latitude")
 DEPTH_NAMES = ("depth", "z", "deptht", "lev", "level", "Depth")
 TIME_NAMES = ("time", "ocean_time", "t", "Time")
+
+
+BATHY_NAMES = ("h", "bathymetry", "bathy", "deptho", "sea_floor_depth")
+BATHY_STANDARD = ("sea_floor_depth_below_sea_level", "sea_floor_depth_below_geoid",
+                  "sea_floor_depth", "sea_floor_depth_below_mean_sea_level")
+ELEVATION_NAMES = ("elevation", "topo", "topography")
+ELEVATION_STANDARD = ("height_above_mean_sea_level", "surface_altitude", "altitude")
 
 
 class CurrentDataError(ValueError):
@@ -60,7 +68,17 @@ def _axis_name(ds: xr.Dataset, var: xr.DataArray, names: tuple[str, ...],
 
 
 def currents_from_dataset(ds: xr.Dataset, origin: GeodeticOrigin | None = None) -> CurrentGrid:
-    """A :class:`CurrentGrid` from an opened CF dataset (see the module docstring).
+    """A :class:`CurrentGrid` from an opened CF dataset (see :func:`gridded_from_dataset`)."""
+    return gridded_from_dataset(ds, origin)[0]
+
+
+def gridded_from_dataset(ds: xr.Dataset, origin: GeodeticOrigin | None = None
+                         ) -> tuple[CurrentGrid, Terrain | None]:
+    """Currents, and terrain when the dataset has bathymetry, from an opened CF dataset.
+
+    The terrain's elevation is minus the sea-floor depth (standard_name
+    sea_floor_depth_below_sea_level, or a variable h / bathymetry / deptho), or an elevation
+    variable as it is; cells where the surface current is missing (the land mask) are land.
 
     Longitude/latitude axes need ``origin`` (the scenario's geodetic origin); without one the
     south-west corner of the data is used. Projected x/y axes keep their metres, shifted so that
@@ -93,18 +111,28 @@ def currents_from_dataset(ds: xr.Dataset, origin: GeodeticOrigin | None = None) 
     if extra:
         raise CurrentDataError(f"{u_name} has dimensions {sorted(extra)} that are not x, y, depth or time")
 
-    def arrange(da: xr.DataArray) -> np.ndarray:
-        order = [d for d in (t_dim, z_dim, y_dim, x_dim) if d]
+    def arrange(da: xr.DataArray, keep_nan: bool = False) -> np.ndarray:
+        order = [d for d in (t_dim, z_dim, y_dim, x_dim) if d in da.dims]
         a = da.transpose(*order).values.astype(float)
-        if t_dim is None:
+        if t_dim is None or t_dim not in da.dims:
             a = a[None]
-        if z_dim is None:
+        if z_dim is None or z_dim not in da.dims:
             a = a[:, None]
-        return np.where(np.isfinite(a), a, 0.0)
+        return a if keep_nan else np.where(np.isfinite(a), a, 0.0)
 
     ua = arrange(u)
     va = arrange(v)
     wa = arrange(ds[w_name]) if w_name and ds[w_name].dims == u.dims else np.zeros_like(ua)
+    # The land mask (missing surface currents at the first time) and the bathymetry travel
+    # with the currents through every flip and resampling below.
+    missing = (~np.isfinite(arrange(u, keep_nan=True))).astype(float)
+    bathy_name = _find(ds, BATHY_NAMES, BATHY_STANDARD)
+    elev_name = None if bathy_name else _find(ds, ELEVATION_NAMES, ELEVATION_STANDARD)
+    relief_var = bathy_name or elev_name
+    if relief_var is not None and set(ds[relief_var].dims) == {y_dim, x_dim}:
+        relief = arrange(ds[relief_var]) * (-1.0 if bathy_name else 1.0)
+    else:
+        relief = None
 
     xs = np.asarray(ds[x_dim].values, dtype=float) if x_dim in ds.variables else np.arange(u.sizes[x_dim], dtype=float)
     ys = np.asarray(ds[y_dim].values, dtype=float) if y_dim in ds.variables else np.arange(u.sizes[y_dim], dtype=float)
@@ -123,10 +151,11 @@ def currents_from_dataset(ds: xr.Dataset, origin: GeodeticOrigin | None = None) 
         if origin is None:
             xs = xs - xs.min()
             ys = ys - ys.min()
+    fields = [ua, va, wa, missing] + ([relief] if relief is not None else [])
     if xs[0] > xs[-1]:
-        xs, ua, va, wa = xs[::-1], ua[..., ::-1], va[..., ::-1], wa[..., ::-1]
+        xs, fields = xs[::-1], [a[..., ::-1] for a in fields]
     if ys[0] > ys[-1]:
-        ys, ua, va, wa = ys[::-1], ua[..., ::-1, :], va[..., ::-1, :], wa[..., ::-1, :]
+        ys, fields = ys[::-1], [a[..., ::-1, :] for a in fields]
 
     if z_dim is not None:
         zc = ds[z_dim]
@@ -136,7 +165,8 @@ def currents_from_dataset(ds: xr.Dataset, origin: GeodeticOrigin | None = None) 
         if positive == "down":
             zs = -zs
         order = np.argsort(zs)
-        zs, ua, va, wa = zs[order], ua[:, order], va[:, order], wa[:, order]
+        zs = zs[order]
+        fields[:4] = [a[:, order] for a in fields[:4]]
     else:
         zs = np.zeros(1)
 
@@ -149,12 +179,18 @@ def currents_from_dataset(ds: xr.Dataset, origin: GeodeticOrigin | None = None) 
     else:
         ts = np.zeros(1)
 
-    xs, (ua, va, wa) = _regularise(xs, (ua, va, wa), axis=3)
-    ys, (ua, va, wa) = _regularise(ys, (ua, va, wa), axis=2)
+    xs, fields = _regularise(xs, tuple(fields), axis=3)
+    ys, fields = _regularise(ys, tuple(fields), axis=2)
+    ua, va, wa, missing = fields[:4]
     try:
-        return CurrentGrid(xs, ys, zs, ts, ua, va, wa)
+        grid = CurrentGrid(xs, ys, zs, ts, ua, va, wa)
     except ValueError as err:
         raise CurrentDataError(str(err)) from err
+    terrain = None
+    if relief is not None:
+        elevation = np.where(missing[0, -1] > 0.5, np.maximum(fields[4][0, 0], 1.0), fields[4][0, 0])
+        terrain = Terrain(xs, ys, elevation)
+    return grid, terrain
 
 
 def _regularise(coords: np.ndarray, arrays: tuple[np.ndarray, ...], axis: int):
