@@ -130,6 +130,22 @@ def _sift_down(heap: np.ndarray, pos: np.ndarray, key: np.ndarray, size: int, i:
 
 
 @numba.njit(cache=True)
+def trace_route(parent: np.ndarray, last: int) -> np.ndarray:
+    """The node ids from the root to ``last`` by following ``parent`` (negative = the root)."""
+    count = 0
+    v = last
+    while v >= 0:
+        count += 1
+        v = parent[v]
+    route = np.empty(count, dtype=np.int64)
+    v = last
+    for m in range(count - 1, -1, -1):
+        route[m] = v
+        v = parent[v]
+    return route
+
+
+@numba.njit(cache=True)
 def _dijkstra(xs: np.ndarray, ys: np.ndarray, offsets: np.ndarray, start: np.ndarray,
               goal: np.ndarray, box: int, t0: float, pieces: int, speed: float, field: tuple,
               obstacles: tuple, terrain: tuple, use_terrain: bool, lower: np.ndarray,
@@ -233,17 +249,7 @@ def _dijkstra(xs: np.ndarray, ys: np.ndarray, offsets: np.ndarray, start: np.nda
                 _sift_up(heap, pos, f, pos[v])
     if not closed[goal_id]:
         return np.empty(0, dtype=np.int64), np.inf, evaluations
-    count = 0
-    v = goal_id
-    while v >= 0:
-        count += 1
-        v = parent[v]
-    route = np.empty(count, dtype=np.int64)
-    v = goal_id
-    for m in range(count - 1, -1, -1):
-        route[m] = v
-        v = parent[v]
-    return route, g[goal_id] - t0, evaluations
+    return trace_route(parent, goal_id), g[goal_id] - t0, evaluations
 
 
 # --------------------------------------------------------------------------- Python side

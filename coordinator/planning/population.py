@@ -49,6 +49,50 @@ class OptimiserSettings(Protocol):
                  on_iteration: OnIteration | None = None) -> PopulationResult: ...
 
 
+Move = Callable[[int, np.ndarray, np.ndarray, int], np.ndarray]
+
+
+def update_bests(pbest: np.ndarray, pbest_fitness: np.ndarray, positions: np.ndarray,
+                 fitness: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Personal bests (2-44) and the index of the global best (2-45)."""
+    better = fitness < pbest_fitness
+    new_pbest = np.where(better[:, None], positions, pbest)
+    new_fitness = np.where(better, fitness, pbest_fitness)
+    return new_pbest, new_fitness, int(np.argmin(new_fitness))
+
+
+def personal_best_loop(objective: Objective, initial: np.ndarray, iterations: int,
+                       stop_tolerance: float | None, stop_window: int, move: Move,
+                       on_iteration: OnIteration | None = None) -> PopulationResult:
+    """The loop of the swarm optimisers (QPSO, PSO): score, keep personal bests (2-44) and the
+    global best (2-45), move, repeat; stop after ``iterations`` or by the rule (3-41).
+
+    ``move(iteration, positions, pbest, g)`` returns the next positions (g indexes the global
+    best in ``pbest``); it may keep state of its own (PSO's velocities). The objective gets
+    each particle's personal-best fitness as its bound. The best fitness never increases.
+    """
+    from coordinator.planning.convergence import converged
+    positions = np.array(initial, dtype=float)
+    fitness = np.asarray(objective(positions, None), dtype=float)
+    pbest = positions.copy()
+    pbest_fitness = fitness.copy()
+    g = int(np.argmin(pbest_fitness))
+    history = [float(pbest_fitness[g])]
+    done = 0
+    for it in range(iterations):
+        positions = move(it, positions, pbest, g)
+        fitness = np.asarray(objective(positions, pbest_fitness), dtype=float)
+        pbest, pbest_fitness, g = update_bests(pbest, pbest_fitness, positions, fitness)
+        history.append(float(pbest_fitness[g]))
+        done = it + 1
+        if on_iteration is not None:
+            on_iteration(done, history[-1])
+        if stop_tolerance is not None and converged(history, stop_tolerance, stop_window):
+            break
+    return PopulationResult(pbest[g].copy(), float(pbest_fitness[g]), np.array(history), done,
+                            len(positions) * (done + 1), positions, pbest, pbest_fitness)
+
+
 def check_budget(population: int, iterations: int) -> None:
     if population < 2:
         raise ValueError(f"population must be >= 2, got {population}")

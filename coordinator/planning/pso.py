@@ -13,10 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coordinator.planning.convergence import STOP_WINDOW, converged
+from coordinator.planning.convergence import STOP_WINDOW
 from coordinator.planning.population import (Objective, OnIteration, PopulationResult,
-                                             check_budget)
-from coordinator.planning.qpso import update_bests
+                                             check_budget, personal_best_loop)
 
 
 @dataclass(frozen=True)
@@ -72,27 +71,15 @@ def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial
              on_iteration: OnIteration | None = None) -> PopulationResult:
     """Run PSO from ``initial`` particles (P, D) inside [lower, upper]."""
     limit = settings.velocity_limit * (np.asarray(upper) - np.asarray(lower))
-    positions = np.array(initial, dtype=float)
-    velocity = rng.uniform(-1.0, 1.0, positions.shape) * limit
-    fitness = np.asarray(objective(positions, None), dtype=float)
-    pbest = positions.copy()
-    pbest_fitness = fitness.copy()
-    g = int(np.argmin(pbest_fitness))
-    history = [float(pbest_fitness[g])]
-    done = 0
-    for it in range(settings.iterations):
+    velocity = rng.uniform(-1.0, 1.0, np.shape(initial)) * limit
+
+    def move(it: int, positions: np.ndarray, pbest: np.ndarray, g: int) -> np.ndarray:
+        nonlocal velocity
         omega = inertia(it, settings.iterations, settings.inertia_start, settings.inertia_end)
         velocity = velocity_update(velocity, positions, pbest, pbest[g], omega, settings.c1,
                                    settings.c2, limit, rng)
-        positions, velocity = position_update(positions, velocity, lower, upper)
-        fitness = np.asarray(objective(positions, pbest_fitness), dtype=float)
-        pbest, pbest_fitness, g = update_bests(pbest, pbest_fitness, positions, fitness)
-        history.append(float(pbest_fitness[g]))
-        done = it + 1
-        if on_iteration is not None:
-            on_iteration(done, history[-1])
-        if settings.stop_tolerance is not None and converged(history, settings.stop_tolerance,
-                                                             settings.stop_window):
-            break
-    return PopulationResult(pbest[g].copy(), float(pbest_fitness[g]), np.array(history), done,
-                            len(positions) * (done + 1), positions, pbest, pbest_fitness)
+        moved, velocity = position_update(positions, velocity, lower, upper)
+        return moved
+
+    return personal_best_loop(objective, initial, settings.iterations, settings.stop_tolerance,
+                              settings.stop_window, move, on_iteration)

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coordinator.planning.convergence import STOP_WINDOW, converged
+from coordinator.planning.convergence import STOP_WINDOW
 from coordinator.planning.population import (Objective, OnIteration, PopulationResult,
-                                             check_budget)
+                                             check_budget, personal_best_loop)
 
 
 @dataclass(frozen=True)
@@ -52,15 +52,6 @@ def contraction_expansion(iteration: int, iterations: int, start: float, end: fl
 def mean_best(pbest: np.ndarray) -> np.ndarray:
     """mbest, the mean of the personal bests (2-43)."""
     return pbest.mean(axis=0)
-
-
-def update_bests(pbest: np.ndarray, pbest_fitness: np.ndarray, positions: np.ndarray,
-                 fitness: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """Personal bests (2-44) and the index of the global best (2-45)."""
-    better = fitness < pbest_fitness
-    new_pbest = np.where(better[:, None], positions, pbest)
-    new_fitness = np.where(better, fitness, pbest_fitness)
-    return new_pbest, new_fitness, int(np.argmin(new_fitness))
 
 
 def quantum_move(positions: np.ndarray, pbest: np.ndarray, gbest: np.ndarray, mbest: np.ndarray,
@@ -110,28 +101,12 @@ def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial
     The best fitness never increases from one iteration to the next. Stops after
     ``settings.iterations`` or when the rule (3-41) fires, if a tolerance is set.
     """
-    positions = np.array(initial, dtype=float)
-    fitness = np.asarray(objective(positions, None), dtype=float)
-    pbest = positions.copy()
-    pbest_fitness = fitness.copy()
-    g = int(np.argmin(pbest_fitness))
-    history = [float(pbest_fitness[g])]
-    done = 0
-    for it in range(settings.iterations):
+    def move(it: int, positions: np.ndarray, pbest: np.ndarray, g: int) -> np.ndarray:
         beta = contraction_expansion(it, settings.iterations, settings.beta_start, settings.beta_end)
         mbest = mean_best(pbest)
-        gbest = pbest[g]
-        moved = quantum_move(positions, pbest, gbest, mbest, beta, rng)
-        positions = position_check(moved, positions, pbest, gbest, mbest, beta, lower, upper,
-                                   rng, settings.regenerate_tries)
-        fitness = np.asarray(objective(positions, pbest_fitness), dtype=float)
-        pbest, pbest_fitness, g = update_bests(pbest, pbest_fitness, positions, fitness)
-        history.append(float(pbest_fitness[g]))
-        done = it + 1
-        if on_iteration is not None:
-            on_iteration(done, history[-1])
-        if settings.stop_tolerance is not None and converged(history, settings.stop_tolerance,
-                                                             settings.stop_window):
-            break
-    return PopulationResult(pbest[g].copy(), float(pbest_fitness[g]), np.array(history), done,
-                            len(positions) * (done + 1), positions, pbest, pbest_fitness)
+        moved = quantum_move(positions, pbest, pbest[g], mbest, beta, rng)
+        return position_check(moved, positions, pbest, pbest[g], mbest, beta, lower, upper, rng,
+                              settings.regenerate_tries)
+
+    return personal_best_loop(objective, initial, settings.iterations, settings.stop_tolerance,
+                              settings.stop_window, move, on_iteration)

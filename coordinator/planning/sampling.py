@@ -58,7 +58,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from coordinator.planning.graph import _densify, _edge_time
+from coordinator.planning.graph import _densify, _edge_time, trace_route
 from coordinator.planning.path import PathPlan, PathProblem, finish_plan, infeasible_plan
 from sim_ocean.model.grid import sample_current
 from sim_ocean.model.kinematics import ground_speed
@@ -328,17 +328,7 @@ def _grow(start: np.ndarray, goal: np.ndarray, t0: float, draws: np.ndarray, goa
     points[:, 1] = ys[:n]
     if best_node < 0:
         return points, np.empty(0, dtype=np.int64), np.inf, evaluations
-    depth = 0
-    i = best_node
-    while i >= 0:
-        depth += 1
-        i = parent[i]
-    route = np.empty(depth, dtype=np.int64)
-    i = best_node
-    for k in range(depth - 1, -1, -1):
-        route[k] = i
-        i = parent[i]
-    return points, route, best_goal, evaluations
+    return points, trace_route(parent, best_node), best_goal, evaluations
 
 
 # --------------------------------------------------------------------------- Python side
