@@ -92,7 +92,8 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
         world, tuple(FleetVehicle(v.id, np.asarray(v.start, float), v.speed, v.kind,
                                   v.speed_window, v.drag_constant) for v in scenario.vehicles),
         rv.scheme, None if rv.point is None else np.asarray(rv.point, float), rv.search_radius,
-        rv.waiting_weight, rv.optimise_speed)
+        rv.waiting_weight, rv.optimise_speed, separation=rv.separation,
+        approach_radius=rv.approach_radius)
     if joint:
         for i, v in enumerate(scenario.vehicles):
             why = world.point_problem(np.asarray(v.start, float))

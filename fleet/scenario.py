@@ -210,6 +210,8 @@ class Rendezvous:
     waiting_weight: float = 1.0
     search_radius: float | None = None
     optimise_speed: bool = True
+    separation: float = 0.0
+    approach_radius: float | None = None
 
 
 @dataclass(frozen=True)
@@ -429,8 +431,10 @@ def _parse_rendezvous(t: _Table, dims: int) -> Rendezvous:
     optimise = t.raw("optimise_speed", True)
     if not isinstance(optimise, bool):
         raise t.error("optimise_speed", optimise, "true or false")
+    separation = t.number("separation", 0.0, lo=0.0)
+    approach = t.number("approach_radius", None, lo=0.0, lo_open=True) if t.has("approach_radius") else None
     t.done()
-    return Rendezvous(scheme, point, weight, radius, optimise)
+    return Rendezvous(scheme, point, weight, radius, optimise, separation, approach)
 
 
 def _parse_planner(t: _Table | None, dims: int) -> PlannerSpec:

@@ -147,3 +147,37 @@ iterations = 2
     err = capsys.readouterr().err.strip()
     assert "vehicles[1].start" in err and "for b" in err and "obstacle" in err
     assert len(err.splitlines()) == 1
+
+
+def _closest_approach(plan, world, point, approach):
+    from coordinator.planning.cost import evaluate_paths
+    pa, pb = plan.plans["a"].path, plan.plans["b"].path
+    ca = evaluate_paths(pa[None], plan.plans["a"].speed, world, record=True).clock[0]
+    cb = evaluate_paths(pb[None], plan.plans["b"].speed, world, record=True).clock[0]
+    times = np.linspace(0.0, min(ca[-1], cb[-1]), 2000)
+    xa = np.column_stack([np.interp(times, ca, pa[:, k]) for k in range(2)])
+    xb = np.column_stack([np.interp(times, cb, pb[:, k]) for k in range(2)])
+    far = (np.linalg.norm(xa - point, axis=1) > approach) & (np.linalg.norm(xb - point, axis=1) > approach)
+    return float(np.min(np.linalg.norm(xa - xb, axis=1)[far]))
+
+
+def test_separation_keeps_vehicles_apart_at_equal_times():
+    # Two vehicles 2 km apart head for the same point 16 km away: flying straight they close
+    # in steadily and are within 1.5 km of each other from 12 km out. With the separation
+    # (5-1) they must stay 1.5 km apart until the final approach (3 km from the point).
+    world = World(uniform_grid((20000.0, 20000.0), (0.0, 0.0)))
+    a = FleetVehicle("a", np.array([2000.0, 9000.0]), 2.0)
+    b = FleetVehicle("b", np.array([2000.0, 11000.0]), 2.0)
+    point = np.array([18000.0, 10000.0])
+    plans = {}
+    for separation in (0.0, 1500.0):
+        problem = RendezvousProblem(world, (a, b), "fixed", point, separation=separation,
+                                    approach_radius=3000.0, optimise_speed=False)
+        plans[separation] = plan_rendezvous(problem, PathSettings(6, 300), QPSOSettings(300, 80),
+                                            np.random.default_rng(0))
+    free, apart = plans[0.0], plans[1500.0]
+    assert free.feasible and apart.feasible
+    assert _closest_approach(free, world, point, 3000.0) < 1000.0
+    assert all(v == 0.0 for v in apart.crowding.values())
+    assert _closest_approach(apart, world, point, 3000.0) >= 1500.0 * 0.98
+    assert apart.M > free.M            # keeping apart costs time

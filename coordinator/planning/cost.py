@@ -48,6 +48,7 @@ class PathCosts:
     time: np.ndarray
     violation: np.ndarray
     abandoned: np.ndarray | None = None
+    clock: np.ndarray | None = None   # (P, N) time since t0 at every sample, when recorded
 
     @property
     def feasible(self) -> np.ndarray:
@@ -65,8 +66,11 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
                     t0: float, field: tuple, obstacles: tuple,
                     terrain: tuple, use_terrain: bool, lower: np.ndarray, upper: np.ndarray,
                     clearance: float, out_time: np.ndarray, out_violation: np.ndarray,
-                    out_abandoned: np.ndarray) -> None:
+                    out_abandoned: np.ndarray, record: bool, out_clock: np.ndarray) -> None:
     """Travel time (2-16) and violation of the C paths of one chunk.
+
+    With ``record``, ``out_clock[i, c]`` receives the time (since t0) at which path c reaches
+    sample i (for constraints between vehicles at equal times).
 
     ``chunk`` is (n, d, C): polygon point k, axis a, path c. Path sample i is
     sum_b weights[i, b] * chunk[first[i] + b] (the banded subdivision matrix; the identity band
@@ -186,6 +190,9 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
             t[c] += length / (gs if moving else speed[c])
             violation[c] += 0.0 if moving or length == 0.0 else length
             seg[c] = length
+        if record:
+            for c in range(active):
+                out_clock[i, orig[c]] = t[c] - t0
         # Pass 4: is the segment's end point allowed at the time the vehicle gets there?
         # This is sim_ocean.model.world.point_blocked, written out over many paths so that
         # it vectorises (a per-path call is 3-4x slower).
@@ -284,11 +291,13 @@ def _evaluate(chunks: np.ndarray, first: np.ndarray, weights: np.ndarray, speeds
               goal: np.ndarray, top_speed: np.ndarray, t0: float, field: tuple,
               obstacles: tuple, terrain: tuple, use_terrain: bool,
               lower: np.ndarray, upper: np.ndarray, clearance: float, out_time: np.ndarray,
-              out_violation: np.ndarray, out_abandoned: np.ndarray) -> None:
+              out_violation: np.ndarray, out_abandoned: np.ndarray, record: bool,
+              out_clock: np.ndarray) -> None:
     for k in numba.prange(chunks.shape[0]):
         _evaluate_chunk(chunks[k], first, weights, speeds[k], bound[k], penalty_base[k],
-                        penalty_per_m[k], goal, top_speed[k], t0, field, obstacles, terrain, use_terrain, lower, upper, clearance, out_time[k],
-                        out_violation[k], out_abandoned[k])
+                        penalty_per_m[k], goal, top_speed[k], t0, field, obstacles, terrain,
+                        use_terrain, lower, upper, clearance, out_time[k], out_violation[k],
+                        out_abandoned[k], record, out_clock[k])
 
 
 CHUNK = 128
@@ -309,7 +318,7 @@ def _per_path(values: np.ndarray | float, n: int, name: str) -> np.ndarray:
 
 
 def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float, world: World,
-         t0: float, bound: "Bound | None" = None) -> PathCosts:
+         t0: float, bound: "Bound | None" = None, record: bool = False) -> PathCosts:
     n_paths, n_points, dims = polygons.shape
     if dims != world.dims:
         raise ValueError(f"{dims}D paths in a {world.dims}D world")
@@ -345,13 +354,17 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     time = np.empty((n_chunks, size))
     violation = np.empty((n_chunks, size))
     abandoned = np.zeros((n_chunks, size), dtype=np.bool_)
+    clock = np.zeros((n_chunks, band.first.size, size) if record else (n_chunks, 1, 1))
     terrain = world.terrain.kernel_args() if world.terrain is not None else NO_TERRAIN
     _evaluate(chunks, band.first, band.weights, v, limit, base, per_m, goal, top, float(t0),
               world.currents.kernel_args(), world.obstacles.kernel_args(), terrain,
               world.terrain is not None, world.lower, world.upper, float(world.terrain_clearance),
-              time, violation, abandoned)
+              time, violation, abandoned, record, clock)
+    samples = None
+    if record:
+        samples = clock.transpose(0, 2, 1).reshape(n_chunks * size, -1)[:n_paths]
     return PathCosts(time.reshape(-1)[:n_paths], violation.reshape(-1)[:n_paths],
-                     abandoned.reshape(-1)[:n_paths])
+                     abandoned.reshape(-1)[:n_paths], samples)
 
 
 @dataclass(frozen=True, eq=False)
@@ -364,18 +377,19 @@ class Bound:
 
 
 def evaluate_polygons(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float,
-                      world: World, t0: float = 0.0, bound: Bound | None = None) -> PathCosts:
+                      world: World, t0: float = 0.0, bound: Bound | None = None,
+                      record: bool = False) -> PathCosts:
     """Travel time and violation of the B-spline paths of control polygons (P, n, d).
 
     The planner's fast path: the same as :func:`evaluate_paths` on :func:`path_points`,
     without materialising the samples. With a ``bound``, paths whose fitness provably reaches
     it are abandoned part-way (flagged in :attr:`PathCosts.abandoned`; their fitness is inf).
     """
-    return _run(np.asarray(polygons, dtype=float), band, speeds, world, t0, bound)
+    return _run(np.asarray(polygons, dtype=float), band, speeds, world, t0, bound, record)
 
 
 def evaluate_paths(paths: np.ndarray, speeds: np.ndarray | float, world: World,
-                   t0: float = 0.0) -> PathCosts:
+                   t0: float = 0.0, record: bool = False) -> PathCosts:
     """Travel time and violation of paths given as sample points (P, N, d).
 
     ``speeds`` is the water-referenced speed, one per path or one for all; the vehicle leaves
@@ -384,7 +398,7 @@ def evaluate_paths(paths: np.ndarray, speeds: np.ndarray | float, world: World,
     p = np.asarray(paths, dtype=float)
     if p.ndim != 3 or p.shape[1] < 2:
         raise ValueError(f"paths must be (P, N >= 2, d) points, got shape {p.shape}")
-    return _run(p, _identity_band(p.shape[1]), speeds, world, t0)
+    return _run(p, _identity_band(p.shape[1]), speeds, world, t0, record=record)
 
 
 def evaluate_points(points: np.ndarray, speed: float, world: World, t0: float = 0.0) -> PathCosts:

@@ -21,9 +21,11 @@ the last arrival; energy (5-9), (5-10) and waiting energy (5-11) are reported.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+import numba
 import numpy as np
 
 from coordinator.planning.bspline import path_points, subdivision_band
@@ -71,6 +73,8 @@ class RendezvousProblem:
     waiting_weight: float = 1.0
     optimise_speed: bool = True
     t0: float = 0.0
+    separation: float = 0.0
+    approach_radius: float | None = None
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -79,6 +83,14 @@ class RendezvousProblem:
             raise ValueError("a rendezvous needs at least one vehicle")
         if self.scheme == "fixed" and self.point is None:
             raise ValueError("the fixed scheme needs a rendezvous point")
+        if self.separation < 0:
+            raise ValueError(f"separation must be >= 0, got {self.separation}")
+
+    @property
+    def approach(self) -> float:
+        """Within this distance of the point the separation constraint is lifted (the final
+        approach); default five separations."""
+        return self.approach_radius if self.approach_radius is not None else 5.0 * self.separation
 
     @property
     def dims(self) -> int:
@@ -269,16 +281,77 @@ def encode(problem: RendezvousProblem, settings: PathSettings) -> DSSDEncoding:
 
 @dataclass(frozen=True, eq=False)
 class FleetCost:
-    """Per particle and vehicle: travel times, violations, speeds; per particle: F."""
+    """Per particle and vehicle: travel times, violations (m, obstacles etc. plus crowding),
+    crowding alone (m closer than the separation to another vehicle), speeds; per particle F."""
 
     time: np.ndarray        # (P, n)
     violation: np.ndarray   # (P, n)
+    crowding: np.ndarray    # (P, n)
     speed: np.ndarray       # (P, n) m/s
     fitness: np.ndarray     # (P,)
 
 
+@numba.njit(parallel=True, cache=True)
+def _separation(polygons: np.ndarray, first: np.ndarray, weights: np.ndarray,
+                clock: np.ndarray, goals: np.ndarray, separation: float,
+                approach: float) -> np.ndarray:
+    """Metres of each vehicle's path closer than ``separation`` to another vehicle at the same
+    time, outside the final approach (the constraint of 5-1). Vehicle b's position at a's
+    sample times is interpolated along b's own samples."""
+    n_particles, n_vehicles, _, dims = polygons.shape
+    n_samples = first.size
+    band = weights.shape[1]
+    out = np.zeros((n_particles, n_vehicles))
+    for p in numba.prange(n_particles):
+        pa = np.zeros((n_samples, 3))
+        pb = np.zeros((n_samples, 3))
+        for a in range(n_vehicles):
+            for i in range(n_samples):
+                for k in range(dims):
+                    acc = 0.0
+                    for b in range(band):
+                        acc += weights[i, b] * polygons[p, a, first[i] + b, k]
+                    pa[i, k] = acc
+            for other in range(a + 1, n_vehicles):
+                for i in range(n_samples):
+                    for k in range(dims):
+                        acc = 0.0
+                        for b in range(band):
+                            acc += weights[i, b] * polygons[p, other, first[i] + b, k]
+                        pb[i, k] = acc
+                j = 0
+                for i in range(1, n_samples):
+                    tau = clock[p, a, i]
+                    if tau > clock[p, other, n_samples - 1]:
+                        break
+                    while j < n_samples - 2 and clock[p, other, j + 1] < tau:
+                        j += 1
+                    span = clock[p, other, j + 1] - clock[p, other, j]
+                    w = (tau - clock[p, other, j]) / span if span > 0 else 0.0
+                    w = min(max(w, 0.0), 1.0)
+                    d2 = 0.0
+                    g2a = 0.0
+                    g2b = 0.0
+                    for k in range(dims):
+                        xb = pb[j, k] + w * (pb[j + 1, k] - pb[j, k])
+                        d2 += (pa[i, k] - xb) ** 2
+                        g2a += (pa[i, k] - goals[p, k]) ** 2
+                        g2b += (xb - goals[p, k]) ** 2
+                    if g2a < approach * approach or g2b < approach * approach:
+                        continue
+                    if d2 < separation * separation:
+                        seg = 0.0
+                        for k in range(dims):
+                            seg += (pa[i, k] - pa[i - 1, k]) ** 2
+                        seg = math.sqrt(seg)
+                        out[p, a] += seg
+                        out[p, other] += seg
+    return out
+
+
 def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
-    """Decode, subdivide and score every vehicle's path: F = M + p S + penalties (5-2)."""
+    """Decode, subdivide and score every vehicle's path: F = M + p S + penalties (5-2), with
+    the separation between vehicles (5-1) when the problem asks for one."""
     problem = encoding.problem
     settings = encoding.settings
     goals = encoding.points(particles)
@@ -286,16 +359,24 @@ def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
     p, n = polygons.shape[:2]
     speeds = encoding.speed_fractions(particles) * problem.speeds()[None, :]
     band = subdivision_band(settings.control_points + 2, settings.order, settings.samples)
+    separate = problem.separation > 0 and n > 1
     costs = evaluate_polygons(polygons.reshape(p * n, *polygons.shape[2:]), band,
-                              speeds.reshape(-1), problem.world, problem.t0)
+                              speeds.reshape(-1), problem.world, problem.t0, record=separate)
     time = costs.time.reshape(p, n)
     violation = costs.violation.reshape(p, n)
+    crowding = np.zeros((p, n))
+    if separate:
+        crowding = _separation(np.ascontiguousarray(polygons), band.first, band.weights,
+                               costs.clock.reshape(p, n, -1), np.ascontiguousarray(goals),
+                               float(problem.separation), float(problem.approach))
+        violation = violation + crowding
+        costs = replace(costs, violation=violation.reshape(-1))
     length = np.linalg.norm(goals[:, None, :] - problem.starts()[None], axis=2)
     full = np.broadcast_to(problem.speeds()[None, :], (p, n))
     per_vehicle = fitness(costs, length.reshape(-1), full.reshape(-1)).reshape(p, n)
     waits = time.max(axis=1, keepdims=True) - time
     total = per_vehicle.sum(axis=1) + problem.waiting_weight * waits.sum(axis=1)   # (5-2)..(5-4)
-    return FleetCost(time, violation, speeds, total)
+    return FleetCost(time, violation, crowding, speeds, total)
 
 
 @dataclass(frozen=True, eq=False)
@@ -311,6 +392,7 @@ class RendezvousPlan:
     scheme: str
     search_radius: float
     waiting_weight: float
+    crowding: dict[str, float] | None = None
 
     @property
     def feasible(self) -> bool:
@@ -361,6 +443,7 @@ def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
     why = problem.world.point_problem(goal, problem.t0)
     polygons = enc.polygons(best, enc.points(best))[0]
     speeds = enc.speed_fractions(best)[0] * problem.speeds()
+    crowded = fleet_cost(enc, best).crowding[0]
     plans = {}
     for i, v in enumerate(problem.vehicles):
         sub = PathProblem(problem.world, v.start, goal, float(speeds[i]), problem.t0,
@@ -369,11 +452,17 @@ def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
             plans[v.id] = infeasible_plan(sub, f"rendezvous point: {why}")
             continue
         path = path_points(polygons[i], settings.order, settings.samples)
-        plans[v.id] = finish_plan(sub, path, polygons[i, 1:-1], result.history,
-                                  result.iterations, result.evaluations)
+        plan = finish_plan(sub, path, polygons[i, 1:-1], result.history, result.iterations,
+                           result.evaluations)
+        if crowded[i] > 0 and plan.feasible:
+            plan = replace(plan, feasible=False, violation=float(crowded[i]),
+                           reason=f"{crowded[i]:.0f} m of the path within {problem.separation:g} m "
+                                  "of another vehicle at the same time")
+        plans[v.id] = plan
     return RendezvousPlan(goal, plans, float(result.best_fitness), result.history,
                           result.iterations, result.evaluations, problem.scheme, enc.radius,
-                          problem.waiting_weight)
+                          problem.waiting_weight,
+                          {v.id: float(crowded[i]) for i, v in enumerate(problem.vehicles)})
 
 
 def _infeasible(problem: RendezvousProblem, reason: str) -> RendezvousPlan:
