@@ -38,13 +38,20 @@ class FleetPlan:
     joint_fitness: float | None = None
     history: np.ndarray | None = None
     search_radius: float | None = None
+    departures: dict[str, float] | None = None
 
     @property
     def feasible(self) -> bool:
         return all(p.feasible for p in self.plans.values())
 
     def times(self) -> dict[str, float]:
+        """Travel times (departure to arrival)."""
         return {k: p.travel_time for k, p in self.plans.items()}
+
+    def arrivals(self) -> dict[str, float]:
+        """Arrival times after the mission start: departure delay plus travel time."""
+        dep = self.departures or {}
+        return {k: dep.get(k, 0.0) + p.travel_time for k, p in self.plans.items()}
 
     @property
     def M(self) -> float:
@@ -52,7 +59,7 @@ class FleetPlan:
 
     @property
     def S(self) -> float:
-        t = list(self.times().values())
+        t = list(self.arrivals().values())
         return float(sum(max(t) - x for x in t))
 
     @property
@@ -62,9 +69,10 @@ class FleetPlan:
     @property
     def e(self) -> float:
         """(5-11): energy spent waiting for the last arrival."""
-        last = max(self.times().values())
+        arrivals = self.arrivals()
+        last = max(arrivals.values())
         drag = {v.id: v.drag_constant for v in self.scenario.vehicles}
-        return float(sum(p.speed ** 3 * drag[k] * (last - p.travel_time)
+        return float(sum(p.speed ** 3 * drag[k] * (last - arrivals[k])
                          for k, p in self.plans.items()))
 
     @property
@@ -90,7 +98,8 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
     joint = spec.algorithm in POPULATION and (len(scenario.vehicles) > 1 or rv.scheme != "fixed")
     problem = RendezvousProblem(
         world, tuple(FleetVehicle(v.id, np.asarray(v.start, float), v.speed, v.kind,
-                                  v.speed_window, v.drag_constant) for v in scenario.vehicles),
+                                  v.speed_window, v.drag_constant, v.departure_window)
+                     for v in scenario.vehicles),
         rv.scheme, None if rv.point is None else np.asarray(rv.point, float), rv.search_radius,
         rv.waiting_weight, rv.optimise_speed, separation=rv.separation,
         approach_radius=rv.approach_radius)
@@ -109,7 +118,7 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
                                  stream(scenario.seed, STREAM_PLANNER, 0), report)
         return FleetPlan(scenario, world, result.plans, result.point,
                          time.perf_counter() - started, result.fitness, result.history,
-                         result.search_radius)
+                         result.search_radius, result.departures)
     point = base_point(problem)
     plans: dict[str, PathPlan] = {}
     started = time.perf_counter()
@@ -131,11 +140,14 @@ def _num(x: float) -> float | None:
 
 def plan_report(fleet: FleetPlan) -> dict:
     """The JSON object of ``fleet plan --json`` (DESIGN.md section 4, plus extras)."""
-    times = fleet.times()
-    last = max(times.values()) if all(math.isfinite(t) for t in times.values()) else float("nan")
+    arrivals = fleet.arrivals()
+    last = max(arrivals.values()) if all(math.isfinite(t) for t in arrivals.values()) else float("nan")
+    departures = fleet.departures or {}
     vehicles = {}
     for vid, p in fleet.plans.items():
         vehicles[vid] = {
+            "departure_s": float(departures.get(vid, 0.0)),
+            "arrival_s": _num(arrivals[vid]),
             "travel_time_s": _num(p.travel_time),
             "speed_mps": float(p.speed),
             "energy": _num(p.energy),
@@ -143,7 +155,7 @@ def plan_report(fleet: FleetPlan) -> dict:
             "path": np.round(p.path, 3).tolist(),
             "feasible": bool(p.feasible),
             "violation_m": _num(p.violation),
-            "waiting_s": _num(last - p.travel_time),
+            "waiting_s": _num(last - arrivals[vid]),
             "iterations": int(p.iterations),
             "evaluations": int(p.evaluations),
             "convergence": [float(f) for f in p.history],

@@ -201,6 +201,7 @@ class Vehicle:
     speed: float
     drag_constant: float = 1.0
     speed_window: tuple[float, float] = (0.9, 1.0)
+    departure_window: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -409,12 +410,17 @@ def _parse_vehicles(top: _Table, dims: int) -> tuple[Vehicle, ...]:
                           f"[min, max] fractions of full speed with min <= max (vehicle {vid})")
         if window[1] > 1.0:
             raise t.error("speed_window[1]", window[1], "<= 1.0 (a fraction of the full speed)")
+        departure = t.vector("departure_window", 2, [0.0, 0.0], lo=0.0)
+        if departure[0] > departure[1]:
+            raise t.error("departure_window", list(departure),
+                          f"[earliest, latest] seconds after the start with earliest <= latest "
+                          f"(vehicle {vid})")
         for other in out:
             if np.allclose(other.start, start):
                 raise t.error("start", list(start), f"a start of its own ({other.id} starts "
                               "there too)")
         t.done()
-        out.append(Vehicle(vid, kind, start, speed, drag, window))
+        out.append(Vehicle(vid, kind, start, speed, drag, window, departure))
     return tuple(out)
 
 

@@ -181,3 +181,27 @@ def test_separation_keeps_vehicles_apart_at_equal_times():
     assert all(v == 0.0 for v in apart.crowding.values())
     assert _closest_approach(apart, world, point, 3000.0) >= 1500.0 * 0.98
     assert apart.M > free.M            # keeping apart costs time
+
+
+def test_departure_window_waits_for_the_favourable_tide():
+    # An along-track current that turns from -0.5 to +0.5 m/s between t = 3 h and 4 h.
+    # Vehicle a may leave any time in the first 5 h; with p = 0 only travel time counts, so it
+    # should wait for the tide to turn (with p > 0 leaving earlier shortens b's wait).
+    from sim_ocean.model.grid import CurrentGrid
+    x = np.linspace(0.0, 40000.0, 5)
+    y = np.linspace(0.0, 20000.0, 3)
+    times = np.array([0.0, 3 * 3600.0, 4 * 3600.0, 48 * 3600.0])
+    along = np.array([-0.5, -0.5, 0.5, 0.5])[:, None, None, None] * np.ones((4, 1, 3, 5))
+    world = World(CurrentGrid(x, y, np.zeros(1), times, along, along * 0, along * 0))
+    a = FleetVehicle("a", np.array([2000.0, 10000.0]), 1.5, departure_window=(0.0, 5 * 3600.0))
+    b = FleetVehicle("b", np.array([2000.0, 12000.0]), 1.5)
+    point = np.array([30000.0, 11000.0])
+    problem = RendezvousProblem(world, (a, b), "fixed", point, waiting_weight=0.0,
+                                optimise_speed=False)
+    plan = plan_rendezvous(problem, PathSettings(4, 300), QPSOSettings(200, 60),
+                           np.random.default_rng(2))
+    assert plan.feasible
+    assert plan.departures["b"] == 0.0
+    assert plan.departures["a"] >= 4 * 3600.0 - 60.0          # after the tide has turned
+    assert plan.plans["a"].travel_time == pytest.approx(28000.0 / 2.0, rel=0.01)
+    assert plan.arrivals()["a"] == pytest.approx(plan.departures["a"] + plan.plans["a"].travel_time)

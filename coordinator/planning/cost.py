@@ -63,14 +63,15 @@ ABANDON_CHECK = 32
 def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
                     speeds: np.ndarray, bound: np.ndarray, penalty_base: np.ndarray,
                     penalty_per_m: np.ndarray, goal: np.ndarray, top_speed: np.ndarray,
-                    t0: float, field: tuple, obstacles: tuple,
+                    t0: np.ndarray, field: tuple, obstacles: tuple,
                     terrain: tuple, use_terrain: bool, lower: np.ndarray, upper: np.ndarray,
                     clearance: float, out_time: np.ndarray, out_violation: np.ndarray,
                     out_abandoned: np.ndarray, record: bool, out_clock: np.ndarray) -> None:
     """Travel time (2-16) and violation of the C paths of one chunk.
 
-    With ``record``, ``out_clock[i, c]`` receives the time (since t0) at which path c reaches
-    sample i (for constraints between vehicles at equal times).
+    ``t0[c]`` is path c's departure time. With ``record``, ``out_clock[i, c]`` receives the
+    time since its departure at which path c reaches sample i (for constraints between
+    vehicles at equal times).
 
     ``chunk`` is (n, d, C): polygon point k, axis a, path c. Path sample i is
     sum_b weights[i, b] * chunk[first[i] + b] (the banded subdivision matrix; the identity band
@@ -122,7 +123,8 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
     fx = np.empty(c_count)
     fy = np.empty(c_count)
     bad = np.zeros(c_count, dtype=np.bool_)
-    t = np.full(c_count, t0)
+    start = t0.copy()
+    t = t0.copy()
     violation = np.zeros(c_count)
     active = c_count
     for b in range(band):
@@ -192,7 +194,7 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
             seg[c] = length
         if record:
             for c in range(active):
-                out_clock[i, orig[c]] = t[c] - t0
+                out_clock[i, orig[c]] = t[c] - start[c]
         # Pass 4: is the segment's end point allowed at the time the vehicle gets there?
         # This is sim_ocean.model.world.point_blocked, written out over many paths so that
         # it vectorises (a per-path call is 3-4x slower).
@@ -250,12 +252,12 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
                 ex = gx - x0[c]
                 ey = gy - y0[c]
                 ez = gz - z0[c]
-                lb = t[c] - t0 + math.sqrt(ex * ex + ey * ey + ez * ez) * fast[c]
+                lb = t[c] - start[c] + math.sqrt(ex * ex + ey * ey + ez * ez) * fast[c]
                 if violation[c] > 0.0:
                     lb += base[c] + per_m[c] * violation[c]
                 if lb >= limit[c]:
                     o = orig[c]
-                    out_time[o] = t[c] - t0
+                    out_time[o] = t[c] - start[c]
                     out_violation[o] = violation[c]
                     out_abandoned[o] = True
                     continue
@@ -265,6 +267,7 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
                     y0[kept] = y0[c]
                     z0[kept] = z0[c]
                     t[kept] = t[c]
+                    start[kept] = start[c]
                     violation[kept] = violation[c]
                     speed[kept] = speed[c]
                     limit[kept] = limit[c]
@@ -280,7 +283,7 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
                 return
     for c in range(active):
         o = orig[c]
-        out_time[o] = t[c] - t0
+        out_time[o] = t[c] - start[c]
         out_violation[o] = violation[c]
         out_abandoned[o] = False
 
@@ -288,14 +291,14 @@ def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
 @numba.njit(parallel=True, cache=True)
 def _evaluate(chunks: np.ndarray, first: np.ndarray, weights: np.ndarray, speeds: np.ndarray,
               bound: np.ndarray, penalty_base: np.ndarray, penalty_per_m: np.ndarray,
-              goal: np.ndarray, top_speed: np.ndarray, t0: float, field: tuple,
+              goal: np.ndarray, top_speed: np.ndarray, t0: np.ndarray, field: tuple,
               obstacles: tuple, terrain: tuple, use_terrain: bool,
               lower: np.ndarray, upper: np.ndarray, clearance: float, out_time: np.ndarray,
               out_violation: np.ndarray, out_abandoned: np.ndarray, record: bool,
               out_clock: np.ndarray) -> None:
     for k in numba.prange(chunks.shape[0]):
         _evaluate_chunk(chunks[k], first, weights, speeds[k], bound[k], penalty_base[k],
-                        penalty_per_m[k], goal, top_speed[k], t0, field, obstacles, terrain,
+                        penalty_per_m[k], goal, top_speed[k], t0[k], field, obstacles, terrain,
                         use_terrain, lower, upper, clearance, out_time[k], out_violation[k],
                         out_abandoned[k], record, out_clock[k])
 
@@ -318,7 +321,8 @@ def _per_path(values: np.ndarray | float, n: int, name: str) -> np.ndarray:
 
 
 def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float, world: World,
-         t0: float, bound: "Bound | None" = None, record: bool = False) -> PathCosts:
+         t0: float | np.ndarray, bound: "Bound | None" = None,
+         record: bool = False) -> PathCosts:
     n_paths, n_points, dims = polygons.shape
     if dims != world.dims:
         raise ValueError(f"{dims}D paths in a {world.dims}D world")
@@ -344,11 +348,12 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     n_chunks = -(-n_paths // CHUNK)
     size = -(-n_paths // n_chunks)
     pad = n_chunks * size - n_paths
-    columns = [v, limit, base, per_m, top]
+    columns = [v, limit, base, per_m, top, _per_path(t0, n_paths, "t0")]
     if pad:
         polygons = np.concatenate([polygons, np.repeat(polygons[-1:], pad, axis=0)])
         columns = [np.concatenate([a, np.repeat(a[-1:], pad)]) for a in columns]
-    v, limit, base, per_m, top = (np.ascontiguousarray(a.reshape(n_chunks, size)) for a in columns)
+    v, limit, base, per_m, top, departs = (np.ascontiguousarray(a.reshape(n_chunks, size))
+                                           for a in columns)
     # (paths, n, d) -> (chunks, n, d, paths-in-chunk): the kernel's layout.
     chunks = np.ascontiguousarray(polygons.reshape(n_chunks, size, n_points, dims).transpose(0, 2, 3, 1))
     time = np.empty((n_chunks, size))
@@ -356,7 +361,7 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     abandoned = np.zeros((n_chunks, size), dtype=np.bool_)
     clock = np.zeros((n_chunks, band.first.size, size) if record else (n_chunks, 1, 1))
     terrain = world.terrain.kernel_args() if world.terrain is not None else NO_TERRAIN
-    _evaluate(chunks, band.first, band.weights, v, limit, base, per_m, goal, top, float(t0),
+    _evaluate(chunks, band.first, band.weights, v, limit, base, per_m, goal, top, departs,
               world.currents.kernel_args(), world.obstacles.kernel_args(), terrain,
               world.terrain is not None, world.lower, world.upper, float(world.terrain_clearance),
               time, violation, abandoned, record, clock)
@@ -377,13 +382,14 @@ class Bound:
 
 
 def evaluate_polygons(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float,
-                      world: World, t0: float = 0.0, bound: Bound | None = None,
+                      world: World, t0: float | np.ndarray = 0.0, bound: Bound | None = None,
                       record: bool = False) -> PathCosts:
     """Travel time and violation of the B-spline paths of control polygons (P, n, d).
 
     The planner's fast path: the same as :func:`evaluate_paths` on :func:`path_points`,
-    without materialising the samples. With a ``bound``, paths whose fitness provably reaches
-    it are abandoned part-way (flagged in :attr:`PathCosts.abandoned`; their fitness is inf).
+    without materialising the samples. ``t0`` is the departure time, one for all or one per
+    path. With a ``bound``, paths whose fitness provably reaches it are abandoned part-way
+    (flagged in :attr:`PathCosts.abandoned`; their fitness is inf).
     """
     return _run(np.asarray(polygons, dtype=float), band, speeds, world, t0, bound, record)
 

@@ -51,6 +51,7 @@ class FleetVehicle:
     kind: str = "auv"
     speed_window: tuple[float, float] = DEFAULT_SPEED_WINDOW
     drag_constant: float = 1.0
+    departure_window: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", np.asarray(self.start, dtype=float))
@@ -59,6 +60,10 @@ class FleetVehicle:
             raise ValueError(f"vehicle {self.id}: speed must be > 0, got {self.speed}")
         if not 0.0 < lo <= hi:
             raise ValueError(f"vehicle {self.id}: speed window {self.speed_window} needs 0 < min <= max")
+        d_lo, d_hi = self.departure_window
+        if not 0.0 <= d_lo <= d_hi:
+            raise ValueError(f"vehicle {self.id}: departure window {self.departure_window} needs "
+                             "0 <= earliest <= latest (seconds after t0)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,6 +156,8 @@ class DSSDEncoding:
     point_upper: np.ndarray
     speed_lower: np.ndarray   # (n,) speed fractions
     speed_upper: np.ndarray
+    depart_lower: np.ndarray  # (n,) departure delays after t0, s (6.3.3)
+    depart_upper: np.ndarray
     centre: np.ndarray        # the scheme's deterministic point
     radius: float
 
@@ -165,12 +172,12 @@ class DSSDEncoding:
     @property
     def lower(self) -> np.ndarray:
         return np.concatenate([np.tile(self.shell_lower.reshape(-1), self.n_vehicles),
-                               self.point_lower, self.speed_lower])
+                               self.point_lower, self.speed_lower, self.depart_lower])
 
     @property
     def upper(self) -> np.ndarray:
         return np.concatenate([np.tile(self.shell_upper.reshape(-1), self.n_vehicles),
-                               self.point_upper, self.speed_upper])
+                               self.point_upper, self.speed_upper, self.depart_upper])
 
     def initial(self, count: int, rng: np.random.Generator) -> np.ndarray:
         lo, hi = self.lower, self.upper
@@ -201,6 +208,11 @@ class DSSDEncoding:
         return out
 
     def speed_fractions(self, particles: np.ndarray) -> np.ndarray:
+        end = particles.shape[1] - self.n_vehicles
+        return particles[:, end - self.n_vehicles:end]
+
+    def departures(self, particles: np.ndarray) -> np.ndarray:
+        """Each vehicle's departure delay after t0 (s), (P, n)."""
         return particles[:, particles.shape[1] - self.n_vehicles:]
 
     def polygons(self, particles: np.ndarray, goals: np.ndarray) -> np.ndarray:
@@ -275,8 +287,10 @@ def encode(problem: RendezvousProblem, settings: PathSettings) -> DSSDEncoding:
         s_hi = np.array([v.speed_window[1] for v in problem.vehicles])
     else:
         s_lo = s_hi = np.ones(n)
+    d_lo = np.array([v.departure_window[0] for v in problem.vehicles], dtype=float)
+    d_hi = np.array([v.departure_window[1] for v in problem.vehicles], dtype=float)
     return DSSDEncoding(problem, settings, lower, upper, np.asarray(p_lo, float),
-                        np.asarray(p_hi, float), s_lo, s_hi, centre, radius)
+                        np.asarray(p_hi, float), s_lo, s_hi, d_lo, d_hi, centre, radius)
 
 
 @dataclass(frozen=True, eq=False)
@@ -360,21 +374,25 @@ def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
     speeds = encoding.speed_fractions(particles) * problem.speeds()[None, :]
     band = subdivision_band(settings.control_points + 2, settings.order, settings.samples)
     separate = problem.separation > 0 and n > 1
+    departs = encoding.departures(particles)
     costs = evaluate_polygons(polygons.reshape(p * n, *polygons.shape[2:]), band,
-                              speeds.reshape(-1), problem.world, problem.t0, record=separate)
+                              speeds.reshape(-1), problem.world,
+                              (problem.t0 + departs).reshape(-1), record=separate)
     time = costs.time.reshape(p, n)
     violation = costs.violation.reshape(p, n)
     crowding = np.zeros((p, n))
     if separate:
         crowding = _separation(np.ascontiguousarray(polygons), band.first, band.weights,
-                               costs.clock.reshape(p, n, -1), np.ascontiguousarray(goals),
+                               costs.clock.reshape(p, n, -1) + departs[:, :, None],
+                               np.ascontiguousarray(goals),
                                float(problem.separation), float(problem.approach))
         violation = violation + crowding
         costs = replace(costs, violation=violation.reshape(-1))
     length = np.linalg.norm(goals[:, None, :] - problem.starts()[None], axis=2)
     full = np.broadcast_to(problem.speeds()[None, :], (p, n))
     per_vehicle = fitness(costs, length.reshape(-1), full.reshape(-1)).reshape(p, n)
-    waits = time.max(axis=1, keepdims=True) - time
+    arrival = departs + time
+    waits = arrival.max(axis=1, keepdims=True) - arrival
     total = per_vehicle.sum(axis=1) + problem.waiting_weight * waits.sum(axis=1)   # (5-2)..(5-4)
     return FleetCost(time, violation, crowding, speeds, total)
 
@@ -393,6 +411,7 @@ class RendezvousPlan:
     search_radius: float
     waiting_weight: float
     crowding: dict[str, float] | None = None
+    departures: dict[str, float] | None = None
 
     @property
     def feasible(self) -> bool:
@@ -403,9 +422,15 @@ class RendezvousPlan:
         """(5-3): the sum of travel times."""
         return float(sum(p.travel_time for p in self.plans.values()))
 
+    def arrivals(self) -> dict[str, float]:
+        """Arrival times after t0: departure delay plus travel time."""
+        dep = self.departures or {}
+        return {k: dep.get(k, 0.0) + p.travel_time for k, p in self.plans.items()}
+
     def waits(self) -> dict[str, float]:
-        last = max(p.travel_time for p in self.plans.values())
-        return {k: last - p.travel_time for k, p in self.plans.items()}
+        arrivals = self.arrivals()
+        last = max(arrivals.values())
+        return {k: last - t for k, t in arrivals.items()}
 
     @property
     def S(self) -> float:
@@ -443,11 +468,12 @@ def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
     why = problem.world.point_problem(goal, problem.t0)
     polygons = enc.polygons(best, enc.points(best))[0]
     speeds = enc.speed_fractions(best)[0] * problem.speeds()
+    departs = enc.departures(best)[0]
     crowded = fleet_cost(enc, best).crowding[0]
     plans = {}
     for i, v in enumerate(problem.vehicles):
-        sub = PathProblem(problem.world, v.start, goal, float(speeds[i]), problem.t0,
-                          v.drag_constant)
+        sub = PathProblem(problem.world, v.start, goal, float(speeds[i]),
+                          problem.t0 + float(departs[i]), v.drag_constant)
         if why:
             plans[v.id] = infeasible_plan(sub, f"rendezvous point: {why}")
             continue
@@ -462,7 +488,8 @@ def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
     return RendezvousPlan(goal, plans, float(result.best_fitness), result.history,
                           result.iterations, result.evaluations, problem.scheme, enc.radius,
                           problem.waiting_weight,
-                          {v.id: float(crowded[i]) for i, v in enumerate(problem.vehicles)})
+                          {v.id: float(crowded[i]) for i, v in enumerate(problem.vehicles)},
+                          {v.id: float(departs[i]) for i, v in enumerate(problem.vehicles)})
 
 
 def _infeasible(problem: RendezvousProblem, reason: str) -> RendezvousPlan:
