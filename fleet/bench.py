@@ -42,6 +42,23 @@ TABLE_3_2_2D = {
 }
 
 
+def _time_runs(run, repeats: int) -> dict:
+    """One warm-up call of ``run(k)``, then ``repeats`` timed ones: median wall and CPU seconds,
+    the warm-up's extra time (compilation or cache loading), every result."""
+    def once(k: int):
+        t, c = time.perf_counter(), time.process_time()
+        result = run(k)
+        return time.perf_counter() - t, time.process_time() - c, result
+
+    first, _, _ = once(0)
+    runs = [once(k + 1) for k in range(repeats)]
+    seconds = statistics.median(w for w, _, _ in runs)
+    return {"seconds": seconds, "runs_seconds": [w for w, _, _ in runs],
+            "cpu_seconds": statistics.median(c for _, c, _ in runs),
+            "first_run_seconds": first, "compile_seconds": max(first - seconds, 0.0),
+            "results": [r for _, _, r in runs]}
+
+
 def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
     scenario = parse_scenario(TABLE_3_2_2D, "bench:table-3.2-2d")
     world = build_world(scenario)
@@ -49,19 +66,10 @@ def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
     problem = PathProblem(world, np.array(v.start), np.array(scenario.rendezvous.point), v.speed)
     spec = scenario.planner
 
-    cpu: list[float] = []
-
-    def run(k: int):
-        t = time.perf_counter()
-        c = time.process_time()
-        plan = plan_path(problem, spec.path, optimiser("qpso", spec.budget),
-                         stream(scenario.seed, STREAM_PLANNER, k))
-        cpu.append(time.process_time() - c)
-        return time.perf_counter() - t, plan
-
-    first, _ = run(0)
-    timed = [run(k + 1) for k in range(repeats)]
-    seconds = statistics.median(t for t, _ in timed)
+    timing = _time_runs(lambda k: plan_path(problem, spec.path, optimiser("qpso", spec.budget),
+                                            stream(scenario.seed, STREAM_PLANNER, k)), repeats)
+    timed = list(zip(timing["runs_seconds"], timing.pop("results")))
+    seconds = timing["seconds"]
     best = min((p for _, p in timed), key=lambda p: p.fitness)
     fine = path_points(np.vstack([problem.start, best.control_points, problem.goal]),
                        spec.path.order, spec.path.samples * 16)
@@ -72,11 +80,7 @@ def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
         "workload": "Table 3.2 2D: 50 vortices, 100x100 grid at 1 km, V=2 m/s, (1,1)->(60,80) km, "
                     "7 static obstacles, QPSO-ASD 1000 particles x 100 iterations, 6 control "
                     "points, 1152 samples",
-        "seconds": seconds,
-        "runs_seconds": [t for t, _ in timed],
-        "cpu_seconds": statistics.median(cpu[1:]),
-        "first_run_seconds": first,
-        "compile_seconds": max(first - seconds, 0.0),
+        **timing,
         "threads": numba.get_num_threads(),
         "path_points": points,
         "path_points_per_second": points / seconds,
@@ -121,30 +125,16 @@ def bench_rendezvous(repeats: int = 5) -> dict:
     from fleet.offline import plan_scenario
     scenario = parse_scenario(FLEET_3AMV, "bench:fleet-3amv")
     world = build_world(scenario)
-    cpu: list[float] = []
-
-    def run():
-        t = time.perf_counter()
-        c = time.process_time()
-        fleet = plan_scenario(scenario, world=world)
-        cpu.append(time.process_time() - c)
-        return time.perf_counter() - t, fleet
-
-    first, _ = run()
-    timed = [run() for _ in range(repeats)]
-    seconds = statistics.median(t for t, _ in timed)
-    fleet = timed[0][1]
+    timing = _time_runs(lambda k: plan_scenario(scenario, world=world), repeats)
+    fleet = timing.pop("results")[0]
+    seconds = timing["seconds"]
     points = 3 * 1000 * 101 * 1152
     return {
         "benchmark": "rendezvous",
         "workload": "3 vehicles (thesis 5.6.2 starts and speeds), optimized mass-centre point, "
                     "speed module, QPSO-DSSD 1000 particles x 100 iterations, 6 control points, "
                     "1152 samples",
-        "seconds": seconds,
-        "runs_seconds": [t for t, _ in timed],
-        "cpu_seconds": statistics.median(cpu[1:]),
-        "first_run_seconds": first,
-        "compile_seconds": max(first - seconds, 0.0),
+        **timing,
         "path_points_per_second": points / seconds,
         "M": fleet.M, "S": fleet.S, "E": fleet.E,
         "S_over_M": fleet.S / fleet.M,
