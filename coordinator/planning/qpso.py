@@ -12,8 +12,10 @@ exact fitness everywhere.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from coordinator.planning.convergence import STOP_WINDOW
@@ -54,15 +56,57 @@ def mean_best(pbest: np.ndarray) -> np.ndarray:
     return pbest.mean(axis=0)
 
 
+@numba.njit(cache=True, inline="always")
+def _quantum_sample(x: float, p: float, g: float, m: float, beta: float,
+                    rng: np.random.Generator) -> float:
+    """One coordinate's new position, (2-46)..(2-48): three uniform draws (phi, u, side)."""
+    phi = rng.random()
+    u = 1.0 - rng.random()                                             # in (0, 1]
+    side = rng.random()
+    attractor = phi * p + (1.0 - phi) * g                              # (2-46)
+    step = 0.5 * (2.0 * beta * abs(m - x)) * math.log(1.0 / u)         # (2-47), (2-48)
+    return attractor + step if side >= 0.5 else attractor - step
+
+
+@numba.njit(cache=True)
+def _quantum_move(positions: np.ndarray, pbest: np.ndarray, gbest: np.ndarray,
+                  mbest: np.ndarray, beta: float, rng: np.random.Generator) -> np.ndarray:
+    out = np.empty_like(positions)
+    for i in range(positions.shape[0]):
+        for j in range(positions.shape[1]):
+            out[i, j] = _quantum_sample(positions[i, j], pbest[i, j], gbest[j], mbest[j], beta,
+                                        rng)
+    return out
+
+
+@numba.njit(cache=True)
+def _position_check(candidate: np.ndarray, positions: np.ndarray, pbest: np.ndarray,
+                    gbest: np.ndarray, mbest: np.ndarray, beta: float, lower: np.ndarray,
+                    upper: np.ndarray, rng: np.random.Generator, tries: int) -> np.ndarray:
+    out = candidate.copy()
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            v = out[i, j]
+            lo = lower[j]
+            hi = upper[j]
+            k = 0
+            while (v < lo or v > hi) and k < tries:
+                v = _quantum_sample(positions[i, j], pbest[i, j], gbest[j], mbest[j], beta, rng)
+                k += 1
+            if v < lo or v > hi:
+                v = lo + rng.random() * (hi - lo)
+            out[i, j] = v
+    return out
+
+
 def quantum_move(positions: np.ndarray, pbest: np.ndarray, gbest: np.ndarray, mbest: np.ndarray,
                  beta: float, rng: np.random.Generator) -> np.ndarray:
-    """New positions from the local attractor (2-46) and the delta potential well (2-47, 2-48)."""
-    phi = rng.random(positions.shape)
-    attractor = phi * pbest + (1.0 - phi) * gbest                      # (2-46)
-    spread = 2.0 * beta * np.abs(mbest - positions)                    # (2-47)
-    u = 1.0 - rng.random(positions.shape)                              # in (0, 1]
-    sign = np.where(rng.random(positions.shape) >= 0.5, 1.0, -1.0)
-    return attractor + sign * 0.5 * spread * np.log(1.0 / u)           # (2-48)
+    """New positions (P, D) from the local attractor (2-46) and the delta potential well
+    (2-47, 2-48); gbest and mbest are (D,). Compiled: the draws come from ``rng`` itself."""
+    return _quantum_move(np.ascontiguousarray(positions, dtype=float),
+                         np.ascontiguousarray(pbest, dtype=float),
+                         np.ascontiguousarray(gbest, dtype=float),
+                         np.ascontiguousarray(mbest, dtype=float), float(beta), rng)
 
 
 def position_check(candidate: np.ndarray, positions: np.ndarray, pbest: np.ndarray,
@@ -74,23 +118,14 @@ def position_check(candidate: np.ndarray, positions: np.ndarray, pbest: np.ndarr
     still outside is drawn uniformly within its bounds (a fixed coordinate, lower = upper,
     simply takes its value).
     """
-    out = candidate.copy()
-    lo = np.broadcast_to(lower, out.shape)
-    hi = np.broadcast_to(upper, out.shape)
-    rows, cols = np.nonzero((out < lo) | (out > hi))
-    g = np.broadcast_to(gbest, out.shape)
-    m = np.broadcast_to(mbest, out.shape)
-    for _ in range(tries):
-        if rows.size == 0:
-            return out
-        redraw = quantum_move(positions[rows, cols], pbest[rows, cols], g[rows, cols],
-                              m[rows, cols], beta, rng)
-        out[rows, cols] = redraw
-        still = (redraw < lo[rows, cols]) | (redraw > hi[rows, cols])
-        rows, cols = rows[still], cols[still]
-    if rows.size:
-        out[rows, cols] = lo[rows, cols] + rng.random(rows.size) * (hi[rows, cols] - lo[rows, cols])
-    return out
+    return _position_check(np.ascontiguousarray(candidate, dtype=float),
+                           np.ascontiguousarray(positions, dtype=float),
+                           np.ascontiguousarray(pbest, dtype=float),
+                           np.ascontiguousarray(gbest, dtype=float),
+                           np.ascontiguousarray(mbest, dtype=float), float(beta),
+                           np.ascontiguousarray(np.broadcast_to(lower, candidate.shape[-1:]), dtype=float),
+                           np.ascontiguousarray(np.broadcast_to(upper, candidate.shape[-1:]), dtype=float),
+                           rng, int(tries))
 
 
 def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial: np.ndarray,
