@@ -17,8 +17,10 @@ particles into Cartesian control points.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 KINDS = ("fs", "cc", "ssd")
@@ -76,16 +78,7 @@ class Decomposition:
 
     def decode(self, particles: np.ndarray) -> np.ndarray:
         """Cartesian control points (P, m, d) of particles (P, m*k), (3-1, 3-2) / (3-9..3-11)."""
-        p = np.asarray(particles, dtype=float).reshape(len(particles), self.control_points, -1)
-        s = p[:, :, 0]
-        theta = p[:, :, 1]
-        if self.dims == 2:
-            offset = np.stack([s * np.cos(theta), s * np.sin(theta)], axis=2)
-        else:
-            phi = p[:, :, 2]
-            offset = np.stack([s * np.sin(phi) * np.cos(theta), s * np.sin(phi) * np.sin(theta),
-                               s * np.cos(phi)], axis=2)
-        return self.start + offset
+        return self.polygons(particles)[:, 1:-1]
 
     def encode(self, points: np.ndarray) -> np.ndarray:
         """Particles (P, m*k) whose decoded control points are ``points`` (P, m, d)."""
@@ -100,14 +93,36 @@ class Decomposition:
 
     def polygons(self, particles: np.ndarray) -> np.ndarray:
         """Whole control polygons (P, m + 2, d): start, decoded control points, goal."""
-        ctrl = self.decode(particles)
-        n = len(ctrl)
-        return np.concatenate([np.broadcast_to(self.start, (n, 1, self.dims)), ctrl,
-                               np.broadcast_to(self.goal, (n, 1, self.dims))], axis=1)
+        p = np.ascontiguousarray(particles, dtype=float).reshape(len(particles), -1)
+        return _polygons(p, self.control_points, self.start, self.goal)
 
     def _unwrap(self, theta: np.ndarray) -> np.ndarray:
         centre = 0.5 * (self.lower[:, 1] + self.upper[:, 1])
         return centre + (theta - centre + np.pi) % (2 * np.pi) - np.pi
+
+
+@numba.njit(cache=True)
+def _polygons(particles: np.ndarray, m: int, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Start, control points from polar (3-1, 3-2) or spherical (3-9..3-11) coordinates, goal."""
+    n = particles.shape[0]
+    d = start.size
+    k = particles.shape[1] // m
+    out = np.empty((n, m + 2, d))
+    for i in range(n):
+        out[i, 0] = start
+        out[i, m + 1] = goal
+        for j in range(m):
+            s = particles[i, j * k]
+            theta = particles[i, j * k + 1]
+            if d == 2:
+                out[i, j + 1, 0] = start[0] + s * math.cos(theta)
+                out[i, j + 1, 1] = start[1] + s * math.sin(theta)
+            else:
+                phi = particles[i, j * k + 2]
+                out[i, j + 1, 0] = start[0] + s * math.sin(phi) * math.cos(theta)
+                out[i, j + 1, 1] = start[1] + s * math.sin(phi) * math.sin(theta)
+                out[i, j + 1, 2] = start[2] + s * math.cos(phi)
+    return out
 
 
 def decompose(kind: str, start: np.ndarray, goal: np.ndarray, control_points: int,
