@@ -157,7 +157,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from fleet.reproduction import Budget, reproduce
+    from fleet.reproduction import RunCounts, reproduce
     for name in ("runs", "population", "iterations", "samples", "jobs"):
         v = getattr(args, name)
         if v is not None and v < 1:
@@ -166,7 +166,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         print(f"reproduce: {msg}", file=sys.stderr, flush=True)
     r = args.runs
-    budget = Budget(**({} if r is None else dict(runs_2_4=r, runs_3_2=r, runs_3_3_2d=r,
+    budget = RunCounts(**({} if r is None else dict(runs_2_4=r, runs_3_2=r, runs_3_3_2d=r,
                                                    runs_3_3_3d=r)),
                     population=args.population, iterations=args.iterations,
                     samples=args.samples, jobs=args.jobs, classes=args.classes)

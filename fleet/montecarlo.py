@@ -88,7 +88,6 @@ def instance(scenario: Scenario, run: int) -> Scenario:
         sigma = rng.uniform(spec.obstacle_sigma[0], spec.obstacle_sigma[1], size=count)
         out = replace(out, obstacles=Obstacles(position, np.zeros_like(position), sigma,
                                                np.zeros(count)))
-    # The run seed also decides the search: keep the planner stream tied to the run.
     return out
 
 

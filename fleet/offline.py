@@ -19,8 +19,8 @@ import numpy as np
 
 from coordinator.planning.path import PathPlan, PathProblem
 from coordinator.planning.planners import POPULATION, optimiser, plan
-from coordinator.planning.rendezvous import (FleetVehicle, RendezvousProblem, base_point,
-                                             plan_rendezvous)
+from coordinator.planning.rendezvous import (FleetFigures, FleetVehicle, RendezvousProblem,
+                                             base_point, plan_rendezvous)
 from fleet.errors import ScenarioError
 from fleet.scenario import STREAM_PLANNER, Scenario, build_world, stream
 from sim_ocean.model.world import World
@@ -29,7 +29,7 @@ Progress = Callable[[str, int, int, float], None]
 
 
 @dataclass(frozen=True, eq=False)
-class FleetPlan:
+class FleetPlan(FleetFigures):
     scenario: Scenario
     world: World
     plans: dict[str, PathPlan]
@@ -41,39 +41,9 @@ class FleetPlan:
     departures: dict[str, float] | None = None
 
     @property
-    def feasible(self) -> bool:
-        return all(p.feasible for p in self.plans.values())
-
-    def times(self) -> dict[str, float]:
-        """Travel times (departure to arrival)."""
-        return {k: p.travel_time for k, p in self.plans.items()}
-
-    def arrivals(self) -> dict[str, float]:
-        """Arrival times after the mission start: departure delay plus travel time."""
-        dep = self.departures or {}
-        return {k: dep.get(k, 0.0) + p.travel_time for k, p in self.plans.items()}
-
-    @property
-    def M(self) -> float:
-        return float(sum(self.times().values()))
-
-    @property
-    def S(self) -> float:
-        t = list(self.arrivals().values())
-        return float(sum(max(t) - x for x in t))
-
-    @property
-    def E(self) -> float:
-        return float(sum(p.energy for p in self.plans.values()))
-
-    @property
     def e(self) -> float:
         """(5-11): energy spent waiting for the last arrival."""
-        arrivals = self.arrivals()
-        last = max(arrivals.values())
-        drag = {v.id: v.drag_constant for v in self.scenario.vehicles}
-        return float(sum(p.speed ** 3 * drag[k] * (last - arrivals[k])
-                         for k, p in self.plans.items()))
+        return self.waiting_energy({v.id: v.drag_constant for v in self.scenario.vehicles})
 
     @property
     def fitness(self) -> float:

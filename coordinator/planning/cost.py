@@ -316,7 +316,7 @@ def _identity_band(n: int) -> SubdivisionBand:
     return band
 
 
-def _per_path(values: np.ndarray | float, n: int, name: str) -> np.ndarray:
+def _per_path(values: np.ndarray | float, n: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(values, dtype=float), (n,)).astype(float, copy=True)
 
 
@@ -328,7 +328,7 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
         raise ValueError(f"{dims}D paths in a {world.dims}D world")
     if n_points != band.points:
         raise ValueError(f"paths have {n_points} points, the band expects {band.points}")
-    v = _per_path(speeds, n_paths, "speeds")
+    v = _per_path(speeds, n_paths)
     if np.any(~(v > 0)):
         raise ValueError("water speeds must be positive")
     if bound is None:
@@ -336,7 +336,7 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
         base = np.zeros(n_paths)
         per_m = np.zeros(n_paths)
     else:
-        limit = _per_path(bound.fitness, n_paths, "bound")
+        limit = _per_path(bound.fitness, n_paths)
         scale = PENALTY * bound.length / v
         base = scale
         per_m = scale / max(bound.length, 1.0)
@@ -348,7 +348,7 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     n_chunks = -(-n_paths // CHUNK)
     size = -(-n_paths // n_chunks)
     pad = n_chunks * size - n_paths
-    columns = [v, limit, base, per_m, top, _per_path(t0, n_paths, "t0")]
+    columns = [v, limit, base, per_m, top, _per_path(t0, n_paths)]
     if pad:
         polygons = np.concatenate([polygons, np.repeat(polygons[-1:], pad, axis=0)])
         columns = [np.concatenate([a, np.repeat(a[-1:], pad)]) for a in columns]

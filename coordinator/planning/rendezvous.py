@@ -317,22 +317,19 @@ def _separation(polygons: np.ndarray, first: np.ndarray, weights: np.ndarray,
     band = weights.shape[1]
     out = np.zeros((n_particles, n_vehicles))
     for p in numba.prange(n_particles):
-        pa = np.zeros((n_samples, 3))
-        pb = np.zeros((n_samples, 3))
+        # Every vehicle's samples once per particle (the banded subdivision matrix).
+        pos = np.zeros((n_vehicles, n_samples, 3))
         for a in range(n_vehicles):
             for i in range(n_samples):
                 for k in range(dims):
                     acc = 0.0
                     for b in range(band):
                         acc += weights[i, b] * polygons[p, a, first[i] + b, k]
-                    pa[i, k] = acc
+                    pos[a, i, k] = acc
+        for a in range(n_vehicles):
+            pa = pos[a]
             for other in range(a + 1, n_vehicles):
-                for i in range(n_samples):
-                    for k in range(dims):
-                        acc = 0.0
-                        for b in range(band):
-                            acc += weights[i, b] * polygons[p, other, first[i] + b, k]
-                        pb[i, k] = acc
+                pb = pos[other]
                 j = 0
                 for i in range(1, n_samples):
                     tau = clock[p, a, i]
@@ -397,21 +394,12 @@ def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
     return FleetCost(time, violation, crowding, speeds, total)
 
 
-@dataclass(frozen=True, eq=False)
-class RendezvousPlan:
-    """The fleet's plan: the point, each vehicle's path and speed, and the figures of ch. 5."""
+class FleetFigures:
+    """The figures of chapter 5 from ``plans`` (id -> PathPlan) and ``departures`` (id -> s
+    after the mission start, or None): the one place they are computed."""
 
-    point: np.ndarray
     plans: dict[str, PathPlan]
-    fitness: float
-    history: np.ndarray
-    iterations: int
-    evaluations: int
-    scheme: str
-    search_radius: float
-    waiting_weight: float
-    crowding: dict[str, float] | None = None
-    departures: dict[str, float] | None = None
+    departures: dict[str, float] | None
 
     @property
     def feasible(self) -> bool:
@@ -423,11 +411,12 @@ class RendezvousPlan:
         return float(sum(p.travel_time for p in self.plans.values()))
 
     def arrivals(self) -> dict[str, float]:
-        """Arrival times after t0: departure delay plus travel time."""
+        """Arrival times after the mission start: departure delay plus travel time."""
         dep = self.departures or {}
         return {k: dep.get(k, 0.0) + p.travel_time for k, p in self.plans.items()}
 
     def waits(self) -> dict[str, float]:
+        """Each vehicle's wait for the last arrival."""
         arrivals = self.arrivals()
         last = max(arrivals.values())
         return {k: last - t for k, t in arrivals.items()}
@@ -444,8 +433,26 @@ class RendezvousPlan:
 
     def waiting_energy(self, drag: dict[str, float]) -> float:
         """(5-11): e = sum V^3 K dT."""
-        return float(sum(p.speed ** 3 * drag.get(k, 1.0) * self.waits()[k]
+        waits = self.waits()
+        return float(sum(p.speed ** 3 * drag.get(k, 1.0) * waits[k]
                          for k, p in self.plans.items()))
+
+
+@dataclass(frozen=True, eq=False)
+class RendezvousPlan(FleetFigures):
+    """The fleet's plan: the point, each vehicle's path and speed, and the figures of ch. 5."""
+
+    point: np.ndarray
+    plans: dict[str, PathPlan]
+    fitness: float
+    history: np.ndarray
+    iterations: int
+    evaluations: int
+    scheme: str
+    search_radius: float
+    waiting_weight: float
+    crowding: dict[str, float] | None = None
+    departures: dict[str, float] | None = None
 
 
 def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
@@ -464,9 +471,10 @@ def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
     result = optimiser.minimise(objective, enc.lower, enc.upper,
                                 enc.initial(optimiser.population, rng), rng, on_iteration)
     best = result.best[None]
-    goal = enc.points(best)[0]
+    goals = enc.points(best)
+    goal = goals[0]
     why = problem.world.point_problem(goal, problem.t0)
-    polygons = enc.polygons(best, enc.points(best))[0]
+    polygons = enc.polygons(best, goals)[0]
     speeds = enc.speed_fractions(best)[0] * problem.speeds()
     departs = enc.departures(best)[0]
     crowded = fleet_cost(enc, best).crowding[0]
