@@ -345,7 +345,7 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     if bound is not None and not np.all(polygons[:, -1] == goal):
         raise ValueError("a bound needs paths that share their last point")
     # At most CHUNK paths a chunk, spread evenly so that little padding is computed.
-    n_chunks = -(-n_paths // CHUNK)
+    n_chunks = max(-(-n_paths // CHUNK), 2 if n_paths >= 64 else 1)
     size = -(-n_paths // n_chunks)
     pad = n_chunks * size - n_paths
     columns = [v, limit, base, per_m, top, _per_path(t0, n_paths)]
@@ -361,10 +361,17 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     abandoned = np.zeros((n_chunks, size), dtype=np.bool_)
     clock = np.zeros((n_chunks, band.first.size, size) if record else (n_chunks, 1, 1))
     terrain = world.terrain.kernel_args() if world.terrain is not None else NO_TERRAIN
-    _evaluate(chunks, band.first, band.weights, v, limit, base, per_m, goal, top, departs,
-              world.currents.kernel_args(), world.obstacles.kernel_args(), terrain,
-              world.terrain is not None, world.lower, world.upper, float(world.terrain_clearance),
-              time, violation, abandoned, record, clock)
+    shared = (world.currents.kernel_args(), world.obstacles.kernel_args(), terrain,
+              world.terrain is not None, world.lower, world.upper, float(world.terrain_clearance))
+    if n_chunks == 1:
+        # One chunk (small swarms, single paths): run it on the calling thread. Dispatching to
+        # the thread pool buys nothing then and costs milliseconds when the cores are busy.
+        _evaluate_chunk(chunks[0], band.first, band.weights, v[0], limit[0], base[0], per_m[0],
+                        goal, top[0], departs[0], *shared, time[0], violation[0], abandoned[0],
+                        record, clock[0])
+    else:
+        _evaluate(chunks, band.first, band.weights, v, limit, base, per_m, goal, top, departs,
+                  *shared, time, violation, abandoned, record, clock)
     samples = None
     if record:
         samples = clock.transpose(0, 2, 1).reshape(n_chunks * size, -1)[:n_paths]

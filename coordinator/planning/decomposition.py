@@ -40,6 +40,15 @@ class Decomposition:
     lower: np.ndarray
     upper: np.ndarray
     radii: np.ndarray
+    #: Where the polar/spherical coordinates are measured from; None = the start. The dynamic
+    #: shells of on-line re-planning (4.3) keep the off-line start as their centre while the
+    #: path starts at the vehicle's predicted position.
+    origin: np.ndarray | None = None
+
+    @property
+    def centre(self) -> np.ndarray:
+        """The point the coordinates (s, theta[, phi]) are measured from."""
+        return self.start if self.origin is None else self.origin
 
     @property
     def dims(self) -> int:
@@ -82,7 +91,7 @@ class Decomposition:
 
     def encode(self, points: np.ndarray) -> np.ndarray:
         """Particles (P, m*k) whose decoded control points are ``points`` (P, m, d)."""
-        d = np.asarray(points, dtype=float) - self.start
+        d = np.asarray(points, dtype=float) - self.centre
         s = np.linalg.norm(d, axis=2)
         theta = np.arctan2(d[:, :, 1], d[:, :, 0])
         theta = self._unwrap(theta)
@@ -94,7 +103,7 @@ class Decomposition:
     def polygons(self, particles: np.ndarray) -> np.ndarray:
         """Whole control polygons (P, m + 2, d): start, decoded control points, goal."""
         p = np.ascontiguousarray(particles, dtype=float).reshape(len(particles), -1)
-        return _polygons(p, self.control_points, self.start, self.goal)
+        return _polygons(p, self.control_points, self.start, self.goal, self.centre)
 
     def _unwrap(self, theta: np.ndarray) -> np.ndarray:
         centre = 0.5 * (self.lower[:, 1] + self.upper[:, 1])
@@ -102,8 +111,10 @@ class Decomposition:
 
 
 @numba.njit(cache=True)
-def _polygons(particles: np.ndarray, m: int, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """Start, control points from polar (3-1, 3-2) or spherical (3-9..3-11) coordinates, goal."""
+def _polygons(particles: np.ndarray, m: int, start: np.ndarray, goal: np.ndarray,
+              origin: np.ndarray) -> np.ndarray:
+    """Start, control points from polar (3-1, 3-2) or spherical (3-9..3-11) coordinates about
+    ``origin`` (the start, except for dynamic shells), goal."""
     n = particles.shape[0]
     d = start.size
     k = particles.shape[1] // m
@@ -115,13 +126,13 @@ def _polygons(particles: np.ndarray, m: int, start: np.ndarray, goal: np.ndarray
             s = particles[i, j * k]
             theta = particles[i, j * k + 1]
             if d == 2:
-                out[i, j + 1, 0] = start[0] + s * math.cos(theta)
-                out[i, j + 1, 1] = start[1] + s * math.sin(theta)
+                out[i, j + 1, 0] = origin[0] + s * math.cos(theta)
+                out[i, j + 1, 1] = origin[1] + s * math.sin(theta)
             else:
                 phi = particles[i, j * k + 2]
-                out[i, j + 1, 0] = start[0] + s * math.sin(phi) * math.cos(theta)
-                out[i, j + 1, 1] = start[1] + s * math.sin(phi) * math.sin(theta)
-                out[i, j + 1, 2] = start[2] + s * math.cos(phi)
+                out[i, j + 1, 0] = origin[0] + s * math.sin(phi) * math.cos(theta)
+                out[i, j + 1, 1] = origin[1] + s * math.sin(phi) * math.sin(theta)
+                out[i, j + 1, 2] = origin[2] + s * math.cos(phi)
     return out
 
 

@@ -453,12 +453,16 @@ class RendezvousPlan(FleetFigures):
     waiting_weight: float
     crowding: dict[str, float] | None = None
     departures: dict[str, float] | None = None
+    population: np.ndarray | None = None   # the final personal bests (P, D), for re-planning
 
 
 def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
                     optimiser: OptimiserSettings, rng: np.random.Generator,
-                    on_iteration: OnIteration | None = None) -> RendezvousPlan:
-    """Plan the fleet's rendezvous with DSSD and the given population optimiser (ch. 5)."""
+                    on_iteration: OnIteration | None = None,
+                    initial: np.ndarray | None = None) -> RendezvousPlan:
+    """Plan the fleet's rendezvous with DSSD and the given population optimiser (ch. 5),
+    from ``initial`` particles (P, D) when given (on-line re-planning reuses the previous
+    cycle's population, Algorithm 4.1), else from a uniform draw inside the bounds."""
     for v in problem.vehicles:
         why = problem.world.point_problem(v.start, problem.t0)
         if why:
@@ -468,8 +472,9 @@ def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
     def objective(particles: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
         return fleet_cost(enc, particles).fitness
 
-    result = optimiser.minimise(objective, enc.lower, enc.upper,
-                                enc.initial(optimiser.population, rng), rng, on_iteration)
+    if initial is None:
+        initial = enc.initial(optimiser.population, rng)
+    result = optimiser.minimise(objective, enc.lower, enc.upper, initial, rng, on_iteration)
     best = result.best[None]
     goals = enc.points(best)
     goal = goals[0]
@@ -497,7 +502,8 @@ def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
                           result.iterations, result.evaluations, problem.scheme, enc.radius,
                           problem.waiting_weight,
                           {v.id: float(crowded[i]) for i, v in enumerate(problem.vehicles)},
-                          {v.id: float(departs[i]) for i, v in enumerate(problem.vehicles)})
+                          {v.id: float(departs[i]) for i, v in enumerate(problem.vehicles)},
+                          result.pbest)
 
 
 def _infeasible(problem: RendezvousProblem, reason: str) -> RendezvousPlan:

@@ -1,0 +1,169 @@
+"""Dynamic shell space decomposition for on-line re-planning (thesis 4.3, 4.3.2.2, 6.3.2).
+
+The off-line plan decomposes the space between the start S0 and the goal into omega shells
+(annuli in 2D, spherical shells in 3D) of width w = l0 / omega about S0 (3-16, 3-17), each
+holding q control points within +/- the opening angle of the goal heading (3-13..3-15,
+3-19..3-24). The on-line planner keeps that geometry in the world frame and, every cycle:
+
+* removes the shells behind the vehicle's predicted position (radius rho_P = |P - S0| at or
+  beyond a shell's outer radius) together with their control points, and trims the shell the
+  vehicle is in back to [rho_P, outer] (4-2..4-4, Figure 4.3);
+* when the target moves (4.3.2.2, Figure 4.5): if it comes closer by more than one shell
+  (rho_G inside the next-to-last shell) the outermost shell becomes redundant and is removed;
+  if it moves beyond the outermost shell a shell is added, with q new control points;
+* points the angular bounds at the goal's current heading from S0 and, optionally, narrows
+  the opening angle as the vehicle closes on the target (6.3.2).
+
+Control point j of the remaining shells lies in shell ``first + j // q``. Shell ids are the
+global indices k of the shells [k w, (k + 1) w], so that a control point keeps its identity
+from one cycle to the next (the population filter of Algorithm 4.1).
+
+Decisions where the thesis is silent: a trimmed shell thinner than ``min_fraction`` of a shell
+width is removed with the shells behind (a control point squeezed against the vehicle would
+only kink the path); when no shell is left ahead of the vehicle but the target is not reached
+(it moved behind the vehicle) the shells are rebuilt about the vehicle's position.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE, Decomposition
+
+#: A trimmed shell thinner than this fraction of the shell width is removed.
+MIN_SHELL_FRACTION = 0.1
+
+
+@dataclass(frozen=True, eq=False)
+class DynamicShells:
+    """The remaining shells: global ids first .. first + count - 1 about ``origin``, of width
+    ``width``, the first trimmed to start at ``inner``; q = ``per_shell`` control points each,
+    within +/- ``opening_angle`` of the heading from ``origin`` to ``goal``."""
+
+    origin: np.ndarray
+    goal: np.ndarray
+    width: float
+    first: int
+    count: int
+    inner: float
+    per_shell: int = 1
+    opening_angle: float = DEFAULT_OPENING_ANGLE
+
+    @property
+    def dims(self) -> int:
+        return self.origin.size
+
+    @property
+    def control_points(self) -> int:
+        return self.count * self.per_shell
+
+    @property
+    def ids(self) -> np.ndarray:
+        """The global shell id of every control point (m,)."""
+        return self.first + np.arange(self.control_points) // self.per_shell
+
+    @property
+    def outer(self) -> float:
+        """Outer radius of the outermost shell."""
+        return (self.first + self.count) * self.width
+
+    @property
+    def radii(self) -> np.ndarray:
+        """Shell boundaries (count + 1,): the trimmed inner radius, then the outer radii."""
+        return np.concatenate([[self.inner],
+                               (self.first + 1 + np.arange(self.count)) * self.width])
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-control-point bounds (m, k) in (s, theta[, phi]) about the origin, (4-4)."""
+        r = self.radii
+        shell = np.arange(self.control_points) // self.per_shell
+        s_lo, s_hi = r[shell], r[shell + 1]
+        delta = self.goal - self.origin
+        theta_goal = math.atan2(delta[1], delta[0])
+        half = self.opening_angle
+        m = self.control_points
+        lo = [s_lo, np.full(m, theta_goal - half)]
+        hi = [s_hi, np.full(m, theta_goal + half)]
+        if self.dims == 3:
+            length = float(np.linalg.norm(delta))
+            phi_goal = math.acos(max(-1.0, min(1.0, delta[2] / length))) if length > 0 else 0.5 * math.pi
+            lo.append(np.full(m, max(phi_goal - half, 0.0)))
+            hi.append(np.full(m, min(phi_goal + half, math.pi)))
+        return np.stack(lo, axis=1), np.stack(hi, axis=1)
+
+    def decomposition(self, start: np.ndarray) -> Decomposition:
+        """The shells as a :class:`Decomposition` for a path from ``start`` (the vehicle's
+        predicted position) to the goal, coordinates about the shells' origin."""
+        lower, upper = self.bounds()
+        for a in (lower, upper):
+            a.setflags(write=False)
+        return Decomposition("ssd", np.asarray(start, dtype=float), self.goal, lower, upper,
+                             self.radii, self.origin)
+
+
+def initial_shells(start: np.ndarray, goal: np.ndarray, control_points: int, per_shell: int = 1,
+                   opening_angle: float = DEFAULT_OPENING_ANGLE) -> DynamicShells:
+    """The off-line decomposition (3-16, 3-17): omega = m / q shells from start to goal."""
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    if control_points < 1 or per_shell < 1 or control_points % per_shell:
+        raise ValueError(f"points per shell ({per_shell}) must divide control_points "
+                         f"({control_points})")
+    length = float(np.linalg.norm(goal - start))
+    if length == 0.0:
+        raise ValueError("start and goal coincide")
+    omega = control_points // per_shell
+    return DynamicShells(start, goal, length / omega, 0, omega, 0.0, per_shell, opening_angle)
+
+
+def adaptive_angle(distance: float, initial_distance: float, wide: float, narrow: float) -> float:
+    """Opening half-angle narrowing as the vehicle closes on the target (6.3.2): ``wide`` at
+    the start, ``narrow`` at the target, linear in the remaining fraction of the distance."""
+    frac = min(max(distance / initial_distance, 0.0), 1.0) if initial_distance > 0 else 0.0
+    return narrow + (wide - narrow) * frac
+
+
+def advance_shells(shells: DynamicShells, position: np.ndarray, goal: np.ndarray,
+                   opening_angle: float | None = None,
+                   min_fraction: float = MIN_SHELL_FRACTION) -> DynamicShells:
+    """The shells for the next cycle: behind the vehicle's predicted ``position`` removed,
+    ahead trimmed (4-2..4-4); one removed or added per shell the target moved (4.3.2.2).
+
+    Returns shells with ``count == 0`` when the vehicle is at or beyond the target's shell
+    (nothing left to search: arrived, or see :func:`rebuild_shells`).
+    """
+    position = np.asarray(position, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    w = shells.width
+    rho_p = float(np.linalg.norm(position - shells.origin))
+    rho_g = float(np.linalg.norm(goal - shells.origin))
+    first, last = shells.first, shells.first + shells.count          # shells first .. last-1
+    # The target (4.3.2.2): it must lie in the outermost shell [(last-1) w, last w].
+    while last - first > 0 and rho_g < (last - 1) * w:
+        last -= 1                                                     # Figure 4.5(a)
+    while rho_g > last * w:
+        last += 1                                                     # Figure 4.5(b)
+    # The vehicle (4-2..4-4): shells wholly behind it go, the one it is in is trimmed.
+    while first < last and (first + 1) * w - max(rho_p, first * w) < min_fraction * w:
+        first += 1
+    inner = max(rho_p, first * w)
+    if rho_p >= rho_g:
+        first = last
+    angle = shells.opening_angle if opening_angle is None else opening_angle
+    return replace(shells, goal=goal, first=first, count=max(last - first, 0), inner=inner,
+                   opening_angle=angle)
+
+
+def rebuild_shells(shells: DynamicShells, position: np.ndarray,
+                   goal: np.ndarray) -> DynamicShells:
+    """Fresh shells of the same width about the vehicle's ``position`` towards ``goal`` (when
+    the target has moved behind the vehicle and no shell is left ahead of it)."""
+    position = np.asarray(position, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    length = float(np.linalg.norm(goal - position))
+    omega = max(1, int(round(length / shells.width)))
+    return DynamicShells(position, goal, length / omega, 0, omega, 0.0, shells.per_shell,
+                         shells.opening_angle)
