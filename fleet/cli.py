@@ -122,22 +122,31 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     from coordinator.planning.decomposition import KINDS
     from coordinator.planning.planners import ALGORITHMS, PLANAR
-    from fleet.montecarlo import (cells_for, markdown_table, plot_summary, progress_bar,
-                                  run_montecarlo, summarise)
-    from fleet.scenario import DECOMPOSITION_ALIASES, load_scenario
+    from fleet.montecarlo import (SPEED_ALIASES, SPEED_MODES, fleet_cells, markdown_table,
+                                  overrides, plot_summary, progress_bar, run_montecarlo,
+                                  summarise, vary_options)
+    from fleet.scenario import DECOMPOSITION_ALIASES, SCHEMES, load_scenario
     if args.runs < 1:
         raise FleetInputError(f"--runs must be >= 1, got {args.runs}")
     if args.jobs is not None and args.jobs < 1:
         raise FleetInputError(f"--jobs must be >= 1, got {args.jobs}")
     algorithms = _names(args.algorithms, ALGORITHMS, "algorithms")
     decompositions = _names(args.decompositions, KINDS, "decompositions", DECOMPOSITION_ALIASES)
+    schemes = _names(args.schemes, SCHEMES, "schemes") if args.schemes is not None else None
+    speeds = _names(args.speed, SPEED_MODES, "speeds", SPEED_ALIASES) if args.speed is not None else None
+    variation = vary_options(args.vary_speeds, args.vary_starts)
     scenario = load_scenario(args.scenario)
     planar = [a for a in algorithms if a in PLANAR]
     if scenario.dims == 3 and planar:
         raise FleetInputError(f"{', '.join(planar)} plan 2D scenarios only; {args.scenario} is 3D")
-    cells = cells_for(algorithms, decompositions)
+    scenario = overrides(scenario, args.vehicles, args.population)
+    cells = fleet_cells(scenario, algorithms, decompositions, schemes, speeds)
+    if variation is not None and len(scenario.vehicles) < 2:
+        raise FleetInputError("--vary-speeds and --vary-starts need a fleet scenario (two or "
+                              "more [[vehicles]], or --vehicles N)")
     started = _time.perf_counter()
-    records = run_montecarlo(scenario, args.runs, cells, args.jobs, progress_bar())
+    records = run_montecarlo(scenario, args.runs, cells, args.jobs, progress_bar(),
+                             variation=variation)
     summary = summarise(scenario, records, cells, args.runs, _time.perf_counter() - started)
     table = markdown_table(summary)
     if args.out:
@@ -211,6 +220,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--decompositions", default="ssd",
                    help="comma-separated: ssd, cc, fs (aliases asd, cs) for the population "
                    "optimisers (default ssd)")
+    p.add_argument("--schemes", metavar="A,B",
+                   help="fleets: comma-separated rendezvous schemes, one cell each: centroid, "
+                   "mass-centre, optimized-full-scale, optimized-mass-centre, fixed (default: "
+                   "the scenario's)")
+    p.add_argument("--speed", metavar="A,B",
+                   help="fleets: comma-separated speed modes, one cell each: deterministic (full "
+                   "speed), optimised (chosen in each vehicle's speed_window; alias optimized) "
+                   "(default: the scenario's optimise_speed)")
+    p.add_argument("--vary-speeds", metavar="LO,HI",
+                   help="fleets: draw every vehicle's full speed uniformly in [LO, HI] m/s per "
+                   "run (thesis 5.7.1: 1,3)")
+    p.add_argument("--vary-starts", type=float, metavar="SIGMA",
+                   help="fleets: displace every start uniformly with standard deviation SIGMA "
+                   "metres per run (thesis 5.7.1: 10000)")
+    p.add_argument("--vehicles", type=int, metavar="N",
+                   help="fleets: N vehicles evenly on the circle through the first start about "
+                   "the centroid of the starts (thesis 5.7.3)")
+    p.add_argument("--population", type=int, help="override the scenario's population (5.7.2)")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--out", metavar="DIR", help="write results.json, results.md and PNG plots")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -236,8 +263,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "iterations, 6 control points, 1152 samples). rendezvous: three vehicles "
                        "planned together with DSSD at the same budget. optimality: QPSO-ASD "
                        "against the near-optimal reference on 12 seeded fields x 2 seeds. scaling: "
-                       "rendezvous planning time for fleets of 2 to 20 vehicles.")
-    p.add_argument("name", choices=("planner", "rendezvous", "optimality", "scaling"),
+                       "rendezvous planning time for fleets of 2 to 20 vehicles. replan: one "
+                       "on-line re-planning cycle (100 particles, 10 iterations, 12 control "
+                       "points, 1152 samples), key cycle_ms.")
+    p.add_argument("name", choices=("planner", "rendezvous", "optimality", "scaling", "replan"),
                    help="which benchmark")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--repeats", type=int, default=5, help="timed runs after the warm-up (default 5)")
