@@ -13,6 +13,7 @@ from pathlib import Path
 
 from fleet import __version__
 from fleet.errors import FleetInputError
+from fleet.runtime_cli import add_runtime_commands
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -175,12 +176,16 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         print(f"reproduce: {msg}", file=sys.stderr, flush=True)
     r = args.runs
+    sweep = {} if args.population is None else dict(
+        populations=(max(2, args.population // 2), args.population))
     budget = RunCounts(**({} if r is None else dict(runs_2_4=r, runs_3_2=r, runs_3_3_2d=r,
-                                                   runs_3_3_3d=r)),
+                                                   runs_3_3_3d=r, runs_5_schemes=r, runs_5_3d=r,
+                                                   runs_5_speed=r, runs_5_7=r, runs_5_sweep=r)),
                     population=args.population, iterations=args.iterations,
-                    samples=args.samples, jobs=args.jobs, classes=args.classes)
-    text = reproduce(budget, say)
+                    samples=args.samples, jobs=args.jobs, classes=args.classes, **sweep)
     out = Path(args.out)
+    previous = out.read_text() if args.only and out.exists() else None
+    text = reproduce(budget, say, only=args.only, previous=previous)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     print(f"wrote {out}")
@@ -192,6 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "riding the ocean currents.")
     parser.add_argument("--version", action="version", version=f"fleet {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    add_runtime_commands(sub)
 
     p = sub.add_parser("plan", help="plan offline, in one process, no Zenoh",
                        description="Plan every vehicle of SCENARIO offline and print the plan.")
@@ -244,9 +250,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_montecarlo)
 
     p = sub.add_parser("reproduce", help="re-run the thesis comparisons, write the report",
-                       description="Re-run the comparisons of Tables 2.4, 3.2 and 3.3 on the "
-                       "scenarios in scenarios/thesis and write a markdown report with the "
-                       "thesis's numbers beside ours and a verdict per claim.")
+                       description="Re-run the comparisons of Tables 2.4, 3.2, 3.3 and 5.4-5.7 "
+                       "(with the studies of 5.7) on the scenarios in scenarios/thesis and write a "
+                       "markdown report with the thesis's numbers beside ours and a verdict per "
+                       "claim.")
     p.add_argument("--out", default="docs/reproduction.md", help="report file (default %(default)s)")
     p.add_argument("--runs", type=int, help="runs per cell for every table (default: 20/20/10/4)")
     p.add_argument("--population", type=int, help="override every scenario's population")
@@ -255,6 +262,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--classes", type=int, default=10, choices=range(1, 11), metavar="1-10",
                    help="how many of the ten Table 3.3 classes to run (default 10)")
     p.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+    p.add_argument("--only", choices=("chapter5",),
+                   help="run one section alone and replace it in the existing --out report, "
+                   "keeping the rest (chapter5: Tables 5.4-5.7 and the studies of 5.7)")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("bench", help="run a benchmark",

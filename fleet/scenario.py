@@ -26,6 +26,7 @@ from sim_ocean.model.grid import CurrentGrid, uniform_grid
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.ocean import VortexOcean, vortex_ocean
 from sim_ocean.model.terrain import Terrain, fbm_terrain, flat_seabed
+from sim_ocean.model.vessel import MOTIONS
 from sim_ocean.model.vortices import LayerProfile, VortexDrift
 from sim_ocean.model.world import World
 
@@ -202,6 +203,7 @@ class Vehicle:
     drag_constant: float = 1.0
     speed_window: tuple[float, float] = (0.9, 1.0)
     departure_window: tuple[float, float] = (0.0, 0.0)
+    motion: str = "kinematic"
 
 
 @dataclass(frozen=True)
@@ -241,6 +243,34 @@ class MonteCarloSpec:
     stop_tolerance: float = 1e-6
 
 
+LOST_LINK_POLICIES = ("continue", "hold", "surface")
+FORECASTS = ("truth", "initial")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """How ``fleet run`` plays the mission (the ``[run]`` table; see scenarios/README.md)."""
+
+    dt: float = 5.0
+    lockstep: bool = True
+    warp: float = 0.0
+    time_limit: float | None = None
+    state_period: float = 10.0
+    acceptance_radius: float = 100.0
+    forecast: str = "truth"
+    replan_period: float = 1800.0
+    replan_population: int | None = None
+    replan_iterations: int | None = None
+    lost_link: str = "continue"
+    lost_link_after: float = 120.0
+    adcp_range: float = 300.0
+    adcp_bins: int = 10
+    adcp_period: float = 60.0
+    sensor_range: float = 2000.0
+    obstacle_noise: float = 0.0
+    lookahead: float = 200.0
+
+
 @dataclass(frozen=True)
 class Scenario:
     name: str
@@ -256,6 +286,7 @@ class Scenario:
     origin: GeodeticOrigin | None = None
     description: str = ""
     montecarlo: MonteCarloSpec = field(default_factory=MonteCarloSpec)
+    run: RunSpec = field(default_factory=RunSpec)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -294,9 +325,12 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
     terrain = _parse_terrain(terrain_table) if terrain_table is not None else None
     vehicles = _parse_vehicles(top, dims)
     rendezvous = _parse_rendezvous(top.table("rendezvous", required=True), dims)
+    parse_replanning(top.table("replanning"))   # validated here, read by fleet.replanning_study
     planner = _parse_planner(top.table("planner"), dims)
     mc_table = top.table("montecarlo")
     montecarlo = _parse_montecarlo(mc_table, dims) if mc_table is not None else MonteCarloSpec()
+    run_table = top.table("run")
+    run = _parse_run(run_table) if run_table is not None else RunSpec()
     if rendezvous.scheme != "fixed" and len(vehicles) < 2:
         raise ScenarioError(source, "rendezvous.scheme", rendezvous.scheme,
                             "'fixed' for a single vehicle (the other schemes choose a meeting "
@@ -311,7 +345,7 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
                             "planners search 2D grids and trees)")
     top.done()
     return Scenario(name, seed, dims, source, ocean, obstacles, terrain, vehicles, rendezvous,
-                    planner, origin, description, montecarlo)
+                    planner, origin, description, montecarlo, run)
 
 
 def _parse_ocean(t: _Table, dims: int, base: Path) -> OceanSpec:
@@ -419,9 +453,44 @@ def _parse_vehicles(top: _Table, dims: int) -> tuple[Vehicle, ...]:
             if np.allclose(other.start, start):
                 raise t.error("start", list(start), f"a start of its own ({other.id} starts "
                               "there too)")
+        motion = t.string("motion", "kinematic", choices=MOTIONS)
         t.done()
-        out.append(Vehicle(vid, kind, start, speed, drag, window, departure))
+        out.append(Vehicle(vid, kind, start, speed, drag, window, departure, motion))
     return tuple(out)
+
+
+def _flag(t: _Table, name: str, default: bool) -> bool:
+    value = t.raw(name, default)
+    if not isinstance(value, bool):
+        raise t.error(name, value, "true or false")
+    return value
+
+
+def _parse_run(t: _Table) -> RunSpec:
+    d = RunSpec()
+    dt = t.number("dt", d.dt, lo=0.0, lo_open=True, hi=600.0)
+    limit = t.number("time_limit", None, lo=0.0, lo_open=True) if t.has("time_limit") else None
+    pop = t.integer("replan_population", None, lo=2) if t.has("replan_population") else None
+    its = t.integer("replan_iterations", None, lo=1) if t.has("replan_iterations") else None
+    spec = RunSpec(
+        dt=dt, lockstep=_flag(t, "lockstep", d.lockstep), warp=t.number("warp", d.warp, lo=0.0),
+        time_limit=limit, state_period=t.number("state_period", d.state_period, lo=dt),
+        acceptance_radius=t.number("acceptance_radius", d.acceptance_radius, lo=0.0, lo_open=True),
+        forecast=t.string("forecast", d.forecast, choices=FORECASTS),
+        replan_period=t.number("replan_period", d.replan_period, lo=0.0),
+        replan_population=pop, replan_iterations=its,
+        lost_link=t.string("lost_link", d.lost_link, choices=LOST_LINK_POLICIES),
+        lost_link_after=t.number("lost_link_after", d.lost_link_after, lo=0.0, lo_open=True),
+        adcp_range=t.number("adcp_range", d.adcp_range, lo=0.0, lo_open=True),
+        adcp_bins=t.integer("adcp_bins", d.adcp_bins, lo=1, hi=1000),
+        adcp_period=t.number("adcp_period", d.adcp_period, lo=0.0, lo_open=True),
+        sensor_range=t.number("sensor_range", d.sensor_range, lo=0.0),
+        obstacle_noise=t.number("obstacle_noise", d.obstacle_noise, lo=0.0),
+        lookahead=t.number("lookahead", d.lookahead, lo=0.0, lo_open=True))
+    if not spec.lockstep and spec.warp <= 0.0:
+        raise t.error("warp", spec.warp, "> 0 (times real time) when lockstep = false")
+    t.done()
+    return spec
 
 
 def _parse_rendezvous(t: _Table, dims: int) -> Rendezvous:
@@ -569,3 +638,83 @@ def _check_inside(scenario: Scenario, world: World) -> None:
             raise ScenarioError(scenario.source, key, list(point),
                                 f"a point inside the operating area {world.lower.tolist()} .. "
                                 f"{world.upper.tolist()}")
+
+
+# -- [replanning]: the on-line re-planning missions of chapter 4 (fleet.replanning_study) ------
+
+
+@dataclass(frozen=True)
+class ReplanningSpec:
+    """How a chapter-4 mission is played (the ``[replanning]`` table, scenarios/README.md):
+    the refresh period dt (4.2), the per-cycle and off-line QPSO iterations (4.4.1), the
+    obstacle sensor range (4.4.5; None = every obstacle known), the H-ADCP (4.1), the random
+    walk of the true obstacles (2-10), the adaptive opening angle (6.3.2) and a moving target
+    (2-12..2-15; ``target`` None = the fixed rendezvous point)."""
+
+    refresh_period: float = 64.0
+    cycle_iterations: int = 10
+    initial_iterations: int = 50
+    sensor_range: float | None = None
+    hadcp_range: float = 100.0
+    hadcp_bins: int = 10
+    measurement_noise: bool = True
+    obstacle_velocity_noise: float = 0.0
+    adaptive_angle: bool = False
+    narrowest_angle: float = math.pi / 6
+    max_cycles: int = 100
+    target: "MovingTargetSpec | None" = None
+
+
+@dataclass(frozen=True)
+class MovingTargetSpec:
+    position: tuple[float, float]
+    speed: float
+    heading: float
+    turn_rate: float = 0.0
+    speed_noise: float = 0.0
+    heading_noise: float = 0.0
+
+
+def parse_replanning(t: _Table | None) -> ReplanningSpec | None:
+    """The ``[replanning]`` table, or None when the scenario has none."""
+    if t is None:
+        return None
+    d = ReplanningSpec()
+    sensor = t.number("sensor_range", None, lo=0.0, lo_open=True) if t.has("sensor_range") else None
+    flags = {}
+    for name in ("measurement_noise", "adaptive_angle"):
+        value = t.raw(name, getattr(d, name))
+        if not isinstance(value, bool):
+            raise t.error(name, value, "true or false")
+        flags[name] = value
+    target = None
+    tt = t.table("target")
+    if tt is not None:
+        target = MovingTargetSpec(tt.vector("position", 2), tt.number("speed", lo=0.0),
+                                  tt.number("heading"), tt.number("turn_rate", 0.0),
+                                  tt.number("speed_noise", 0.0, lo=0.0),
+                                  tt.number("heading_noise", 0.0, lo=0.0))
+        tt.done()
+    spec = ReplanningSpec(
+        refresh_period=t.number("refresh_period", d.refresh_period, lo=0.0, lo_open=True),
+        cycle_iterations=t.integer("cycle_iterations", d.cycle_iterations, lo=1),
+        initial_iterations=t.integer("initial_iterations", d.initial_iterations, lo=1),
+        sensor_range=sensor,
+        hadcp_range=t.number("hadcp_range", d.hadcp_range, lo=0.0, lo_open=True),
+        hadcp_bins=t.integer("hadcp_bins", d.hadcp_bins, lo=1, hi=1000),
+        obstacle_velocity_noise=t.number("obstacle_velocity_noise", d.obstacle_velocity_noise,
+                                         lo=0.0),
+        narrowest_angle=t.number("narrowest_angle", d.narrowest_angle, lo=0.0, lo_open=True,
+                                 hi=math.pi),
+        max_cycles=t.integer("max_cycles", d.max_cycles, lo=1),
+        target=target, **flags)
+    t.done()
+    return spec
+
+
+def load_replanning(path: str | Path) -> ReplanningSpec | None:
+    """The ``[replanning]`` table of a scenario file (after :func:`load_scenario` checked it)."""
+    p = Path(path)
+    data = tomllib.loads(p.read_text(encoding="utf-8"))
+    table = data.get("replanning")
+    return parse_replanning(None if table is None else _Table(str(p), "replanning", table))

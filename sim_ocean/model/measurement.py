@@ -180,3 +180,15 @@ def refresh_forecast(forecast: Forecast, x: np.ndarray, y: np.ndarray, z: np.nda
         return forecast.reject(f"forecast rejected: current {grid.max_speed():.2f} m/s exceeds "
                                f"the plausible {max_speed:g} m/s")
     return replace(forecast, currents=grid)
+
+
+def snapshot(currents: CurrentGrid, t: float) -> CurrentGrid:
+    """The field at time t held constant (a persistence forecast): linear in time between the
+    bracketing snapshots, as the interpolation of :mod:`sim_ocean.model.grid`."""
+    ts = currents.t
+    if ts.size == 1:
+        return currents
+    k = int(np.clip(np.searchsorted(ts, t, side="right") - 1, 0, ts.size - 2))
+    f = float(np.clip((t - ts[k]) / (ts[k + 1] - ts[k]), 0.0, 1.0))
+    mix = [(1.0 - f) * a[k:k + 1] + f * a[k + 1:k + 2] for a in (currents.u, currents.v, currents.w)]
+    return CurrentGrid(currents.x, currents.y, currents.z, np.zeros(1), *mix)

@@ -1,0 +1,1 @@
+"""Layer 4: the coordinator process (a shell around coordinator.planning)."""

@@ -1,0 +1,353 @@
+"""The fleet coordinator process: keeps the fleet view, plans the rendezvous, sends the plans.
+
+It listens to every vehicle's state and liveliness, the current forecast and the obstacle
+reports. At each state round (every ``state_period`` of sim time, when all live members have
+reported) it asks :mod:`coordinator.service.fleet_view` whether to plan: at mission start, when
+the fleet changed (a vehicle lost or joined, a recovery request) and periodically. Planning runs
+the pure DSSD planner (:func:`coordinator.planning.rendezvous.plan_rendezvous`) in an executor
+thread, never on the event loop; the plans go out on ``fleet/<id>/plan`` with this
+coordinator's epoch and an increasing sequence.
+
+In lockstep the coordinator is a participant: it acknowledges a round tick only once it has
+decided, and published, any plan, so the simulated fleet does not move while it thinks and a
+seeded run is reproducible. Once any vehicle has arrived the rendezvous point is fixed: the
+others are re-planned to it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from coordinator.planning.path import PathSettings
+from coordinator.planning.population import OptimiserSettings
+from coordinator.planning.rendezvous import FleetVehicle, RendezvousPlan, RendezvousProblem, plan_rendezvous
+from coordinator.planning.schedule import path_schedule
+from coordinator.service.fleet_view import (FleetView, plan_reason, planned, round_complete,
+                                            with_change, with_liveliness, with_state)
+from protocols import keys
+from protocols.bus import Bus
+from protocols.inbox import Inbox, Outbox
+from protocols.messages import (Ack, Clock, CurrentForecast, FleetEvent, ObstacleReport, Plan,
+                                VehicleState, decode, MessageRejected)
+from sim_ocean.model.grid import CurrentGrid
+from sim_ocean.model.obstacles import Obstacles
+from sim_ocean.model.world import World
+
+NS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class RendezvousSpec:
+    """The mission's rendezvous terms (the scenario's ``[rendezvous]``)."""
+
+    scheme: str = "optimized-mass-centre"
+    point: np.ndarray | None = None
+    search_radius: float | None = None
+    waiting_weight: float = 1.0
+    optimise_speed: bool = True
+    separation: float = 0.0
+    approach_radius: float | None = None
+
+
+@dataclass(frozen=True)
+class CoordinatorSettings:
+    vehicles: tuple[FleetVehicle, ...]
+    rendezvous: RendezvousSpec
+    path: PathSettings
+    first_plan: OptimiserSettings
+    replan: OptimiserSettings
+    replan_period: float = 1800.0       # s of sim time; 0 = only on fleet changes
+    state_period: float = 10.0          # s of sim time between state rounds
+    name: str = "coordinator"
+    epoch: int = 1
+    round_timeout: float = 5.0          # wall s to wait for a state round to complete
+
+
+def forecast_grid(msg: CurrentForecast) -> CurrentGrid:
+    return CurrentGrid(msg.x, msg.y, msg.z, msg.t, msg.u.astype(float), msg.v.astype(float),
+                       msg.w.astype(float))
+
+
+def obstacles_of(msg: ObstacleReport, stamp_ns: int) -> Obstacles:
+    return Obstacles(msg.positions, msg.velocities, msg.sigmas, msg.sigma_growth, stamp_ns / NS)
+
+
+def _pad3(path: np.ndarray) -> np.ndarray:
+    out = np.zeros((len(path), 3))
+    out[:, :path.shape[1]] = path
+    return out
+
+
+class Coordinator:
+    """The coordinator on a bus; ``run(stop)`` serves until ``stop`` is set."""
+
+    def __init__(self, bus: Bus, settings: CoordinatorSettings, chart: World,
+                 planner_rng: Callable[[int], np.random.Generator]) -> None:
+        self.bus = bus
+        self.settings = settings
+        self.chart = chart
+        self.planner_rng = planner_rng
+        self.log = logging.getLogger(settings.name)
+        self.inbox = Inbox(settings.name, self.log)
+        self.out = Outbox(bus, settings.name)
+        self.specs = {v.id: v for v in settings.vehicles}
+        self.view = FleetView.expecting(tuple(self.specs))
+        self.currents: CurrentGrid | None = None
+        self.obstacles: Obstacles = chart.obstacles
+        self.clock: Clock | None = None
+        self.clock_stamp = 0
+        self.round_stamp: int | None = None
+        self.round_started = 0.0
+        self.pending_ack: int | None = None
+        self.planning = False
+        self.plans_made = 0
+        self.plan_seq = 0
+        self.point: np.ndarray | None = None
+        self.last_plan: RendezvousPlan | None = None
+        self.history: list[dict] = []
+        self.unknown_vehicles = 0
+        self.round_timeouts = 0
+        self.pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="planner")
+        self._tasks: set[asyncio.Task] = set()
+
+    # ---- intake ------------------------------------------------------------------------------
+    def _on_state(self, key: str, payload: bytes) -> None:
+        vid = keys.vehicle_of(key)
+        if vid not in self.specs:
+            self.unknown_vehicles += 1
+            self.inbox.reject("unknown-vehicle", key, f"no vehicle {vid!r} in this mission")
+            return
+        env = self.inbox.accept(key, payload, VehicleState, sender=vid)
+        if env is None:
+            return
+        if env.message.vehicle != vid:
+            self.inbox.reject("wrong-vehicle", key, f"state of {env.message.vehicle}")
+            return
+        self.view = with_state(self.view, env.message, env.stamp_ns)
+        self._maybe_round()
+
+    def _on_token(self, key: str, alive: bool) -> None:
+        name = keys.alive_name(key)
+        if name in self.specs:
+            before = self.view.members[name].alive
+            self.view = with_liveliness(self.view, name, alive)
+            if before != alive and self.view.planned_at_ns >= 0:
+                event = "vehicle-joined" if alive else "vehicle-lost"
+                self.log.warning("%s %s at t = %.0f s", name, "joined" if alive else "lost",
+                                 self.clock_stamp / NS)
+                self.out.send(keys.EVENTS, FleetEvent(event, name), self.clock_stamp)
+            self._maybe_round()
+
+    def _on_forecast(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, CurrentForecast)
+        if env is not None:
+            self._take_forecast(env.message)
+
+    def _take_forecast(self, msg: CurrentForecast) -> None:
+        try:
+            self.currents = forecast_grid(msg)
+        except ValueError as exc:
+            self.inbox.reject("invalid", keys.CURRENTS, f"forecast: {exc}")
+
+    def _on_obstacles(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, ObstacleReport)
+        if env is not None:
+            try:
+                self.obstacles = obstacles_of(env.message, env.stamp_ns)
+            except ValueError as exc:
+                self.inbox.reject("invalid", key, f"obstacles: {exc}")
+
+    def _on_event(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, FleetEvent)
+        if env is not None and env.message.event == "recovery-request" \
+                and env.message.subject in self.specs:
+            self.view = with_change(self.view, f"{env.message.subject} asks for recovery")
+
+    def _on_clock(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, Clock, sender="sim")
+        if env is None:
+            return
+        self.clock = env.message
+        self.clock_stamp = env.stamp_ns
+        period = int(round(self.settings.state_period * NS))
+        if env.stamp_ns % period == 0 and env.message.running:
+            self.round_stamp = env.stamp_ns
+            self.round_started = time.monotonic()
+            if env.message.lockstep:
+                self.pending_ack = env.message.tick
+            self._maybe_round()
+        elif env.message.lockstep and not self.planning:
+            self._ack(env.message.tick)
+        elif env.message.lockstep:
+            self.pending_ack = env.message.tick
+
+    # ---- rounds and planning -----------------------------------------------------------------
+    def _ack(self, tick: int) -> None:
+        self.out.send(keys.ack(self.settings.name), Ack(self.settings.name, tick), self.clock_stamp)
+
+    def _release_ack(self) -> None:
+        if self.pending_ack is not None and not self.planning:
+            tick, self.pending_ack = self.pending_ack, None
+            self._ack(tick)
+
+    def _maybe_round(self) -> None:
+        stamp = self.round_stamp
+        if stamp is None or self.planning:
+            return
+        if not round_complete(self.view, stamp):
+            return
+        self.round_stamp = None
+        self._decide(stamp)
+
+    async def _round_watchdog(self) -> None:
+        while True:
+            await asyncio.sleep(0.5)
+            if self.round_stamp is not None and not self.planning and \
+                    time.monotonic() - self.round_started > self.settings.round_timeout:
+                late = [v for v, m in self.view.members.items()
+                        if m.alive and m.stamp_ns < self.round_stamp]
+                self.round_timeouts += 1
+                self.log.warning("state round t = %.0f s incomplete (%s); going on",
+                                 self.round_stamp / NS, ", ".join(late))
+                stamp, self.round_stamp = self.round_stamp, None
+                self._decide(stamp)
+
+    def _decide(self, stamp: int) -> None:
+        why = plan_reason(self.view, stamp, int(round(self.settings.replan_period * NS)))
+        if why is None or self.currents is None:
+            self._release_ack()
+            return
+        members = sorted(self.view.travelling())
+        problem = self._problem(members, stamp)
+        if problem is None:
+            self.view = planned(self.view, members, stamp)
+            self._release_ack()
+            return
+        self.planning = True
+        optimiser = self.settings.first_plan if self.plans_made == 0 else self.settings.replan
+        rng = self.planner_rng(self.plans_made)
+        self.log.info("planning at t = %.0f s for %s: %s", stamp / NS, ", ".join(members), why)
+        task = asyncio.ensure_future(self._plan(problem, optimiser, rng, members, stamp, why))
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+
+    def _problem(self, members: list[str], stamp: int) -> RendezvousProblem | None:
+        r = self.settings.rendezvous
+        world = replace(self.chart, currents=self.currents, obstacles=self.obstacles)
+        vehicles = []
+        for vid in members:
+            spec = self.specs[vid]
+            pos = np.asarray(self.view.members[vid].state.position, float)[:world.dims]
+            vehicles.append(replace(spec, start=pos, departure_window=(0.0, 0.0)))
+        if not vehicles:
+            return None
+        scheme, point = r.scheme, r.point
+        if self.point is not None and (self.view.arrived() or len(vehicles) < 2):
+            scheme, point = "fixed", self.point[:world.dims]
+        elif len(vehicles) < 2 and scheme != "fixed":
+            return None
+        return RendezvousProblem(world, tuple(vehicles), scheme, point, r.search_radius,
+                                 r.waiting_weight, r.optimise_speed, stamp / NS, r.separation,
+                                 r.approach_radius)
+
+    async def _plan(self, problem: RendezvousProblem, optimiser: OptimiserSettings,
+                    rng: np.random.Generator, members: list[str], stamp: int, why: str) -> None:
+        loop = asyncio.get_running_loop()
+        started = time.perf_counter()
+        try:
+            result = await loop.run_in_executor(self.pool, plan_rendezvous, problem,
+                                                self.settings.path, optimiser, rng)
+            seconds = time.perf_counter() - started
+            self._publish(problem, result, members, stamp, why, seconds)
+        except Exception as exc:  # a planner failure must not stop the coordinator
+            self.log.exception("planning failed: %s", exc)
+        finally:
+            self.planning = False
+            self.view = planned(self.view, members, stamp)
+            self._release_ack()
+            self._maybe_round()
+
+    def _publish(self, problem: RendezvousProblem, result: RendezvousPlan, members: list[str],
+                 stamp: int, why: str, seconds: float) -> None:
+        self.plans_made += 1
+        t0 = stamp / NS
+        record = {"t": t0, "reason": why, "members": members, "feasible": result.feasible,
+                  "planner_seconds": seconds, "fitness": result.fitness}
+        if not result.feasible:
+            reason = next((p.reason for p in result.plans.values() if not p.feasible), "")
+            self.log.error("no feasible rendezvous at t = %.0f s: %s", t0, reason)
+            record["reason_infeasible"] = reason
+            self.history.append(record)
+            self.out.send(keys.EVENTS, FleetEvent("replanned", self.settings.name,
+                                                  f"infeasible: {reason}"[:200]), stamp)
+            return
+        world = problem.world
+        departures = result.departures or {}
+        schedules = {vid: path_schedule(p.path, p.speed, world, t0 + departures.get(vid, 0.0))
+                     for vid, p in result.plans.items()}
+        meet = max(float(s[-1]) for s in schedules.values())
+        self.point = _pad3(result.point[None])[0]
+        self.last_plan = result
+        plan_id = f"{self.settings.name}-{self.settings.epoch}-{self.plans_made}"
+        fleet = tuple(sorted(result.plans))
+        for vid, p in result.plans.items():
+            self.plan_seq += 1
+            times = np.round(schedules[vid] * NS).astype(np.int64)
+            msg = Plan(vid, plan_id, self.settings.epoch, self.plan_seq, stamp, _pad3(p.path),
+                       times, float(p.speed), self.point, int(round(meet * NS)), fleet)
+            self.out.send(keys.plan(vid), msg, stamp)
+        record.update({"M": result.M, "S": result.S, "E": result.E,
+                       "rendezvous_point": self.point.tolist(), "rendezvous_time_s": meet,
+                       "arrivals_s": {vid: float(s[-1]) for vid, s in schedules.items()},
+                       "speeds": {vid: float(p.speed) for vid, p in result.plans.items()}})
+        self.history.append(record)
+        self.log.info("plan %s: meet at %s at t = %.0f s (M %.0f s, S %.1f s, %.2f s to plan)",
+                      plan_id, np.round(self.point, 0).tolist(), meet, result.M, result.S, seconds)
+        self.out.send(keys.EVENTS, FleetEvent("replanned", self.settings.name, why[:200], meet),
+                      stamp)
+
+    # ---- lifecycle ---------------------------------------------------------------------------
+    async def _fetch_forecast(self, stop: asyncio.Event) -> None:
+        while self.currents is None and not stop.is_set():
+            for payload in await self.bus.fetch(keys.CURRENTS, timeout=1.0):
+                try:
+                    self._take_forecast(decode(payload, CurrentForecast).message)
+                except MessageRejected as exc:
+                    self.inbox.reject("invalid", keys.CURRENTS, exc.reason)
+            if self.currents is None:
+                await asyncio.sleep(0.2)
+
+    async def run(self, stop: asyncio.Event) -> dict:
+        bus = self.bus
+        subs = [bus.subscribe("fleet/*/state", self._on_state),
+                bus.subscribe(keys.CURRENTS, self._on_forecast),
+                bus.subscribe(keys.OBSTACLES, self._on_obstacles),
+                bus.subscribe(keys.EVENTS, self._on_event),
+                bus.subscribe(keys.CLOCK, self._on_clock),
+                bus.watch_tokens(f"{keys.ALIVE}/**", self._on_token)]
+        token = None
+        watchdog = asyncio.ensure_future(self._round_watchdog())
+        try:
+            await self._fetch_forecast(stop)
+            token = bus.declare_token(keys.alive(self.settings.name))
+            await stop.wait()
+        finally:
+            watchdog.cancel()
+            if token is not None:
+                token.close()
+            for sub in subs:
+                sub.close()
+            self.pool.shutdown(wait=False, cancel_futures=True)
+        return self.stats()
+
+    def stats(self) -> dict:
+        return {"plans_made": self.plans_made, "plans": self.history,
+                "unknown_vehicles": self.unknown_vehicles, "round_timeouts": self.round_timeouts,
+                "inbox": self.inbox.stats(), "sent": self.out.sent}

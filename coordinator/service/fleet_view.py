@@ -1,0 +1,95 @@
+"""The coordinator's picture of the fleet, and when it must plan: pure functions.
+
+Members are the vehicles of the mission. Each has its last reported state and whether its
+liveliness token is up. The coordinator plans when every live member has reported the same
+state round and (a) no plan exists yet, (b) the fleet changed (a member lost, joined or back),
+(c) a member asked for recovery, or (d) the periodic re-plan is due.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from protocols.messages import VehicleState
+
+
+@dataclass(frozen=True, eq=False)
+class Member:
+    state: VehicleState | None = None
+    stamp_ns: int = -1
+    alive: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class FleetView:
+    members: dict[str, Member]
+    planned_for: frozenset[str] = frozenset()   # the members the current plan covers
+    planned_at_ns: int = -1
+    changes: tuple[str, ...] = ()                # why a re-plan is owed, oldest first
+
+    @classmethod
+    def expecting(cls, ids: tuple[str, ...]) -> "FleetView":
+        return cls({vid: Member() for vid in ids})
+
+    def alive(self) -> list[str]:
+        return [vid for vid, m in self.members.items() if m.alive]
+
+    def travelling(self) -> list[str]:
+        """Live members with a state that have not arrived."""
+        return [vid for vid, m in self.members.items()
+                if m.alive and m.state is not None and m.state.mode != "arrived"]
+
+    def arrived(self) -> list[str]:
+        return [vid for vid, m in self.members.items()
+                if m.state is not None and m.state.mode == "arrived"]
+
+
+def with_state(view: FleetView, state: VehicleState, stamp_ns: int) -> FleetView:
+    m = view.members[state.vehicle]
+    if stamp_ns < m.stamp_ns:
+        return view
+    members = dict(view.members)
+    members[state.vehicle] = replace(m, state=state, stamp_ns=stamp_ns)
+    return replace(view, members=members)
+
+
+def with_liveliness(view: FleetView, vid: str, alive: bool) -> FleetView:
+    m = view.members[vid]
+    if m.alive == alive:
+        return view
+    members = dict(view.members)
+    members[vid] = replace(m, alive=alive)
+    changes = view.changes
+    if view.planned_at_ns >= 0:
+        changes = changes + (f"{vid} {'joined' if alive else 'lost'}",)
+    return replace(view, members=members, changes=changes)
+
+
+def with_change(view: FleetView, why: str) -> FleetView:
+    return replace(view, changes=view.changes + (why,))
+
+
+def round_complete(view: FleetView, stamp_ns: int) -> bool:
+    """True when every live member has reported a state stamped at or after ``stamp_ns``."""
+    live = [m for m in view.members.values() if m.alive]
+    return bool(live) and all(m.stamp_ns >= stamp_ns for m in live)
+
+
+def plan_reason(view: FleetView, stamp_ns: int, replan_period_ns: int) -> str | None:
+    """Why the coordinator should plan now (None: keep the current plan)."""
+    if not view.travelling():
+        return None
+    if view.planned_at_ns < 0:
+        return "mission start"
+    if view.changes:
+        return "; ".join(view.changes)
+    missing = set(view.travelling()) - view.planned_for
+    if missing:
+        return f"{', '.join(sorted(missing))} without a plan"
+    if replan_period_ns > 0 and stamp_ns - view.planned_at_ns >= replan_period_ns:
+        return "periodic re-plan"
+    return None
+
+
+def planned(view: FleetView, members: list[str], stamp_ns: int) -> FleetView:
+    return replace(view, planned_for=frozenset(members), planned_at_ns=stamp_ns, changes=())

@@ -1,0 +1,160 @@
+"""Each fleet component as a process: build its service from the scenario, serve on Zenoh.
+
+``fleet sim``, ``fleet coordinator``, ``fleet agent --id ID`` and ``fleet recorder`` all go
+through :func:`serve`: parse at the edge (scenario, endpoints), open one Zenoh session, run the
+service until SIGINT/SIGTERM (or until it is done), close, and write its statistics as JSON when
+asked. A session that cannot reach its endpoint exits 1 within the connect timeout.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import os
+import signal
+import socket
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fleet.errors import FleetInputError
+from fleet.scenario import STREAM_PLANNER, Scenario, build_world, stream
+from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, open_session
+
+STREAM_SIM = 4
+
+
+@dataclass(frozen=True)
+class Edge:
+    """What every component is told on its command line."""
+
+    endpoints: Endpoints
+    stats: Path | None = None
+    log_level: str = "INFO"
+
+
+def setup_logging(name: str, level: str) -> None:
+    logging.basicConfig(level=getattr(logging, level.upper(), logging.INFO), stream=sys.stderr,
+                        format=f"%(asctime)s {name} %(levelname)s %(message)s")
+
+
+def serve(name: str, edge: Edge, build: Callable[[ZenohBus], object]) -> int:
+    """Run ``build(bus).run(stop)`` on a fresh Zenoh session until stopped; exit code."""
+    setup_logging(name, edge.log_level)
+    log = logging.getLogger(name)
+
+    async def main() -> dict:
+        loop = asyncio.get_running_loop()
+        stop = asyncio.Event()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        session = await loop.run_in_executor(None, open_session, edge.endpoints)
+        bus = ZenohBus(name, session, loop)
+        try:
+            service = build(bus)
+            stats = await service.run(stop)
+        finally:
+            bus.close()
+        return stats
+
+    try:
+        stats = asyncio.run(main())
+    except TransportError as exc:
+        log.error("%s", exc)
+        print(f"fleet {name}: {exc}", file=sys.stderr)
+        return 1
+    stats = {"component": name, "pid": os.getpid(), "host": socket.gethostname(), **stats}
+    if edge.stats is not None:
+        edge.stats.parent.mkdir(parents=True, exist_ok=True)
+        edge.stats.write_text(json.dumps(stats, indent=1, default=_jsonable))
+    log.info("stopped")
+    return 0
+
+
+def _jsonable(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return str(value)
+
+
+# ---- the services, built from a scenario -----------------------------------------------------
+
+def sim_service(scenario: Scenario, bus, time_limit: float | None = None):
+    from sim_ocean.model.sea import Hull, initial_sea
+    from sim_ocean.service.simulator import OceanSimulator, SimSettings
+    run = scenario.run
+    world = build_world(scenario)
+    hulls = {v.id: Hull(v.id, v.kind, v.speed, v.drag_constant, v.motion) for v in scenario.vehicles}
+    sea = initial_sea(world, {v.id: np.asarray(v.start, float) for v in scenario.vehicles})
+    limit = time_limit or run.time_limit or default_time_limit(scenario)
+    settings = SimSettings(dt=run.dt, lockstep=run.lockstep, warp=run.warp, time_limit=limit,
+                           forecast=run.forecast, adcp_range=run.adcp_range,
+                           adcp_bins=run.adcp_bins, adcp_period=run.adcp_period,
+                           sensor_range=run.sensor_range, obstacle_noise=run.obstacle_noise,
+                           participants=("coordinator",) if run.lockstep else ())
+    return OceanSimulator(bus, sea, hulls, settings, stream(scenario.seed, STREAM_SIM))
+
+
+def default_time_limit(scenario: Scenario) -> float:
+    """Three times the slowest vehicle's straight run across the operating area's diagonal."""
+    world_size = np.asarray(scenario.ocean.size if scenario.ocean.size else (1e5, 1e5))[:2]
+    slowest = min(v.speed for v in scenario.vehicles)
+    return float(3.0 * np.linalg.norm(world_size) / slowest)
+
+
+def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: int = 1):
+    from coordinator.planning.planners import Budget, optimiser
+    from coordinator.planning.rendezvous import FleetVehicle
+    from coordinator.service.coordinator import CoordinatorSettings, RendezvousSpec
+    rv = scenario.rendezvous
+    spec = scenario.planner
+    if spec.algorithm not in ("qpso", "pso", "ga"):
+        raise FleetInputError(f"{scenario.source}: planner.algorithm = {spec.algorithm!r}: the "
+                              "coordinator plans rendezvous with a population optimiser (qpso, "
+                              "pso or ga)")
+    run = scenario.run
+    b = spec.budget
+    replan = Budget(run.replan_population or b.population, run.replan_iterations or b.iterations,
+                    b.stop_tolerance, b.beta, b.rrt_iterations)
+    vehicles = tuple(FleetVehicle(v.id, np.asarray(v.start, float), v.speed, v.kind,
+                                  v.speed_window, v.drag_constant, v.departure_window)
+                     for v in scenario.vehicles)
+    return CoordinatorSettings(
+        vehicles, RendezvousSpec(rv.scheme, None if rv.point is None else np.asarray(rv.point, float),
+                                 rv.search_radius, rv.waiting_weight, rv.optimise_speed,
+                                 rv.separation, rv.approach_radius),
+        spec.path, optimiser(spec.algorithm, b), optimiser(spec.algorithm, replan),
+        run.replan_period, run.state_period, name, epoch)
+
+
+def coordinator_service(scenario: Scenario, bus, name: str = "coordinator", epoch: int = 1):
+    from coordinator.service.coordinator import Coordinator
+    settings = coordinator_settings(scenario, name, epoch)
+    chart = build_world(scenario)
+    seed = scenario.seed
+    return Coordinator(bus, settings, chart, lambda k: stream(seed, STREAM_PLANNER, k))
+
+
+def agent_settings(scenario: Scenario, vid: str):
+    from agents.agent import AgentSettings
+    from agents.guidance import GuidanceSettings
+    vehicle = next((v for v in scenario.vehicles if v.id == vid), None)
+    if vehicle is None:
+        raise FleetInputError(f"{scenario.source}: no vehicle {vid!r} (vehicles: "
+                              f"{', '.join(v.id for v in scenario.vehicles)})")
+    run = scenario.run
+    guidance = GuidanceSettings(lookahead=run.lookahead, acceptance_radius=run.acceptance_radius)
+    return AgentSettings(vid, vehicle.kind, vehicle.speed, guidance, run.state_period,
+                         run.lost_link, run.lost_link_after)
+
+
+def agent_service(scenario: Scenario, bus, vid: str):
+    from agents.agent import VehicleAgent
+    return VehicleAgent(bus, agent_settings(scenario, vid))
+

@@ -1,0 +1,361 @@
+"""``fleet run``: the whole fleet as separate OS processes over Zenoh, to rendezvous.
+
+Every component is its own ``python -m fleet`` process and Zenoh peer on its own loopback
+endpoint, connected to the simulator's (multicast scouting off; peers find each other through
+the sessions they share). The launcher starts the recorder, the simulator, the coordinator and
+one agent per vehicle, then watches the bus as one more peer: it stops the run once every
+vehicle of the latest plan has arrived (or the sim time limit passes, or a component dies),
+sends SIGTERM to every child, waits for them to finish their files and writes
+``DIR/summary.json``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fleet.scenario import Scenario
+from protocols import keys
+from protocols.inbox import Inbox, Outbox
+from protocols.messages import Clock, FleetEvent, Plan, VehicleState
+from protocols.zenoh_bus import Endpoints, ZenohBus, open_session
+
+NS = 1_000_000_000
+DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "default.toml"
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Child:
+    name: str
+    role: str
+    argv: list[str]
+    log: Path
+    process: subprocess.Popen | None = None
+    exit_code: int | None = None
+    started: float = 0.0
+
+    def start(self, env: dict) -> None:
+        self.log.parent.mkdir(parents=True, exist_ok=True)
+        out = open(self.log, "wb")
+        self.process = subprocess.Popen(self.argv, stdout=out, stderr=subprocess.STDOUT, env=env,
+                                        start_new_session=True)
+        out.close()
+        self.started = time.monotonic()
+
+    @property
+    def pid(self) -> int | None:
+        return self.process.pid if self.process else None
+
+    def alive(self) -> bool:
+        return self.process is not None and self.process.poll() is None
+
+
+@dataclass
+class Watch:
+    """What the launcher learns from the bus."""
+
+    vehicles: tuple[str, ...]
+    sim_t: float = 0.0
+    sim_running: bool = True
+    first_plans: dict[str, Plan] = field(default_factory=dict)
+    plans: dict[str, Plan] = field(default_factory=dict)
+    states: dict[str, VehicleState] = field(default_factory=dict)
+    arrivals: dict[str, float] = field(default_factory=dict)
+    energy_at_arrival: dict[str, float] = field(default_factory=dict)
+    events: list[dict] = field(default_factory=list)
+    lost: dict[str, float] = field(default_factory=dict)
+
+    def fleet(self) -> set[str]:
+        """The vehicles the latest plan expects at the rendezvous."""
+        newest = max(self.plans.values(), key=lambda p: (p.epoch, p.sequence), default=None)
+        return set(newest.fleet) if newest is not None else set(self.vehicles)
+
+    def all_met(self) -> bool:
+        return bool(self.plans) and self.fleet() <= set(self.arrivals)
+
+
+class Launcher:
+    def __init__(self, scenario: Scenario, scenario_path: Path, out: Path,
+                 wall_limit: float = 600.0, time_limit: float | None = None,
+                 progress: bool = False) -> None:
+        self.scenario = scenario
+        self.scenario_path = scenario_path
+        self.out = out
+        self.wall_limit = wall_limit
+        self.time_limit = time_limit
+        self.progress = progress
+        self.children: list[Child] = []
+        self.watch = Watch(tuple(v.id for v in scenario.vehicles))
+        self.inbox = Inbox("launcher")
+        self.stop_reason = ""
+
+    # ---- processes ---------------------------------------------------------------------------
+    def _argv(self, component: list[str], port: int, hub: str | None, stats: Path) -> list[str]:
+        argv = [sys.executable, "-m", "fleet", *component, str(self.scenario_path),
+                "--listen", f"tcp/127.0.0.1:{port}", "--stats", str(stats)]
+        if hub:
+            argv += ["--connect", hub]
+        return argv
+
+    def plan_children(self) -> str:
+        ports = {}
+        sim_port = free_port()
+        hub = f"tcp/127.0.0.1:{sim_port}"
+        specs = [("recorder", "recorder", ["recorder", "--out", str(self.out / "run.mcap"),
+                                           "--metadata", str(self.out / "metadata.json")]),
+                 ("sim", "sim", ["sim"] + (["--time-limit", str(self.time_limit)]
+                                           if self.time_limit else [])),
+                 ("coordinator", "coordinator", ["coordinator"])]
+        specs += [(v.id, f"agent ({v.kind})", ["agent", "--id", v.id]) for v in self.scenario.vehicles]
+        for name, role, component in specs:
+            port = sim_port if name == "sim" else free_port()
+            ports[name] = port
+            stats = self.out / "components" / f"{name}.json"
+            argv = self._argv(component, port, None if name == "sim" else hub, stats)
+            self.children.append(Child(name, role, argv, self.out / "logs" / f"{name}.log"))
+        return hub
+
+    def start_children(self) -> None:
+        env = dict(os.environ)
+        env.setdefault("NUMBA_NUM_THREADS", "1")
+        env["PYTHONUNBUFFERED"] = "1"
+        # The simulator listens first: everyone else connects to it.
+        order = sorted(self.children, key=lambda c: {"sim": 0, "recorder": 1}.get(c.name, 2))
+        for child in order:
+            child.start(env)
+            if child.name == "sim":
+                time.sleep(0.3)
+
+    def stop_children(self, grace: float = 10.0) -> None:
+        # Agents and the coordinator first, the recorder last so it logs their goodbyes.
+        for group in (lambda c: c.name not in ("sim", "recorder"), lambda c: c.name == "sim",
+                      lambda c: c.name == "recorder"):
+            batch = [c for c in self.children if group(c) and c.alive()]
+            for c in batch:
+                c.process.send_signal(signal.SIGTERM)
+            deadline = time.monotonic() + grace
+            for c in batch:
+                try:
+                    c.process.wait(max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    c.process.kill()
+                    c.process.wait()
+        for c in self.children:
+            if c.process is not None:
+                c.exit_code = c.process.returncode
+
+    # ---- the bus watch -----------------------------------------------------------------------
+    def _on_clock(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, Clock)
+        if env is not None:
+            self.watch.sim_t = env.stamp_ns / NS
+            self.watch.sim_running = env.message.running
+
+    def _on_plan(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, Plan)
+        if env is not None:
+            p = env.message
+            self.watch.first_plans.setdefault(p.vehicle, p)
+            old = self.watch.plans.get(p.vehicle)
+            if old is None or (p.epoch, p.sequence) > (old.epoch, old.sequence):
+                self.watch.plans[p.vehicle] = p
+
+    def _on_state(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, VehicleState)
+        if env is None:
+            return
+        s = env.message
+        self.watch.states[s.vehicle] = s
+        if s.mode == "arrived" and s.arrived_ns >= 0 and s.vehicle not in self.watch.arrivals:
+            self.watch.arrivals[s.vehicle] = s.arrived_ns / NS
+            self.watch.energy_at_arrival[s.vehicle] = s.energy
+
+    def _on_event(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, FleetEvent)
+        if env is not None:
+            e = env.message
+            self.watch.events.append({"t": env.stamp_ns / NS, "event": e.event,
+                                      "subject": e.subject, "detail": e.detail, "value": e.value,
+                                      "sender": env.sender})
+
+    async def _watch(self, hub: str) -> None:
+        loop = asyncio.get_running_loop()
+        session = await loop.run_in_executor(
+            None, open_session, Endpoints(listen=(f"tcp/127.0.0.1:{free_port()}",), connect=(hub,)))
+        bus = ZenohBus("launcher", session, loop)
+        out = Outbox(bus, "launcher")
+        subs = [bus.subscribe(keys.CLOCK, self._on_clock),
+                bus.subscribe("fleet/*/plan", self._on_plan),
+                bus.subscribe("fleet/*/state", self._on_state),
+                bus.subscribe(keys.EVENTS, self._on_event)]
+        started = time.monotonic()
+        last_shown = 0.0
+        try:
+            while True:
+                await asyncio.sleep(0.05)
+                if self.watch.all_met():
+                    self.stop_reason = "all vehicles met"
+                    out.send(keys.EVENTS, FleetEvent("mission-complete", "fleet"),
+                             int(self.watch.sim_t * NS))
+                    await asyncio.sleep(0.3)
+                    break
+                if not self.watch.sim_running:
+                    self.stop_reason = "sim time limit reached"
+                    break
+                dead = [c for c in self.children if not c.alive()]
+                if dead:
+                    self.stop_reason = f"{dead[0].name} exited with code {dead[0].process.returncode}"
+                    break
+                if time.monotonic() - started > self.wall_limit:
+                    self.stop_reason = f"wall-clock limit of {self.wall_limit:.0f} s reached"
+                    break
+                if self.progress and time.monotonic() - last_shown > 0.5:
+                    last_shown = time.monotonic()
+                    self._show_progress()
+        finally:
+            if self.progress:
+                sys.stderr.write("\n")
+            for s in subs:
+                s.close()
+            bus.close()
+
+    def _show_progress(self) -> None:
+        parts = []
+        for vid in self.watch.vehicles:
+            s = self.watch.states.get(vid)
+            plan = self.watch.plans.get(vid)
+            if s is None or plan is None:
+                parts.append(f"{vid} -")
+                continue
+            d = float(np.linalg.norm(np.asarray(plan.rendezvous_point) - np.asarray(s.position)))
+            parts.append(f"{vid} {'met' if s.mode == 'arrived' else f'{d / 1000:.1f} km'}")
+        sys.stderr.write(f"\rt = {self.watch.sim_t / 3600:5.2f} h  " + "  ".join(parts) + "   ")
+        sys.stderr.flush()
+
+    # ---- the run -----------------------------------------------------------------------------
+    def run(self) -> dict:
+        self.out.mkdir(parents=True, exist_ok=True)
+        hub = self.plan_children()
+        wall_start = time.monotonic()
+        (self.out / "metadata.json").write_text(json.dumps(self._metadata()))
+        self.start_children()
+        try:
+            asyncio.run(self._watch(hub))
+        except KeyboardInterrupt:
+            self.stop_reason = "interrupted"
+        finally:
+            self.stop_children()
+        wall = time.monotonic() - wall_start
+        summary = self.summary(wall)
+        (self.out / "summary.json").write_text(json.dumps(summary, indent=1))
+        return summary
+
+    def _metadata(self) -> dict:
+        import platform
+        import zenoh  # noqa: F401  (version below)
+        from importlib.metadata import version
+        return {"scenario": self.scenario.name, "scenario_file": str(self.scenario_path),
+                "seed": self.scenario.seed, "python": platform.python_version(),
+                "fleet": version("fleet-rendezvous"), "eclipse-zenoh": version("eclipse-zenoh"),
+                "host": socket.gethostname(),
+                "components": ", ".join(c.name for c in self.children)}
+
+    def summary(self, wall: float) -> dict:
+        w = self.watch
+        stats = {}
+        for c in self.children:
+            path = self.out / "components" / f"{c.name}.json"
+            try:
+                stats[c.name] = json.loads(path.read_text())
+            except (OSError, ValueError):
+                stats[c.name] = {}
+        sim_seconds = float(stats.get("sim", {}).get("sim_seconds", w.sim_t))
+        fleet = sorted(w.fleet())
+        arrivals = {v: w.arrivals[v] for v in fleet if v in w.arrivals}
+        met = len(arrivals) == len(fleet) and bool(fleet)
+        last = max(arrivals.values()) if arrivals else math.nan
+        vehicles = {}
+        for vid in w.vehicles:
+            first, latest = w.first_plans.get(vid), w.plans.get(vid)
+            state = w.states.get(vid)
+            vehicles[vid] = {
+                "planned_arrival_s": float(first.times_ns[-1] / NS) if first is not None else None,
+                "replanned_arrival_s": float(latest.times_ns[-1] / NS) if latest is not None else None,
+                "arrival_s": w.arrivals.get(vid),
+                "met": vid in w.arrivals,
+                "waiting_s": (last - w.arrivals[vid]) if vid in w.arrivals and met else None,
+                "energy": w.energy_at_arrival.get(vid, state.energy if state else None),
+                "speed_mps": float(latest.speed_mps) if latest is not None else None,
+                "final_mode": state.mode if state else None,
+                "final_position": [float(x) for x in state.position] if state else None,
+            }
+        M = float(sum(arrivals.values())) if met else None
+        S = float(sum(last - t for t in arrivals.values())) if met else None
+        E = float(sum(w.energy_at_arrival[v] for v in fleet)) if met else None
+        coordinator = stats.get("coordinator", {})
+        first_plan = (coordinator.get("plans") or [{}])[0]
+        components = {c.name: {"pid": c.pid, "role": c.role, "exit_code": c.exit_code,
+                               "log": str(c.log.relative_to(self.out))} for c in self.children}
+        rejected = {c.name: stats[c.name].get("inbox", {}).get("rejected_total", 0)
+                    for c in self.children if stats.get(c.name)}
+        return {
+            "scenario": self.scenario.name, "seed": self.scenario.seed,
+            "all_met": met, "stop_reason": self.stop_reason,
+            "wall_seconds": wall, "sim_seconds": sim_seconds,
+            "real_time_factor": sim_seconds / wall if wall > 0 else None,
+            "M": M, "S": S, "E": E,
+            "S_over_M": (S / M) if met and M else None,
+            "planned": {"M": first_plan.get("M"), "S": first_plan.get("S"),
+                        "E": first_plan.get("E"),
+                        "rendezvous_point": first_plan.get("rendezvous_point"),
+                        "rendezvous_time_s": first_plan.get("rendezvous_time_s"),
+                        "planner_seconds": first_plan.get("planner_seconds")},
+            "rendezvous_point": [float(x) for x in next(iter(w.plans.values())).rendezvous_point]
+            if w.plans else None,
+            "replans": len(coordinator.get("plans", [])),
+            "vehicles": vehicles,
+            "components": components,
+            "faults": [],
+            "events": w.events,
+            "rejected_messages": rejected,
+            "log": "run.mcap",
+        }
+
+
+def summary_text(summary: dict) -> str:
+    """The readable summary ``fleet run`` prints."""
+    lines = [f"fleet run {summary['scenario']} (seed {summary['seed']}): "
+             f"{'ALL MET' if summary['all_met'] else 'NOT ALL MET'} ({summary['stop_reason']})",
+             f"  {summary['sim_seconds'] / 3600:.2f} h of sim time in {summary['wall_seconds']:.1f} s "
+             f"wall ({summary['real_time_factor'] or 0:.0f}x real time), {summary['replans']} plans"]
+    if summary["rendezvous_point"]:
+        lines.append(f"  rendezvous point {[round(x) for x in summary['rendezvous_point']]}")
+    lines.append(f"  {'vehicle':<10}{'planned s':>11}{'arrived s':>11}{'wait s':>9}{'energy':>12}")
+    for vid, v in summary["vehicles"].items():
+        fmt = lambda x, p=0: "-" if x is None else f"{x:.{p}f}"  # noqa: E731
+        lines.append(f"  {vid:<10}{fmt(v['planned_arrival_s']):>11}{fmt(v['arrival_s']):>11}"
+                     f"{fmt(v['waiting_s'], 1):>9}{fmt(v['energy']):>12}")
+    if summary["M"] is not None:
+        lines.append(f"  executed M {summary['M']:.0f} s, S {summary['S']:.1f} s "
+                     f"({100 * summary['S_over_M']:.2f} % of M), E {summary['E']:.0f}")
+    p = summary["planned"]
+    if p.get("M") is not None:
+        lines.append(f"  planned  M {p['M']:.0f} s, S {p['S']:.1f} s, E {p['E']:.0f}")
+    return "\n".join(lines)

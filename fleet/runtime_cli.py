@@ -1,0 +1,160 @@
+"""The distributed fleet's subcommands: ``run`` and the single components of a deployment.
+
+``fleet run`` launches everything on loopback; ``fleet sim``, ``fleet coordinator``,
+``fleet agent --id ID``, ``fleet recorder`` and ``fleet router`` run one component each, for
+separate hosts (``--listen``/``--connect`` Zenoh endpoints, ``--mode peer|client|router``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from fleet.errors import FleetInputError
+
+EXIT_OK, EXIT_FAILURE = 0, 1
+
+
+def _endpoints(args: argparse.Namespace):
+    from protocols.zenoh_bus import Endpoints
+    try:
+        return Endpoints(args.mode, tuple(args.listen or ()), tuple(args.connect or ()),
+                         args.connect_timeout)
+    except ValueError as exc:
+        raise FleetInputError(str(exc)) from None
+
+
+def _edge(args: argparse.Namespace):
+    from fleet.components import Edge
+    return Edge(_endpoints(args), Path(args.stats) if args.stats else None, args.log_level)
+
+
+def _scenario(args: argparse.Namespace):
+    from fleet.launcher import DEFAULT_SCENARIO
+    from fleet.scenario import load_scenario
+    path = Path(args.scenario) if args.scenario else DEFAULT_SCENARIO
+    return path, load_scenario(path)
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    from fleet.components import serve, sim_service
+    _, scenario = _scenario(args)
+    return serve("sim", _edge(args), lambda bus: sim_service(scenario, bus, args.time_limit))
+
+
+def cmd_coordinator(args: argparse.Namespace) -> int:
+    from fleet.components import coordinator_service, serve
+    _, scenario = _scenario(args)
+    return serve(args.name, _edge(args),
+                 lambda bus: coordinator_service(scenario, bus, args.name, args.epoch))
+
+
+def cmd_agent(args: argparse.Namespace) -> int:
+    from fleet.components import agent_service, agent_settings, serve
+    _, scenario = _scenario(args)
+    agent_settings(scenario, args.id)  # an unknown id is bad input: exit 2 before connecting
+    return serve(args.id, _edge(args), lambda bus: agent_service(scenario, bus, args.id))
+
+
+def cmd_recorder(args: argparse.Namespace) -> int:
+    from fleet.components import serve
+    from fleet.recorder import Recorder
+    metadata = {}
+    if args.metadata:
+        try:
+            metadata = json.loads(Path(args.metadata).read_text())
+        except (OSError, ValueError) as exc:
+            raise FleetInputError(f"{args.metadata}: cannot read the metadata JSON ({exc})") from None
+    if args.scenario:
+        metadata.setdefault("scenario_file", args.scenario)
+    return serve("recorder", _edge(args), lambda bus: Recorder(bus, Path(args.out), metadata))
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    from fleet.components import serve
+
+    class Router:
+        """A Zenoh router (no zenohd here): routes for clients and peers until stopped."""
+
+        async def run(self, stop):
+            await stop.wait()
+            return {}
+    args.mode = "router"
+    return serve("router", _edge(args), lambda bus: Router())
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from fleet.launcher import Launcher, summary_text
+    path, scenario = _scenario(args)
+    out = Path(args.out) if args.out else Path("out") / f"run-{scenario.name}"
+    launcher = Launcher(scenario, path, out, wall_limit=args.wall_limit,
+                        time_limit=args.time_limit, progress=sys.stderr.isatty())
+    summary = launcher.run()
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        print(summary_text(summary))
+        print(f"  wrote {out / 'summary.json'} and {out / 'run.mcap'}")
+    return EXIT_OK if summary["all_met"] else EXIT_FAILURE
+
+
+def _zenoh_args(p: argparse.ArgumentParser, scenario: bool = True) -> None:
+    if scenario:
+        p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the demo's)")
+    p.add_argument("--listen", action="append", metavar="EP",
+                   help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    p.add_argument("--connect", action="append", metavar="EP",
+                   help="Zenoh endpoint to connect to (repeatable)")
+    p.add_argument("--mode", default="peer", choices=("peer", "client", "router"),
+                   help="Zenoh session mode (default peer)")
+    p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
+                   help="give up and exit 1 when no endpoint answers within S seconds (default 5)")
+    p.add_argument("--stats", metavar="FILE.json", help="write the component's statistics on exit")
+    p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+
+
+def add_runtime_commands(sub) -> None:
+    p = sub.add_parser("run", help="launch the whole fleet as separate processes over Zenoh",
+                       description="Launch the simulator, the coordinator, the recorder and one "
+                       "agent per vehicle as separate OS processes (Zenoh peers on loopback, "
+                       "multicast scouting off), run to rendezvous, record DIR/run.mcap, write "
+                       "DIR/summary.json and print the summary. Exit 0 when every vehicle met.")
+    p.add_argument("scenario", nargs="?", help="scenario TOML file (default: scenarios/default.toml)")
+    p.add_argument("--out", metavar="DIR", help="output directory (default out/run-NAME)")
+    p.add_argument("--fault", action="append", default=[], metavar="F",
+                   help="fault drill kill:TARGET@WHEN (repeatable)")
+    p.add_argument("--standby-coordinator", action="store_true",
+                   help="start a second coordinator that takes over if the first is lost")
+    p.add_argument("--time-limit", type=float, metavar="S", help="sim seconds before giving up")
+    p.add_argument("--wall-limit", type=float, default=600.0, metavar="S",
+                   help="wall-clock seconds before giving up (default 600)")
+    p.add_argument("--json", action="store_true", help="print summary.json instead of the text")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("sim", help="run the simulated ocean alone (owns the sim clock)")
+    _zenoh_args(p)
+    p.add_argument("--time-limit", type=float, metavar="S", help="sim seconds to run at most")
+    p.set_defaults(func=cmd_sim)
+
+    p = sub.add_parser("coordinator", help="run the fleet coordinator alone")
+    _zenoh_args(p)
+    p.add_argument("--name", default="coordinator", help="its id on the bus (default coordinator)")
+    p.add_argument("--epoch", type=int, default=1, help="leadership epoch of its plans (default 1)")
+    p.set_defaults(func=cmd_coordinator)
+
+    p = sub.add_parser("agent", help="run one vehicle's agent alone")
+    _zenoh_args(p)
+    p.add_argument("--id", required=True, help="the vehicle id (a [[vehicles]] id of the scenario)")
+    p.set_defaults(func=cmd_agent)
+
+    p = sub.add_parser("recorder", help="record every bus message to an MCAP file")
+    _zenoh_args(p)
+    p.add_argument("--out", required=True, metavar="FILE.mcap", help="the log file")
+    p.add_argument("--metadata", metavar="FILE.json", help="key/value metadata to record")
+    p.set_defaults(func=cmd_recorder)
+
+    p = sub.add_parser("router", help="run a Zenoh router (for client-mode components)")
+    _zenoh_args(p, scenario=False)
+    p.set_defaults(func=cmd_router)

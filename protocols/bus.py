@@ -1,0 +1,162 @@
+"""The transport seam: what a fleet process needs from the bus, and an in-memory bus for tests.
+
+Every service talks to a :class:`Bus`; :class:`protocols.zenoh_bus.ZenohBus` is the real one
+and :class:`MemoryNetwork` connects in-process buses for fast, deterministic tests (like httpx's
+mock transport). Handlers always run on the asyncio event loop that created the bus, never on
+a transport thread, so services need no locks.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable
+from typing import Protocol
+
+import zenoh
+
+Handler = Callable[[str, bytes], None]
+TokenHandler = Callable[[str, bool], None]
+
+
+class Subscription(Protocol):
+    def close(self) -> None: ...
+
+
+class Bus(Protocol):
+    """Publish/subscribe with key expressions, liveliness tokens and one-shot queries."""
+
+    name: str
+
+    def publish(self, key: str, payload: bytes) -> None: ...
+
+    def subscribe(self, key_expr: str, handler: Handler) -> Subscription: ...
+
+    def declare_token(self, key: str) -> Subscription: ...
+
+    def watch_tokens(self, key_expr: str, handler: TokenHandler) -> Subscription:
+        """``handler(key, alive)`` for every token matching, the ones alive now included."""
+        ...
+
+    def serve(self, key: str, current: Callable[[], bytes | None]) -> Subscription:
+        """Answer queries on ``key`` with ``current()`` (called on a transport thread: it must
+        only read an immutable value)."""
+        ...
+
+    async def fetch(self, key: str, timeout: float = 2.0) -> list[bytes]: ...
+
+    def close(self) -> None: ...
+
+
+def intersects(a: str, b: str) -> bool:
+    """True when key expressions ``a`` and ``b`` share a key (Zenoh's own rule)."""
+    return zenoh.KeyExpr(a).intersects(zenoh.KeyExpr(b))
+
+
+class _Closer:
+    def __init__(self, action: Callable[[], None]) -> None:
+        self._action: Callable[[], None] | None = action
+
+    def close(self) -> None:
+        if self._action is not None:
+            action, self._action = self._action, None
+            action()
+
+
+class MemoryNetwork:
+    """In-process message routing between :class:`MemoryBus` instances on one event loop."""
+
+    def __init__(self) -> None:
+        self.buses: list[MemoryBus] = []
+        self.tokens: dict[str, MemoryBus] = {}
+        self.delivered = 0
+
+    def bus(self, name: str) -> "MemoryBus":
+        b = MemoryBus(self, name)
+        self.buses.append(b)
+        return b
+
+    def _deliver(self, key: str, payload: bytes) -> None:
+        for b in list(self.buses):
+            for expr, handler in list(b.subscriptions):
+                if intersects(expr, key):
+                    self.delivered += 1
+                    b.loop.call_soon(handler, key, payload)
+
+    def _token_changed(self, key: str, alive: bool) -> None:
+        for b in list(self.buses):
+            for expr, handler in list(b.token_watches):
+                if intersects(expr, key):
+                    b.loop.call_soon(handler, key, alive)
+
+
+class MemoryBus:
+    """One participant on a :class:`MemoryNetwork`; ``close()`` drops its tokens, as a crash
+    or a lost link would."""
+
+    def __init__(self, network: MemoryNetwork, name: str) -> None:
+        self.network = network
+        self.name = name
+        self.loop = asyncio.get_event_loop()
+        self.subscriptions: list[tuple[str, Handler]] = []
+        self.token_watches: list[tuple[str, TokenHandler]] = []
+        self.served: dict[str, Callable[[], bytes | None]] = {}
+        self.published = 0
+        self.closed = False
+
+    def publish(self, key: str, payload: bytes) -> None:
+        if self.closed:
+            return
+        self.published += 1
+        self.network._deliver(key, bytes(payload))
+
+    def subscribe(self, key_expr: str, handler: Handler) -> Subscription:
+        entry = (key_expr, handler)
+        self.subscriptions.append(entry)
+        return _Closer(lambda: self.subscriptions.remove(entry))
+
+    def declare_token(self, key: str) -> Subscription:
+        self.network.tokens[key] = self
+        self.network._token_changed(key, True)
+
+        def drop() -> None:
+            if self.network.tokens.get(key) is self:
+                del self.network.tokens[key]
+                self.network._token_changed(key, False)
+        return _Closer(drop)
+
+    def watch_tokens(self, key_expr: str, handler: TokenHandler) -> Subscription:
+        entry = (key_expr, handler)
+        self.token_watches.append(entry)
+        for key in list(self.network.tokens):
+            if intersects(key_expr, key):
+                self.loop.call_soon(handler, key, True)
+        return _Closer(lambda: self.token_watches.remove(entry))
+
+    def serve(self, key: str, current: Callable[[], bytes | None]) -> Subscription:
+        self.served[key] = current
+        return _Closer(lambda: self.served.pop(key, None))
+
+    async def fetch(self, key: str, timeout: float = 2.0) -> list[bytes]:
+        await asyncio.sleep(0)
+        out = []
+        for b in self.network.buses:
+            for served_key, current in b.served.items():
+                if not b.closed and intersects(served_key, key):
+                    value = current()
+                    if value is not None:
+                        out.append(value)
+        return out
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        for key, owner in list(self.network.tokens.items()):
+            if owner is self:
+                del self.network.tokens[key]
+                self.network._token_changed(key, False)
+        self.subscriptions.clear()
+        self.token_watches.clear()
+        self.served.clear()
+        if self in self.network.buses:
+            self.network.buses.remove(self)

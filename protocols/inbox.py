@@ -1,0 +1,84 @@
+"""Receiving side of the bus: decode, validate, drop replays, and count what was rejected.
+
+Every service passes each payload through one :class:`Inbox`. It never raises: a message that
+does not decode, has the wrong type, comes from the wrong sender for its key, or repeats an old
+sequence number is counted under a reason and logged (the first few of each reason), and the
+caller gets None.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import Counter
+
+from protocols.messages import Envelope, Message, MessageRejected, decode, encode
+
+LOG_FIRST = 5
+
+
+class Inbox:
+    """Validated, de-duplicated intake for one process; ``rejected`` counts by reason."""
+
+    def __init__(self, name: str, log: logging.Logger | None = None) -> None:
+        self.name = name
+        self.log = log or logging.getLogger(name)
+        self.accepted = 0
+        self.rejected: Counter[str] = Counter()
+        self._last_seq: dict[tuple[str, str], int] = {}
+
+    @property
+    def rejected_total(self) -> int:
+        return sum(self.rejected.values())
+
+    def reject(self, reason: str, key: str, detail: str) -> None:
+        self.rejected[reason] += 1
+        if self.rejected[reason] <= LOG_FIRST:
+            self.log.warning("rejected on %s (%s): %s", key, reason, detail)
+
+    def accept(self, key: str, payload: bytes, expect: type[Message] | None = None,
+               sender: str | None = None) -> Envelope | None:
+        """The decoded message, or None (counted) when invalid, from the wrong sender (when
+        ``sender`` is given) or not newer than the last one from its sender on this key."""
+        try:
+            env = decode(payload, expect)
+        except MessageRejected as exc:
+            self.reject("invalid", key, exc.reason)
+            return None
+        except Exception as exc:  # a decoder bug must not take the process down
+            self.reject("invalid", key, f"{type(exc).__name__}: {exc}")
+            return None
+        if sender is not None and env.sender != sender:
+            self.reject("wrong-sender", key, f"sent by {env.sender!r}, expected {sender!r}")
+            return None
+        mark = (env.sender, key)
+        last = self._last_seq.get(mark)
+        if last is not None and env.seq <= last:
+            self.reject("replayed", key, f"sequence {env.seq} from {env.sender} after {last}")
+            return None
+        self._last_seq[mark] = env.seq
+        self.accepted += 1
+        return env
+
+    def stats(self) -> dict:
+        return {"accepted": self.accepted, "rejected": dict(self.rejected),
+                "rejected_total": self.rejected_total}
+
+
+class Outbox:
+    """Sending side: the sender's id and an increasing sequence number on every message.
+
+    Sequence numbers start at the wall clock in microseconds, so a restarted process keeps
+    counting up and its receivers need no reset.
+    """
+
+    def __init__(self, bus, sender: str) -> None:
+        self.bus = bus
+        self.sender = sender
+        self.seq = time.time_ns() // 1000
+        self.sent = 0
+
+    def send(self, key: str, message: Message, stamp_ns: int) -> None:
+        self.seq += 1
+        self.bus.publish(key, encode(message, self.sender, self.seq, stamp_ns))
+        self.sent += 1

@@ -1,0 +1,152 @@
+"""The real transport: a :class:`protocols.bus.Bus` on a Zenoh session.
+
+zenoh-python calls back on its own threads and has no asyncio API, so every callback only
+copies the payload and hands it to the event loop with ``call_soon_threadsafe``; queries run in
+the default executor. Configuration is explicit: endpoints given, multicast scouting off, so a
+process talks only to the peers it was told about.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import zenoh
+
+from protocols.bus import Handler, Subscription, TokenHandler
+
+MODES = ("peer", "client", "router")
+
+
+class TransportError(Exception):
+    """The Zenoh session could not be opened (a bad endpoint, nobody listening)."""
+
+
+@dataclass(frozen=True)
+class Endpoints:
+    """Where a component listens and whom it connects to, e.g. ``tcp/127.0.0.1:7447``."""
+
+    mode: str = "peer"
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+    connect_timeout_s: float = 5.0
+    lease_ms: int = 1000
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"zenoh mode {self.mode!r}: expected one of {', '.join(MODES)}")
+        for ep in self.listen + self.connect:
+            if "/" not in ep:
+                raise ValueError(f"endpoint {ep!r}: expected PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447")
+
+
+def zenoh_config(ep: Endpoints) -> zenoh.Config:
+    """The Zenoh configuration of a fleet component (no multicast scouting)."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(ep.mode))
+    conf.insert_json5("listen/endpoints", json.dumps(list(ep.listen)))
+    conf.insert_json5("connect/endpoints", json.dumps(list(ep.connect)))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    # A dead or hung peer is noticed after one lease: liveliness tokens vanish within ~1 s.
+    conf.insert_json5("transport/link/tx/lease", str(int(ep.lease_ms)))
+    conf.insert_json5("transport/link/tx/keep_alive", "4")
+    if ep.connect:
+        ms = int(ep.connect_timeout_s * 1000)
+        conf.insert_json5("connect/timeout_ms", json.dumps({"router": ms, "peer": ms, "client": ms}))
+        conf.insert_json5("connect/exit_on_failure", json.dumps({"router": True, "peer": True,
+                                                                 "client": True}))
+    return conf
+
+
+def open_session(ep: Endpoints) -> zenoh.Session:
+    try:
+        return zenoh.open(zenoh_config(ep))
+    except Exception as exc:  # zenoh raises ZError with the transport's message
+        where = ", ".join(ep.connect or ep.listen) or "no endpoint"
+        raise TransportError(f"cannot open a Zenoh session ({ep.mode}, {where}): {exc}") from None
+
+
+class _Undeclare:
+    def __init__(self, entity) -> None:
+        self._entity = entity
+
+    def close(self) -> None:
+        if self._entity is not None:
+            entity, self._entity = self._entity, None
+            try:
+                entity.undeclare()
+            except Exception:  # already gone with its session
+                pass
+
+
+class ZenohBus:
+    """A fleet component's Zenoh session, used from one asyncio event loop."""
+
+    def __init__(self, name: str, session: zenoh.Session,
+                 loop: asyncio.AbstractEventLoop | None = None) -> None:
+        self.name = name
+        self.session = session
+        self.loop = loop or asyncio.get_event_loop()
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self.published = 0
+        self.closed = False
+
+    @classmethod
+    def open(cls, name: str, ep: Endpoints) -> "ZenohBus":
+        return cls(name, open_session(ep))
+
+    def publish(self, key: str, payload: bytes) -> None:
+        if self.closed:
+            return
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self._publishers[key] = self.session.declare_publisher(key)
+        pub.put(payload)
+        self.published += 1
+
+    def _handoff(self, handler: Callable, *args) -> None:
+        try:
+            self.loop.call_soon_threadsafe(handler, *args)
+        except RuntimeError:  # the loop is closed: the process is shutting down
+            pass
+
+    def subscribe(self, key_expr: str, handler: Handler) -> Subscription:
+        def on_sample(sample: zenoh.Sample) -> None:
+            self._handoff(handler, str(sample.key_expr), sample.payload.to_bytes())
+        return _Undeclare(self.session.declare_subscriber(key_expr, on_sample))
+
+    def declare_token(self, key: str) -> Subscription:
+        return _Undeclare(self.session.liveliness().declare_token(key))
+
+    def watch_tokens(self, key_expr: str, handler: TokenHandler) -> Subscription:
+        def on_sample(sample: zenoh.Sample) -> None:
+            self._handoff(handler, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+        return _Undeclare(self.session.liveliness().declare_subscriber(
+            key_expr, on_sample, history=True))
+
+    def serve(self, key: str, current: Callable[[], bytes | None]) -> Subscription:
+        def on_query(query: zenoh.Query) -> None:
+            value = current()
+            if value is not None:
+                query.reply(key, value)
+        return _Undeclare(self.session.declare_queryable(key, on_query))
+
+    async def fetch(self, key: str, timeout: float = 2.0) -> list[bytes]:
+        def get() -> list[bytes]:
+            out = []
+            for reply in self.session.get(key, timeout=timeout):
+                if reply.ok is not None:
+                    out.append(reply.ok.payload.to_bytes())
+            return out
+        return await self.loop.run_in_executor(None, get)
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self.session.close()
+        except Exception:
+            pass

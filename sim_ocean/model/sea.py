@@ -1,0 +1,71 @@
+"""The simulated sea as a pure state machine: the true world and every vehicle in it.
+
+:func:`advance` is the simulator's whole physics step: every vehicle moves for dt from its
+commanded water velocity through the true, time-varying current (:mod:`sim_ocean.model.vessel`,
+the same kinematics the planner uses) and the obstacles take one step of their random walk
+(2-10). The Zenoh process around it only moves bytes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from sim_ocean.model.obstacles import propagate
+from sim_ocean.model.vessel import DynamicParams, VesselState, step_vessel
+from sim_ocean.model.world import World
+
+
+@dataclass(frozen=True, eq=False)
+class Hull:
+    """What the simulator needs to know of one vehicle."""
+
+    id: str
+    kind: str
+    speed: float
+    drag_constant: float = 1.0
+    motion: str = "kinematic"
+    dynamics: DynamicParams = DynamicParams()
+
+    @property
+    def surface(self) -> bool:
+        return self.kind == "asv"
+
+
+@dataclass(frozen=True, eq=False)
+class SeaState:
+    """The true state at sim time ``t`` (s): tick count, vessels by id, the world (its obstacles
+    as propagated so far)."""
+
+    t: float
+    tick: int
+    vessels: dict[str, VesselState]
+    world: World
+
+
+def initial_sea(world: World, starts: dict[str, np.ndarray]) -> SeaState:
+    vessels = {}
+    for vid, start in starts.items():
+        p = np.zeros(3)
+        p[:len(start)] = start
+        vessels[vid] = VesselState(p)
+    return SeaState(0.0, 0, vessels, world)
+
+
+def advance(sea: SeaState, hulls: dict[str, Hull], commands: dict[str, np.ndarray], dt: float,
+            obstacle_noise: float, rng: np.random.Generator) -> SeaState:
+    """Every vessel and obstacle one tick of dt seconds later; a vessel without a command
+    drifts with its water velocity set to zero."""
+    vessels = {}
+    for vid, state in sea.vessels.items():
+        hull = hulls[vid]
+        cmd = commands.get(vid)
+        if cmd is None:
+            cmd = np.zeros(3)
+        vessels[vid] = step_vessel(hull.motion, state, cmd, hull.speed, sea.world.currents, sea.t,
+                                   dt, hull.drag_constant, hull.surface, hull.dynamics)
+    world = sea.world
+    if len(world.obstacles):
+        world = replace(world, obstacles=propagate(world.obstacles, dt, obstacle_noise, rng))
+    return SeaState(sea.t + dt, sea.tick + 1, vessels, world)

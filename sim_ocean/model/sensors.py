@@ -1,0 +1,43 @@
+"""What a vehicle's sensors see of the true world: a current profile ahead, nearby obstacles.
+
+An H-ADCP-like profiler measures the current in ``bins`` cells along the vehicle's heading out to
+``range_m`` (4.4.5's local measurements); the obstacle sensor reports every obstacle whose
+keep-out region comes within ``range_m`` of the vehicle (obstacles known only inside the sensor
+range).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim_ocean.model.grid import CurrentGrid
+from sim_ocean.model.obstacles import Obstacles
+
+
+def profile_points(position: np.ndarray, heading: float, range_m: float, bins: int) -> np.ndarray:
+    """Cell centres (bins, 3) of a horizontal profile ahead of ``position`` along ``heading``."""
+    r = (np.arange(bins) + 0.5) * (range_m / bins)
+    out = np.repeat(np.asarray(position, float)[None, :3], bins, axis=0)
+    out[:, 0] += r * math.cos(heading)
+    out[:, 1] += r * math.sin(heading)
+    return out
+
+
+def current_profile(currents: CurrentGrid, position: np.ndarray, heading: float, t: float,
+                    range_m: float, bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """(points, velocities), each (bins, 3): the true current in the profiler's cells at t."""
+    points = profile_points(position, heading, range_m, bins)
+    return points, currents.sample(points[:, :currents.dims], t)
+
+
+def visible_obstacles(obstacles: Obstacles, position: np.ndarray, t: float,
+                      range_m: float) -> np.ndarray:
+    """Indices of the obstacles whose keep-out region at t lies within ``range_m``."""
+    if len(obstacles) == 0:
+        return np.zeros(0, dtype=int)
+    p = np.zeros(3)
+    p[:len(position)] = position
+    gap = np.linalg.norm(obstacles.centres(t) - p, axis=1) - obstacles.keep_out_radius(t)
+    return np.flatnonzero(gap <= range_m)

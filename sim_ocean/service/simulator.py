@@ -1,0 +1,244 @@
+"""The simulated ocean process: owns the sim clock, plays the true world, feeds every vehicle.
+
+Per tick it publishes the clock, each vehicle's navigation sample (``sim/<id>/nav``), now and
+then an ADCP-like current profile ahead of each vehicle and the obstacles within its sensor
+range; then it waits for the commands (lockstep) or for wall time (warp) and calls the pure
+:func:`sim_ocean.model.sea.advance`. The current forecast goes out on ``ocean/currents`` at the
+start and on change, and answers queries there.
+
+Lockstep: tick k+1 starts only when every live vehicle has sent its command for tick k and
+every live participant (the coordinator) its ack; a participant that dies is no longer waited
+for, one that joins is. Warp: ticks follow wall time times ``warp``; the latest command holds.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocols import keys
+from protocols.bus import Bus
+from protocols.inbox import Inbox, Outbox
+from protocols.messages import (Ack, Clock, Command, CurrentForecast, CurrentProfile, FleetEvent,
+                                NavSample, ObstacleReport, encode)
+from sim_ocean.model.grid import CurrentGrid
+from sim_ocean.model.obstacles import Obstacles
+from sim_ocean.model.sea import Hull, SeaState, advance
+from sim_ocean.model.sensors import current_profile, visible_obstacles
+from sim_ocean.model.vessel import ground_velocity, current_at
+
+NS = 1_000_000_000
+log = logging.getLogger("sim")
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    dt: float = 5.0
+    lockstep: bool = True
+    warp: float = 0.0
+    time_limit: float = 86400.0
+    forecast: str = "truth"               # "truth" or "initial" (the t = 0 snapshot)
+    adcp_range: float = 300.0
+    adcp_bins: int = 10
+    adcp_period: float = 60.0
+    sensor_range: float = 2000.0
+    obstacle_period: float = 60.0
+    obstacle_noise: float = 0.0
+    participants: tuple[str, ...] = ("coordinator",)
+    start_timeout: float = 30.0           # wall seconds to wait for everyone before tick 0
+    answer_timeout: float = 10.0          # wall seconds to wait for a lockstep answer
+
+
+def forecast_message(currents: CurrentGrid, issued: float) -> CurrentForecast:
+    f32 = np.float32
+    return CurrentForecast(int(issued * NS), currents.x, currents.y, currents.z, currents.t,
+                           currents.u.astype(f32), currents.v.astype(f32), currents.w.astype(f32))
+
+
+def obstacle_message(obstacles: Obstacles, index: np.ndarray | None = None) -> ObstacleReport:
+    idx = np.arange(len(obstacles)) if index is None else index
+    return ObstacleReport(tuple(f"obstacle{k}" for k in idx), obstacles.position[idx],
+                          obstacles.velocity[idx], obstacles.sigma[idx],
+                          obstacles.sigma_growth[idx])
+
+
+class OceanSimulator:
+    """The shell around :class:`SeaState`; ``run()`` plays until stopped or the time limit."""
+
+    def __init__(self, bus: Bus, sea: SeaState, hulls: dict[str, Hull], settings: SimSettings,
+                 rng: np.random.Generator) -> None:
+        self.bus = bus
+        self.sea = sea
+        self.hulls = hulls
+        self.settings = settings
+        self.rng = rng
+        self.inbox = Inbox("sim", log)
+        self.out = Outbox(bus, "sim")
+        self.commands: dict[str, np.ndarray] = {}
+        self.answered: set[str] = set()
+        self.alive: set[str] = set()
+        self.late_ticks = 0
+        self.stale_answers = 0
+        self.unknown_vehicles = 0
+        self.wall_started = 0.0
+        self.stopping = asyncio.Event()
+        self._progress = asyncio.Event()
+        forecast = sea.world.currents if settings.forecast == "truth" else \
+            sea.world.currents.at_time_index(0)
+        self._forecast_bytes = encode(forecast_message(forecast, 0.0), "sim", 0, 0)
+
+    # ---- intake ------------------------------------------------------------------------------
+    def _on_command(self, key: str, payload: bytes) -> None:
+        vid = keys.vehicle_of(key)
+        if vid not in self.hulls:
+            self.unknown_vehicles += 1
+            return
+        env = self.inbox.accept(key, payload, Command, sender=vid)
+        if env is None:
+            return
+        cmd = env.message
+        if cmd.vehicle != vid:
+            self.inbox.reject("wrong-vehicle", key, f"command for {cmd.vehicle} on {vid}'s key")
+            return
+        if self.settings.lockstep and cmd.tick != self.sea.tick:
+            self.stale_answers += 1
+            return
+        self.commands[vid] = np.array(cmd.water_velocity, dtype=float)
+        self.answered.add(vid)
+        self._check_answers()
+
+    def _on_ack(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, Ack)
+        if env is None:
+            return
+        if env.message.tick == self.sea.tick and env.message.participant == env.sender:
+            self.answered.add(env.message.participant)
+            self._check_answers()
+        else:
+            self.stale_answers += 1
+
+    def _on_token(self, key: str, alive: bool) -> None:
+        name = keys.alive_name(key)
+        if name is None:
+            return
+        if alive:
+            self.alive.add(name)
+        else:
+            self.alive.discard(name)
+            self.commands.pop(name, None)  # its computer is gone: the vehicle drifts
+        self._check_answers()
+
+    def _on_event(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, FleetEvent)
+        if env is not None and env.message.event == "mission-complete":
+            log.info("mission complete at t = %.0f s", self.sea.t)
+            self.stopping.set()
+
+    def _waiting_for(self) -> set[str]:
+        expected = {v for v in self.hulls if v in self.alive}
+        expected |= {p for p in self.settings.participants if p in self.alive}
+        return expected - self.answered
+
+    def _check_answers(self) -> None:
+        if not self._waiting_for():
+            self._progress.set()
+
+    # ---- output ------------------------------------------------------------------------------
+    def _publish_tick(self) -> None:
+        sea, s = self.sea, self.settings
+        stamp = int(round(sea.t * NS))
+        self.out.send(keys.CLOCK, Clock(sea.tick, int(round(s.dt * NS)), s.lockstep, s.warp), stamp)
+        currents = sea.world.currents
+        every_adcp = max(1, int(round(s.adcp_period / s.dt)))
+        every_obs = max(1, int(round(s.obstacle_period / s.dt)))
+        for vid, vessel in sea.vessels.items():
+            hull = self.hulls[vid]
+            nav = NavSample(vid, sea.tick, vessel.position, ground_velocity(vessel, currents, sea.t),
+                            vessel.heading, current_at(currents, vessel.position, sea.t),
+                            vessel.energy, float(np.linalg.norm(vessel.water_velocity())))
+            self.out.send(keys.nav(vid), nav, stamp)
+            if sea.tick % every_adcp == 0 and s.adcp_bins > 0:
+                points, vel = current_profile(currents, vessel.position, vessel.heading, sea.t,
+                                              s.adcp_range, s.adcp_bins)
+                self.out.send(keys.adcp(vid), CurrentProfile(vid, points, vel), stamp)
+            obstacles = sea.world.obstacles
+            if sea.tick % every_obs == 0 and len(obstacles) and hull is not None:
+                seen = visible_obstacles(obstacles, vessel.position, sea.t, s.sensor_range)
+                self.out.send(keys.detections(vid), obstacle_message(obstacles, seen), stamp)
+        if sea.tick % every_obs == 0 and len(sea.world.obstacles):
+            self.out.send(keys.OBSTACLES, obstacle_message(sea.world.obstacles), stamp)
+
+    def publish_forecast(self) -> None:
+        self.bus.publish(keys.CURRENTS, self._forecast_bytes)
+
+    # ---- the loop ----------------------------------------------------------------------------
+    async def _wait_for_everyone(self) -> None:
+        deadline = time.monotonic() + self.settings.start_timeout
+        everyone = set(self.hulls) | set(self.settings.participants)
+        while not everyone <= self.alive and time.monotonic() < deadline:
+            if self.stopping.is_set():
+                return
+            await asyncio.sleep(0.02)
+        missing = everyone - self.alive
+        if missing:
+            log.warning("starting without %s (not alive after %.0f s)", ", ".join(sorted(missing)),
+                        self.settings.start_timeout)
+
+    async def run(self, stop: asyncio.Event | None = None) -> dict:
+        """Play until ``stop`` is set, the mission is complete or the time limit is reached."""
+        if stop is not None:
+            self.stopping = stop
+        bus, s = self.bus, self.settings
+        subs = [bus.subscribe("sim/*/command", self._on_command),
+                bus.subscribe("sim/ack/*", self._on_ack),
+                bus.subscribe(keys.EVENTS, self._on_event),
+                bus.watch_tokens(f"{keys.ALIVE}/**", self._on_token),
+                bus.serve(keys.CURRENTS, lambda: self._forecast_bytes)]
+        token = bus.declare_token(keys.alive("sim"))
+        try:
+            await self._wait_for_everyone()
+            self.publish_forecast()
+            self.wall_started = time.monotonic()
+            while not self.stopping.is_set() and self.sea.t < s.time_limit:
+                self.answered = set()
+                self._progress.clear()
+                self._publish_tick()
+                await self._await_answers()
+                self.sea = advance(self.sea, self.hulls, self.commands, s.dt, s.obstacle_noise,
+                                   self.rng)
+            stamp = int(round(self.sea.t * NS))
+            self.out.send(keys.CLOCK, Clock(self.sea.tick, int(round(s.dt * NS)), s.lockstep,
+                                            s.warp, running=False), stamp)
+            await asyncio.sleep(0.05)
+        finally:
+            token.close()
+            for sub in subs:
+                sub.close()
+        return self.stats()
+
+    async def _await_answers(self) -> None:
+        s = self.settings
+        if s.lockstep:
+            self._check_answers()
+            try:
+                await asyncio.wait_for(self._progress.wait(), s.answer_timeout)
+            except asyncio.TimeoutError:
+                self.late_ticks += 1
+                log.warning("tick %d: no answer from %s within %.0f s; going on",
+                            self.sea.tick, ", ".join(sorted(self._waiting_for())), s.answer_timeout)
+        else:
+            due = self.wall_started + (self.sea.tick + 1) * s.dt / s.warp
+            await asyncio.sleep(max(0.0, due - time.monotonic()))
+
+    def stats(self) -> dict:
+        return {"sim_seconds": self.sea.t, "ticks": self.sea.tick,
+                "wall_seconds": time.monotonic() - self.wall_started if self.wall_started else 0.0,
+                "late_ticks": self.late_ticks, "stale_answers": self.stale_answers,
+                "unknown_vehicles": self.unknown_vehicles, "inbox": self.inbox.stats(),
+                "sent": self.out.sent,
+                "vehicles": {vid: {"position": v.position.tolist(), "energy": v.energy}
+                             for vid, v in self.sea.vessels.items()}}
