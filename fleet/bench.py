@@ -215,6 +215,92 @@ def bench_optimality(fields: int = 12, seeds: int = 2) -> dict:
             "vs_reference": a.tolist(), "vs_grid8": b.tolist()}
 
 
+REPLAN_CASE = {
+    "name": "replan-case-4",
+    "seed": 7,
+    "dims": 2,
+    "ocean": {"size": [520.0, 520.0], "grid": [100, 100], "vortices": 50,
+              "peak_speed": [0.3, 0.9]},
+    "vehicles": [{"id": "auv1", "kind": "auv", "start": [1.0, 1.0], "speed": 3.0}],
+    "rendezvous": {"scheme": "fixed", "point": [500.0, 500.0]},
+    "planner": {"algorithm": "qpso", "decomposition": "ssd", "population": 100,
+                "iterations": 50, "control_points": 12, "samples": 1152},
+}
+
+
+def _percentiles(ms: list[float]) -> dict:
+    a = np.asarray(ms)
+    return {"p10": float(np.percentile(a, 10)), "p50": float(np.percentile(a, 50)),
+            "p90": float(np.percentile(a, 90)), "min": float(a.min()), "max": float(a.max())}
+
+
+def bench_replan(repeats: int = 5) -> dict:
+    """One on-line re-planning cycle (issue 5): population 100, 10 iterations, 12 control
+    points, 1152 samples, in the thesis 4.4 setting (500 m, 100 x 100 grid, 50 vortices,
+    V = 3 m/s), from the predicted position after the first 64 s committed section, reusing
+    the off-line population (Algorithm 4.1). ``cycle_ms`` is the median over 20 x ``repeats``
+    timed cycles after warm-up; the reactive scheme and a 3-vehicle fleet re-plan (DSSD,
+    100 x 10) are timed alike."""
+    from dataclasses import replace as _replace
+
+    from coordinator.planning.path import PathSettings
+    from coordinator.planning.qpso import QPSOSettings
+    from coordinator.planning.rendezvous import FleetVehicle, RendezvousProblem
+    from coordinator.planning.replanning import (ReplanProblem, ReplanSettings, committed_section,
+                                                 replan, replan_rendezvous)
+    scenario = parse_scenario(REPLAN_CASE, "bench:replan")
+    world = build_world(scenario)
+    goal = np.array(scenario.rendezvous.point)
+    settings = ReplanSettings()
+    rng = stream(scenario.seed, STREAM_PLANNER)
+    offline = replan(ReplanProblem(world, np.array([1.0, 1.0]), 0.0, goal, 3.0), None, settings, rng)
+    section, times = committed_section(offline, 64.0)
+    problem = ReplanProblem(world, section[-1], float(times[-1]), goal, 3.0)
+    count = 20 * repeats
+
+    def cycles(plan_once) -> list[float]:
+        for k in range(3):
+            plan_once(k)
+        out = []
+        for k in range(count):
+            t = time.perf_counter()
+            plan_once(k)
+            out.append((time.perf_counter() - t) * 1e3)
+        return out
+
+    results = []
+    replan_ms = cycles(lambda k: results.append(
+        replan(problem, offline.state, settings, np.random.default_rng(k))))
+    reactive = _replace(settings, scheme="reactive")
+    reactive_ms = cycles(lambda k: replan(problem, offline.state, reactive,
+                                          np.random.default_rng(k)))
+    vehicles = (FleetVehicle("auv1", np.array([10.0, 10.0]), 3.0),
+                FleetVehicle("auv2", np.array([60.0, 480.0]), 2.0),
+                FleetVehicle("asv1", np.array([480.0, 60.0]), 2.5, "asv"))
+    fleet = RendezvousProblem(world, vehicles)
+    path = PathSettings(12, 1152)
+    first = replan_rendezvous(fleet, None, path, QPSOSettings(100, 50), np.random.default_rng(0))
+    fleet_ms = cycles(lambda k: replan_rendezvous(fleet, first.state, path, QPSOSettings(100, 10),
+                                                  np.random.default_rng(k)))
+    arrivals = [r.arrival_time for r in results[3:]]
+    return {
+        "benchmark": "replan",
+        "workload": "one re-planning cycle: QPSO 100 particles x 10 iterations, 12 control points, "
+                    "1152 samples; thesis 4.4 setting (500 m, 100x100 grid, 50 vortices, V=3 m/s), "
+                    "population reused after a 64 s committed section",
+        "cycle_ms": statistics.median(replan_ms),
+        **_percentiles(replan_ms),
+        "cycles": count,
+        "reactive_cycle_ms": statistics.median(reactive_ms),
+        "fleet_cycle_ms": statistics.median(fleet_ms),
+        "fleet_vehicles": len(vehicles),
+        "threads": numba.get_num_threads(),
+        "offline_arrival_s": offline.arrival_time,
+        "replan_arrival_s_median": float(np.median(arrivals)),
+        "control_points_after_first_section": results[-1].control_points,
+    }
+
+
 def run_benchmark(name: str, repeats: int = 5, reference: bool = False) -> dict:
     if repeats < 1:
         raise FleetInputError(f"--repeats must be >= 1, got {repeats}")
@@ -226,5 +312,7 @@ def run_benchmark(name: str, repeats: int = 5, reference: bool = False) -> dict:
         return bench_optimality()
     if name == "scaling":
         return bench_scaling()
+    if name == "replan":
+        return bench_replan(repeats)
     raise FleetInputError(f"unknown benchmark {name!r}; valid: planner, rendezvous, optimality, "
-                          "scaling")
+                          "scaling, replan")

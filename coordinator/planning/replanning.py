@@ -452,12 +452,18 @@ def _reused_fleet(enc: DSSDEncoding, previous: FleetReplanState, count: int,
         coords = np.stack(cols, axis=2)                               # (P, m, k)
         if k == 3 and vehicle.kind == "asv":   # an ASV's polar offset is unused: keep it in bounds
             coords[:, :, 2] = 0.5 * (enc.shell_lower[:, 2] + enc.shell_upper[:, 2])
-        inside = np.all((coords >= enc.shell_lower[None]) & (coords <= enc.shell_upper[None]),
-                        axis=2)
+        # The shells are relative (s / l): as the vehicle closes in they widen, so an old
+        # control point may now belong to another shell. Each new shell takes the first old
+        # point of the particle that lies inside it (points behind the vehicle fall outside
+        # every shell and are dropped); a shell left empty is regenerated.
+        lo, hi = enc.shell_lower[None, :, None], enc.shell_upper[None, :, None]
+        inside = np.all((coords[:, None] >= lo) & (coords[:, None] <= hi), axis=3)  # (P, m, m)
+        has = inside.any(axis=2)
+        chosen = coords[np.arange(count)[:, None], inside.argmax(axis=2)]
         sl = slice(i * m * k, (i + 1) * m * k)
         block = out[:, sl].reshape(count, m, k)
-        out[:, sl] = np.where(inside[:, :, None], coords, block).reshape(count, -1)
-        kept += int(inside.sum())
+        out[:, sl] = np.where(has[:, :, None], chosen, block).reshape(count, -1)
+        kept += int(has.sum())
         # Speed fraction and departure: kept where still inside their windows.
         for col, prev in ((n_ctrl + n_point + i, previous.speeds[take, j]),
                           (n_ctrl + n_point + enc.n_vehicles + i,
