@@ -72,6 +72,8 @@ class VehicleAgent:
         self.last_state_t = -np.inf
         self.last_nav: NavSample | None = None
         self.hold_point: np.ndarray | None = None
+        self._t = 0.0
+        self._stamp = 0
         self.plans_applied = 0
         self.plans_refused = 0
         self.lost_link_events = 0
@@ -101,11 +103,7 @@ class VehicleAgent:
         if self.coordinators:
             self.coordinator_lost_at = None
         elif self.coordinator_lost_at is None:
-            self.coordinator_lost_at = self.last_nav_t
-
-    @property
-    def last_nav_t(self) -> float:
-        return 0.0 if self.last_nav is None else self._t
+            self.coordinator_lost_at = self._t
 
     def _on_nav(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, NavSample, sender="sim")
@@ -122,9 +120,12 @@ class VehicleAgent:
         self.last_nav = nav
         self._stamp = env.stamp_ns
         self._t = env.stamp_ns / NS
+        was = self.mode
         command = self.decide(nav, self._t)
         self.out.send(keys.command(self.vid), Command(self.vid, nav.tick, command), env.stamp_ns)
-        if self._t - self.last_state_t >= self.settings.state_period - 1e-9:
+        period_ns = int(round(self.settings.state_period * NS))
+        if (env.stamp_ns % period_ns == 0 or self.mode != was
+                or self._t - self.last_state_t >= self.settings.state_period - 1e-9):
             self.last_state_t = self._t
             self.publish_state(nav, env.stamp_ns)
         if self.telemetry is not None:
@@ -195,8 +196,6 @@ class VehicleAgent:
     # ---- lifecycle ---------------------------------------------------------------------------
     async def run(self, stop: asyncio.Event) -> dict:
         bus = self.bus
-        self._t = 0.0
-        self._stamp = 0
         subs = [bus.subscribe(keys.plan(self.vid), self._on_plan),
                 bus.subscribe(keys.nav(self.vid), self._on_nav),
                 bus.watch_tokens(f"{keys.ALIVE}/coordinator$*", self._on_token)]

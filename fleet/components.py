@@ -97,7 +97,8 @@ def sim_service(scenario: Scenario, bus, time_limit: float | None = None):
                            forecast=run.forecast, adcp_range=run.adcp_range,
                            adcp_bins=run.adcp_bins, adcp_period=run.adcp_period,
                            sensor_range=run.sensor_range, obstacle_noise=run.obstacle_noise,
-                           participants=("coordinator",) if run.lockstep else ())
+                           participants=("coordinator",) if run.lockstep else (),
+                           round_period=run.state_period)
     return OceanSimulator(bus, sea, hulls, settings, stream(scenario.seed, STREAM_SIM))
 
 

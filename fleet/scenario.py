@@ -487,6 +487,10 @@ def _parse_run(t: _Table) -> RunSpec:
         sensor_range=t.number("sensor_range", d.sensor_range, lo=0.0),
         obstacle_noise=t.number("obstacle_noise", d.obstacle_noise, lo=0.0),
         lookahead=t.number("lookahead", d.lookahead, lo=0.0, lo_open=True))
+    ratio = spec.state_period / spec.dt
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise t.error("state_period", spec.state_period, f"a whole multiple of dt = {spec.dt:g} s "
+                      "(state rounds fall on ticks)")
     if not spec.lockstep and spec.warp <= 0.0:
         raise t.error("warp", spec.warp, "> 0 (times real time) when lockstep = false")
     t.done()

@@ -183,10 +183,6 @@ class Coordinator:
             if env.message.lockstep:
                 self.pending_ack = env.message.tick
             self._maybe_round()
-        elif env.message.lockstep and not self.planning:
-            self._ack(env.message.tick)
-        elif env.message.lockstep:
-            self.pending_ack = env.message.tick
 
     # ---- rounds and planning -----------------------------------------------------------------
     def _ack(self, tick: int) -> None:

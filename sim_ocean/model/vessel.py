@@ -19,11 +19,12 @@ Energy integrates V^3 K dt (5-9) with V the water speed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from sim_ocean.model.grid import CurrentGrid
+from sim_ocean.model.grid import CurrentGrid, sample_current
 
 MOTIONS = ("kinematic", "dynamic")
 
@@ -60,7 +61,52 @@ class VesselState:
 
 def current_at(currents: CurrentGrid, position: np.ndarray, t: float) -> np.ndarray:
     """The current (3,) m/s at a 3-vector position (z ignored in 2D)."""
-    return currents.sample(np.asarray(position, float)[None, :currents.dims], t)[0]
+    p = position
+    return np.array(sample_current(currents.kernel_args(), float(p[0]), float(p[1]),
+                                   float(p[2]) if len(p) > 2 else 0.0, float(t)))
+
+
+@numba.njit(cache=True)
+def _kinematic(px: float, py: float, pz: float, wx: float, wy: float, wz: float, field: tuple,
+               t: float, dt: float, flat: bool) -> tuple[float, float, float]:
+    """Midpoint step of the point mass: ground velocity = water velocity + current."""
+    cu, cv, cw = sample_current(field, px, py, pz, t)
+    mz = pz + 0.5 * dt * (wz + cw)
+    mu, mv, mw = sample_current(field, px + 0.5 * dt * (wx + cu), py + 0.5 * dt * (wy + cv),
+                                mz, t + 0.5 * dt)
+    nz = pz if flat else min(pz + dt * (wz + mw), 0.0)
+    return px + dt * (wx + mu), py + dt * (wy + mv), nz
+
+
+@numba.njit(cache=True)
+def _dynamic(px: float, py: float, pz: float, psi: float, u: float, v: float,
+             want_speed: float, want_heading: float, heave: float, full_speed: float,
+             field: tuple, t: float, dt: float, flat: bool, drag: float,
+             tu: float, amax: float, tpsi: float, rmax: float, tv: float, cv_coupling: float,
+             substep: float) -> tuple[float, float, float, float, float, float, float]:
+    """Substeps of the surge-sway-yaw model; returns position, heading, surge, sway, energy."""
+    steps = max(1, int(math.ceil(dt / substep)))
+    h = dt / steps
+    energy = 0.0
+    two_pi = 2.0 * math.pi
+    for k in range(steps):
+        tk = t + k * h
+        err = (want_heading - psi + math.pi) % two_pi - math.pi
+        r = max(-rmax, min(rmax, err / tpsi))
+        du = max(-amax, min(amax, (want_speed - u) / tu))
+        dv = -v / tv - cv_coupling * u * r / tv
+        psi = (psi + r * h + math.pi) % two_pi - math.pi
+        u = min(max(u + du * h, 0.0), full_speed)
+        v = v + dv * h
+        c, s = math.cos(psi), math.sin(psi)
+        wx, wy = u * c - v * s, u * s + v * c
+        cu, cvv, cw = sample_current(field, px + 0.5 * h * wx, py + 0.5 * h * wy, pz, tk + 0.5 * h)
+        px += h * (wx + cu)
+        py += h * (wy + cvv)
+        if not flat:
+            pz = min(pz + h * (heave + cw), 0.0)
+        energy += (wx * wx + wy * wy + heave * heave) ** 1.5 * drag * h
+    return px, py, pz, psi, u, v, energy
 
 
 def _cap(v: np.ndarray, limit: float) -> np.ndarray:
@@ -68,66 +114,41 @@ def _cap(v: np.ndarray, limit: float) -> np.ndarray:
     return v if n <= limit or n == 0.0 else v * (limit / n)
 
 
-def _keep_in_water(p: np.ndarray, dims: int) -> np.ndarray:
-    if dims == 3 and p[2] > 0.0:
-        p = p.copy()
-        p[2] = 0.0
-    return p
-
-
 def step_kinematic(state: VesselState, command: np.ndarray, full_speed: float,
                    currents: CurrentGrid, t: float, dt: float, drag_constant: float = 1.0,
                    surface: bool = False) -> VesselState:
     """Advance the point mass by dt: water velocity = command capped at full speed."""
+    flat = surface or currents.dims == 2
     water = _cap(np.asarray(command, float), full_speed)
-    if surface or currents.dims == 2:
+    if flat:
         water = np.array([water[0], water[1], 0.0])
     p = state.position
-    mid = p + 0.5 * dt * (water + current_at(currents, p, t))
-    ground = water + current_at(currents, mid, t + 0.5 * dt)
-    if surface or currents.dims == 2:
-        ground[2] = 0.0
+    x, y, z = _kinematic(float(p[0]), float(p[1]), float(p[2]), float(water[0]), float(water[1]),
+                         float(water[2]), currents.kernel_args(), float(t), float(dt), flat)
     speed = float(np.linalg.norm(water))
     heading = math.atan2(water[1], water[0]) if speed > 1e-9 else state.heading
-    return VesselState(_keep_in_water(p + dt * ground, currents.dims), heading,
-                       float(math.hypot(water[0], water[1])), 0.0, float(water[2]),
-                       state.energy + speed ** 3 * drag_constant * dt)
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    return VesselState(np.array([x, y, z]), heading, float(math.hypot(water[0], water[1])), 0.0,
+                       float(water[2]), state.energy + speed ** 3 * drag_constant * dt)
 
 
 def step_dynamic(state: VesselState, command: np.ndarray, full_speed: float,
                  currents: CurrentGrid, t: float, dt: float, drag_constant: float = 1.0,
                  surface: bool = False, params: DynamicParams = DynamicParams()) -> VesselState:
     """Advance the 3-DOF surge-sway-yaw model by dt in substeps of ``params.substep``."""
+    flat = surface or currents.dims == 2
     cmd = _cap(np.asarray(command, float), full_speed)
     want_speed = float(math.hypot(cmd[0], cmd[1]))
     want_heading = math.atan2(cmd[1], cmd[0]) if want_speed > 1e-9 else state.heading
-    heave = 0.0 if (surface or currents.dims == 2) else float(cmd[2])
-    p = state.position.copy()
-    psi, u, v, energy = state.heading, state.surge, state.sway, state.energy
-    steps = max(1, int(math.ceil(dt / params.substep)))
-    h = dt / steps
-    for k in range(steps):
-        tk = t + k * h
-        r = max(-params.max_turn_rate,
-                min(params.max_turn_rate, _wrap(want_heading - psi) / params.yaw_time_constant))
-        du = max(-params.max_acceleration,
-                 min(params.max_acceleration, (want_speed - u) / params.surge_time_constant))
-        dv = -v / params.sway_damping_time - params.sway_coupling * u * r / params.sway_damping_time
-        psi = _wrap(psi + r * h)
-        u = min(max(u + du * h, 0.0), full_speed)
-        v = v + dv * h
-        c, s = math.cos(psi), math.sin(psi)
-        water = np.array([u * c - v * s, u * s + v * c, heave])
-        ground = water + current_at(currents, p + 0.5 * h * water, tk + 0.5 * h)
-        if surface or currents.dims == 2:
-            ground[2] = 0.0
-        p = _keep_in_water(p + h * ground, currents.dims)
-        energy += float(np.linalg.norm(water)) ** 3 * drag_constant * h
-    return replace(state, position=p, heading=psi, surge=u, sway=v, heave=heave, energy=energy)
+    heave = 0.0 if flat else float(cmd[2])
+    p = state.position
+    q = params
+    x, y, z, psi, u, v, used = _dynamic(
+        float(p[0]), float(p[1]), float(p[2]), float(state.heading), float(state.surge),
+        float(state.sway), want_speed, want_heading, heave, float(full_speed),
+        currents.kernel_args(), float(t), float(dt), flat, float(drag_constant),
+        q.surge_time_constant, q.max_acceleration, q.yaw_time_constant, q.max_turn_rate,
+        q.sway_damping_time, q.sway_coupling, q.substep)
+    return VesselState(np.array([x, y, z]), psi, u, v, heave, state.energy + used)
 
 
 def step_vessel(motion: str, state: VesselState, command: np.ndarray, full_speed: float,

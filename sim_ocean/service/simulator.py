@@ -49,8 +49,9 @@ class SimSettings:
     obstacle_period: float = 60.0
     obstacle_noise: float = 0.0
     participants: tuple[str, ...] = ("coordinator",)
+    round_period: float = 10.0            # participants answer the ticks at multiples of this
     start_timeout: float = 30.0           # wall seconds to wait for everyone before tick 0
-    answer_timeout: float = 10.0          # wall seconds to wait for a lockstep answer
+    answer_timeout: float = 120.0         # wall seconds to wait for a lockstep answer
 
 
 def forecast_message(currents: CurrentGrid, issued: float) -> CurrentForecast:
@@ -138,9 +139,15 @@ class OceanSimulator:
             log.info("mission complete at t = %.0f s", self.sea.t)
             self.stopping.set()
 
+    def _round_tick(self) -> bool:
+        """Participants other than vehicles (the coordinator) answer only round ticks."""
+        period = int(round(self.settings.round_period * NS))
+        return int(round(self.sea.t * NS)) % period == 0
+
     def _waiting_for(self) -> set[str]:
         expected = {v for v in self.hulls if v in self.alive}
-        expected |= {p for p in self.settings.participants if p in self.alive}
+        if self._round_tick():
+            expected |= {p for p in self.settings.participants if p in self.alive}
         return expected - self.answered
 
     def _check_answers(self) -> None:
