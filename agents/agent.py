@@ -46,8 +46,21 @@ class AgentSettings:
 
 
 def track_of(plan: Plan) -> Track:
-    return Track(plan.path, plan.times_ns / NS, plan.speed_mps, plan.rendezvous_point,
-                 plan.rendezvous_time_ns / NS)
+    """The plan as a track whose clock ends at the fleet's rendezvous time.
+
+    A vehicle that the plan brings in early (its own arrival before the meeting time, the
+    plan's waiting S) stretches its schedule to arrive with the last, and starts from the
+    water speed that stretch needs; the guidance's schedule keeping does the rest. Waiting on
+    the way costs less than waiting at the point: energy goes as V^3 (5-9).
+    """
+    times = plan.times_ns / NS
+    t0, own, meet = float(times[0]), float(times[-1]), plan.rendezvous_time_ns / NS
+    speed = plan.speed_mps
+    if own > t0 and meet > own:
+        ratio = (own - t0) / (meet - t0)
+        times = t0 + (times - t0) / ratio
+        speed = plan.speed_mps * ratio
+    return Track(plan.path, times, speed, plan.rendezvous_point, meet)
 
 
 class VehicleAgent:

@@ -47,6 +47,11 @@ class Bus(Protocol):
     def close(self) -> None: ...
 
 
+def _discard(items: list, entry) -> None:
+    if entry in items:
+        items.remove(entry)
+
+
 def intersects(a: str, b: str) -> bool:
     """True when key expressions ``a`` and ``b`` share a key (Zenoh's own rule)."""
     return zenoh.KeyExpr(a).intersects(zenoh.KeyExpr(b))
@@ -112,7 +117,7 @@ class MemoryBus:
     def subscribe(self, key_expr: str, handler: Handler) -> Subscription:
         entry = (key_expr, handler)
         self.subscriptions.append(entry)
-        return _Closer(lambda: self.subscriptions.remove(entry))
+        return _Closer(lambda: _discard(self.subscriptions, entry))
 
     def declare_token(self, key: str) -> Subscription:
         self.network.tokens[key] = self
@@ -130,7 +135,7 @@ class MemoryBus:
         for key in list(self.network.tokens):
             if intersects(key_expr, key):
                 self.loop.call_soon(handler, key, True)
-        return _Closer(lambda: self.token_watches.remove(entry))
+        return _Closer(lambda: _discard(self.token_watches, entry))
 
     def serve(self, key: str, current: Callable[[], bytes | None]) -> Subscription:
         self.served[key] = current

@@ -4,8 +4,9 @@ It listens to every vehicle's state and liveliness, the current forecast and the
 reports. At each state round (every ``state_period`` of sim time, when all live members have
 reported) it asks :mod:`coordinator.service.fleet_view` whether to plan: at mission start, when
 the fleet changed (a vehicle lost or joined, a recovery request) and periodically. Planning runs
-the pure DSSD planner (:func:`coordinator.planning.rendezvous.plan_rendezvous`) in an executor
-thread, never on the event loop; the plans go out on ``fleet/<id>/plan`` with this
+the pure DSSD planner in an executor thread, never on the event loop: the first plan from
+scratch (the same plan ``fleet plan`` makes), every later one from the previous population
+(Algorithm 4.1, :func:`coordinator.planning.replanning.replan_rendezvous`); the plans go out on ``fleet/<id>/plan`` with this
 coordinator's epoch and an increasing sequence.
 
 In lockstep the coordinator is a participant: it acknowledges a round tick only once it has
@@ -27,7 +28,8 @@ import numpy as np
 
 from coordinator.planning.path import PathSettings
 from coordinator.planning.population import OptimiserSettings
-from coordinator.planning.rendezvous import FleetVehicle, RendezvousPlan, RendezvousProblem, plan_rendezvous
+from coordinator.planning.rendezvous import FleetVehicle, RendezvousPlan, RendezvousProblem
+from coordinator.planning.replanning import FleetReplan, FleetReplanState, replan_rendezvous
 from coordinator.planning.schedule import path_schedule
 from coordinator.service.fleet_view import (FleetView, plan_reason, planned, round_complete,
                                             with_change, with_liveliness, with_state)
@@ -111,6 +113,7 @@ class Coordinator:
         self.plan_seq = 0
         self.point: np.ndarray | None = None
         self.last_plan: RendezvousPlan | None = None
+        self.population: FleetReplanState | None = None
         self.history: list[dict] = []
         self.unknown_vehicles = 0
         self.round_timeouts = 0
@@ -258,10 +261,12 @@ class Coordinator:
         loop = asyncio.get_running_loop()
         started = time.perf_counter()
         try:
-            result = await loop.run_in_executor(self.pool, plan_rendezvous, problem,
-                                                self.settings.path, optimiser, rng)
+            replanned: FleetReplan = await loop.run_in_executor(
+                self.pool, replan_rendezvous, problem, self.population, self.settings.path,
+                optimiser, rng)
             seconds = time.perf_counter() - started
-            self._publish(problem, result, members, stamp, why, seconds)
+            self.population = replanned.state
+            self._publish(problem, replanned.plan, members, stamp, why, seconds)
         except Exception as exc:  # a planner failure must not stop the coordinator
             self.log.exception("planning failed: %s", exc)
         finally:

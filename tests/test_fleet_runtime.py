@@ -1,0 +1,90 @@
+"""The fleet's services against the in-memory transport: they meet, and bad input is counted."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+
+from fleet.scenario import load_scenario
+from protocols import keys
+from protocols.messages import Clock, Command, NavSample, Plan, VehicleState, encode
+from memory_fleet import MINI, run_memory_fleet
+
+pytestmark = pytest.mark.asyncio
+
+
+def _figures(arrivals: dict[str, float]) -> tuple[float, float]:
+    last = max(arrivals.values())
+    return sum(arrivals.values()), sum(last - t for t in arrivals.values())
+
+
+async def test_the_fleet_meets_on_the_plan():
+    fleet = await run_memory_fleet()
+    arrivals = fleet.arrived()
+    assert set(arrivals) == {"asv1", "auv1", "auv2"}
+    M, S = _figures(arrivals)
+    first = fleet.coordinator.history[0]
+    assert first["reason"] == "mission start" and first["feasible"]
+    # Executed M within 2 % of the planned M; waiting under 1 % of M.
+    assert M == pytest.approx(first["M"], rel=0.02)
+    assert S <= 0.01 * M
+    for vid, agent in fleet.agents.items():
+        assert agent.plans_applied >= 1 and agent.inbox.rejected_total == 0
+        d = np.linalg.norm(fleet.sim.sea.vessels[vid].position - fleet.coordinator.point)
+        assert d <= fleet.scenario.run.acceptance_radius + 5.0
+    assert fleet.sim.late_ticks == 0 and fleet.sim.inbox.rejected_total == 0
+
+
+async def test_lockstep_runs_are_reproducible():
+    a = (await run_memory_fleet()).arrived()
+    b = (await run_memory_fleet()).arrived()
+    assert a == b
+
+
+async def test_a_lost_vehicle_makes_the_coordinator_replan_for_the_survivors():
+    async def lose_auv2(fleet):
+        while fleet.sim.sea.t < 600.0:
+            await asyncio.sleep(0.005)
+        fleet.agents["auv2"].bus.close()       # as a crash would: its token vanishes
+    fleet = await run_memory_fleet(during=lose_auv2)
+    lost = [h for h in fleet.coordinator.history if "auv2 lost" in h["reason"]]
+    assert lost and lost[0]["members"] == ["asv1", "auv1"]
+    assert set(fleet.arrived()) == {"asv1", "auv1"}
+
+
+async def test_malformed_and_unauthorised_messages_are_counted_and_the_mission_goes_on():
+    async def attack(fleet):
+        rogue = fleet.network.bus("intruder")
+        while fleet.sim.sea.t < 300.0:
+            await asyncio.sleep(0.005)
+        forged = Plan("auv1", "evil", 99, 99, 0, np.zeros((3, 3)), np.array([0, 1, 2], np.int64),
+                      1.0, np.zeros(3), 2, ("auv1",))
+        rogue.publish(keys.plan("auv1"), encode(forged, "intruder", 1, 0))       # not a coordinator
+        rogue.publish(keys.command("auv1"), b"\x93garbage")                       # not a message
+        rogue.publish(keys.command("auv1"), encode(Command("auv1", 0, np.array([9.0, 9, 0])),
+                                                   "intruder", 1, 0))            # wrong sender
+        rogue.publish(keys.state("ghost"), encode(VehicleState(
+            "ghost", "auv", np.zeros(3), np.zeros(3), 0.0, 0.0, 0.0, "following", 0, 0),
+            "ghost", 1, 0))                                                        # unknown vehicle
+        rogue.publish(keys.nav("auv1"), encode(NavSample(
+            "auv1", 0, np.zeros(3), np.zeros(3), 0.0, np.zeros(3), 0.0, 0.0), "sim", 1, 0))  # replay
+        rogue.publish(keys.CLOCK, encode(Clock(0, 1, True, 0.0), "sim", 1, 0))   # stale clock
+    fleet = await run_memory_fleet(during=attack)
+    assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}
+    auv1 = fleet.agents["auv1"]
+    assert auv1.inbox.rejected["unauthorised"] == 1
+    assert auv1.book.current.plan_id != "evil"
+    assert auv1.inbox.rejected["replayed"] == 1
+    assert fleet.sim.inbox.rejected["invalid"] == 1
+    assert fleet.sim.inbox.rejected["wrong-sender"] == 1
+    assert fleet.coordinator.unknown_vehicles == 1
+    assert fleet.coordinator.inbox.rejected["replayed"] == 1
+
+
+async def test_a_missing_agent_is_planned_without_and_the_rest_meet():
+    scenario = load_scenario(MINI)
+    fleet = await run_memory_fleet(scenario, vehicles=["asv1", "auv1"])
+    assert fleet.coordinator.history[0]["members"] == ["asv1", "auv1"]
+    assert set(fleet.arrived()) == {"asv1", "auv1"}
