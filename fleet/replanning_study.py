@@ -213,23 +213,34 @@ def case_rows(runs: int = 3, say: Callable[[str], None] = print) -> list[dict]:
 
 
 def _mean(ms: list[Mission], key: str) -> float:
-    return float(np.mean([getattr(m, key) for m in ms]))
+    return float(np.mean([getattr(m, key) for m in ms])) if ms else math.nan
+
+
+def _paired(a: list[Mission], b: list[Mission]) -> tuple[list[Mission], list[Mission]]:
+    """The runs in which both missions reached the goal (the means compare like with like)."""
+    keep = [(x, y) for x, y in zip(a, b) if x.arrived and y.arrived]
+    return [x for x, _ in keep], [y for _, y in keep]
 
 
 def _case_table(rows: list[dict]) -> list[str]:
     out = ["| case | PRP-S | PRP-R | RPP-S | RPP-R | re-plan better by (R) | wins (R) | "
-           "adaptive angle R | adaptive vs fixed (R) | thesis PRP-R / RPP-R |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
-    thesis = {"4-1": "320 / 330", "4-2": "less (no figure)", "4-3": "263 / 292",
-              "4-4": "325 / 376", "4-5": "-58 s (-17 %)"}
+           "collision m PRP / RPP | adaptive angle R | adaptive better by (R) | "
+           "thesis PRP-R / RPP-R |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    thesis = {"4-1": "320 / 330", "4-2": "lower (no figure)", "4-3": "263 / 292",
+              "4-4": "325 / 376", "4-5": "58 s (17 %) lower"}
     for row in rows:
-        rp, rc, ad = row["replan"], row["reactive"], row["adaptive"]
+        rp, rc = _paired(row["replan"], row["reactive"])
+        ad, fx = _paired(row["adaptive"], row["replan"])
         wins = sum(a.executed < b.executed for a, b in zip(rp, rc))
+        n = len(row["replan"])
         out.append(f"| {row['case']} | {_fmt(_mean(rp, 'simulated'))} | {_fmt(_mean(rp, 'executed'))} "
                    f"| {_fmt(_mean(rc, 'simulated'))} | {_fmt(_mean(rc, 'executed'))} | "
-                   f"{_margin(_mean(rp, 'executed'), _mean(rc, 'executed'))} | {wins}/{len(rp)} | "
+                   f"{_margin(_mean(rp, 'executed'), _mean(rc, 'executed'))} | {wins}/{len(rp)}"
+                   f"{'' if len(rp) == n else f' ({n - len(rp)} not arrived)'} | "
+                   f"{_mean(row['replan'], 'violation'):.0f} / {_mean(row['reactive'], 'violation'):.0f} | "
                    f"{_fmt(_mean(ad, 'executed'))} | "
-                   f"{_margin(_mean(ad, 'executed'), _mean(rp, 'executed'))} | {thesis[row['case']]} |")
+                   f"{_margin(_mean(ad, 'executed'), _mean(fx, 'executed'))} | {thesis[row['case']]} |")
     return out
 
 
@@ -328,26 +339,30 @@ def _mc_table(rows: list[dict]) -> list[str]:
             study = row["study"]
             out += ["", f"**{study}**", "",
                     f"| {row['label']} | PRP-S | PRP-R | RPP-S | RPP-R | R: re-plan better by | "
-                    "R wins | sd PRP-R / RPP-R | arrived |",
-                    "|---|---|---|---|---|---|---|---|---|"]
-        rp, rc = row["replan"], row["reactive"]
+                    "R wins | sd PRP-R / RPP-R | collision m PRP / RPP | not arrived PRP / RPP |",
+                    "|---|---|---|---|---|---|---|---|---|---|"]
+        rp, rc = _paired(row["replan"], row["reactive"])
         wins = sum(a.executed < b.executed for a, b in zip(rp, rc))
         sd = f"{np.std([m.executed for m in rp]):.1f} / {np.std([m.executed for m in rc]):.1f}"
-        arrived = f"{sum(m.arrived for m in rp)}+{sum(m.arrived for m in rc)}/{2 * len(rp)}"
+        lost = (f"{sum(not m.arrived for m in row['replan'])} / "
+                f"{sum(not m.arrived for m in row['reactive'])}")
         out.append(f"| {row['value']} | {_fmt(_mean(rp, 'simulated'))} | {_fmt(_mean(rp, 'executed'))} "
                    f"| {_fmt(_mean(rc, 'simulated'))} | {_fmt(_mean(rc, 'executed'))} | "
                    f"{_margin(_mean(rp, 'executed'), _mean(rc, 'executed'))} | {wins}/{len(rp)} | "
-                   f"{sd} | {arrived} |")
+                   f"{sd} | {_mean(row['replan'], 'violation'):.0f} / "
+                   f"{_mean(row['reactive'], 'violation'):.0f} | {lost} |")
     return out
 
 
 def _verdict(case_rows_: list[dict], mc_rows: list[dict]) -> list[str]:
-    cases_won = sum(_mean(r["replan"], "executed") < _mean(r["reactive"], "executed")
-                    for r in case_rows_)
-    pairs = [(a.executed, b.executed) for row in mc_rows for a, b in zip(row["replan"], row["reactive"])]
+    paired_cases = [_paired(r["replan"], r["reactive"]) for r in case_rows_]
+    cases_won = sum(_mean(a, "executed") < _mean(b, "executed") for a, b in paired_cases)
+    pairs = [(a.executed, b.executed) for row in mc_rows
+             for a, b in zip(*_paired(row["replan"], row["reactive"]))]
     wins = sum(a < b for a, b in pairs)
     margin = np.mean([(b - a) / b for a, b in pairs]) * 100 if pairs else float("nan")
-    adaptive = [(_mean(r["adaptive"], "executed"), _mean(r["replan"], "executed")) for r in case_rows_]
+    adaptive = [tuple(_mean(x, "executed") for x in _paired(r["adaptive"], r["replan"]))
+                for r in case_rows_]
     ad_wins = sum(a < f for a, f in adaptive)
     claim = "confirmed" if cases_won == len(case_rows_) and wins > len(pairs) / 2 else (
         "partly confirmed" if cases_won > len(case_rows_) / 2 else "refuted")
@@ -355,9 +370,9 @@ def _verdict(case_rows_: list[dict], mc_rows: list[dict]) -> list[str]:
             f"Cases: re-planning's mean executed time is lower in {cases_won} of {len(case_rows_)}; "
             f"Monte Carlo: lower in {wins} of {len(pairs)} paired missions, by {margin:+.1f} % "
             "on average.",
-            f"- **Adaptive opening angle (6.3.2) against the fixed pi/3:** lower executed time in "
-            f"{ad_wins} of {len(adaptive)} cases (mean "
-            f"{np.mean([(f - a) / f for a, f in adaptive]) * 100:+.1f} %)."]
+            f"- **Adaptive opening angle (6.3.2, pi/3 narrowing to pi/6) against the fixed pi/3:** "
+            f"lower executed time in {ad_wins} of {len(adaptive)} cases (mean "
+            f"{np.mean([(f - a) / f for a, f in adaptive]) * 100:+.2f} %)."]
 
 
 def replanning_report(say: Callable[[str], None] = print, case_runs: int = 3,

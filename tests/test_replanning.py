@@ -272,6 +272,15 @@ def test_target_inside_an_obstacle_is_infeasible_with_a_reason(eddies):
                   np.random.default_rng(0))
     assert plan.status == "infeasible" and not plan.feasible
     assert plan.reason.startswith("target:") and "obstacle" in plan.reason
+    # A vehicle inside a keep-out region (an obstacle just detected) plans its way out.
+    inside = replace(eddies, obstacles=Obstacles(np.array([[5.0, 5.0]]), np.zeros((1, 2)),
+                                                 np.array([10.0]), np.zeros(1)))
+    out = replan(ReplanProblem(inside, START, 0.0, GOAL, 3.0), None, ReplanSettings(),
+                 np.random.default_rng(0))
+    assert out.status == "violating" and 0 < out.violation < 30.0 and len(out.path) == 1152
+    off = replan(ReplanProblem(eddies, np.array([-50.0, 1.0]), 0.0, GOAL, 3.0), None,
+                 ReplanSettings(), np.random.default_rng(0))
+    assert off.status == "infeasible" and "outside the operating area" in off.reason
     nan = replan(ReplanProblem(eddies, np.array([np.nan, 1.0]), 0.0, GOAL, 3.0), None,
                  ReplanSettings(), np.random.default_rng(0))
     assert nan.status == "infeasible"

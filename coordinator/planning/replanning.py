@@ -38,6 +38,7 @@ from coordinator.planning.rendezvous import (DSSDEncoding, RendezvousPlan, Rende
                                              encode, plan_rendezvous)
 from coordinator.planning.shells import (MIN_SHELL_FRACTION, DynamicShells, adaptive_angle,
                                          advance_shells, initial_shells, rebuild_shells)
+from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.target import MovingTarget
 from sim_ocean.model.world import World
 
@@ -277,7 +278,10 @@ def replan(problem: ReplanProblem, state: ReplanState | None, settings: ReplanSe
     why = world.point_problem(goal, problem.time + expected)
     if why:
         return _ended(problem, goal, "infeasible", f"target: {why}", state)
-    why = world.point_problem(pos, problem.time)
+    # The vehicle is where it is: inside an obstacle's keep-out region (one just detected, or
+    # one whose uncertainty grew over it) it plans its way out ("violating"); off the area or
+    # on land no path can start.
+    why = replace(world, obstacles=Obstacles.none()).point_problem(pos, problem.time)
     if why:
         return _ended(problem, goal, "infeasible", f"position: {why}", state)
 
