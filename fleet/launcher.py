@@ -287,7 +287,7 @@ class Launcher:
             except (OSError, ValueError):
                 stats[c.name] = {}
         sim_seconds = float(stats.get("sim", {}).get("sim_seconds", w.sim_t))
-        fleet = sorted(w.fleet())
+        fleet = sorted(w.fleet() | set(w.arrivals))   # early arrivals leave later plans
         arrivals = {v: w.arrivals[v] for v in fleet if v in w.arrivals}
         met = len(arrivals) == len(fleet) and bool(fleet)
         last = max(arrivals.values()) if arrivals else math.nan

@@ -114,6 +114,7 @@ class Coordinator:
         self.point: np.ndarray | None = None
         self.last_plan: RendezvousPlan | None = None
         self.population: FleetReplanState | None = None
+        self.complete = False
         self.history: list[dict] = []
         self.unknown_vehicles = 0
         self.round_timeouts = 0
@@ -134,7 +135,17 @@ class Coordinator:
             self.inbox.reject("wrong-vehicle", key, f"state of {env.message.vehicle}")
             return
         self.view = with_state(self.view, env.message, env.stamp_ns)
+        self._check_complete(env.stamp_ns)
         self._maybe_round()
+
+    def _check_complete(self, stamp: int) -> None:
+        """Once every vehicle of the current plan has arrived, say so (the simulator stops)."""
+        if self.complete or not self.plans_made or not self.view.planned_for:
+            return
+        if self.view.planned_for <= set(self.view.arrived()):
+            self.complete = True
+            self.log.info("every vehicle has met at t = %.0f s", stamp / NS)
+            self.out.send(keys.EVENTS, FleetEvent("mission-complete", self.settings.name), stamp)
 
     def _on_token(self, key: str, alive: bool) -> None:
         name = keys.alive_name(key)

@@ -1,0 +1,182 @@
+"""The fleet as real OS processes over real Zenoh sessions (loopback, multicast scouting off)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from protocols.messages import decode
+
+MINI = Path(__file__).parent / "data" / "mini-fleet.toml"
+FLEET = [sys.executable, "-m", "fleet"]
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def mini_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    proc = subprocess.run(FLEET + ["run", str(MINI), "--out", str(out), "--json"],
+                          capture_output=True, text=True, timeout=300)
+    return proc, out
+
+
+@pytest.mark.slow
+def test_fleet_run_meets_and_writes_the_summary(mini_run):
+    proc, out = mini_run
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    summary = json.loads(proc.stdout)
+    assert summary == json.loads((out / "summary.json").read_text())
+    for key in ("all_met", "wall_seconds", "sim_seconds", "M", "S", "E", "vehicles",
+                "components", "faults"):
+        assert key in summary
+    assert summary["all_met"] is True
+    assert set(summary["vehicles"]) == {"asv1", "auv1", "auv2"}
+    for v in summary["vehicles"].values():
+        assert v["met"] and v["arrival_s"] > 0 and v["planned_arrival_s"] > 0
+        assert abs(v["arrival_s"] - v["planned_arrival_s"]) < 0.05 * v["planned_arrival_s"]
+    assert summary["S"] <= 0.01 * summary["M"]
+    pids = {c["pid"] for c in summary["components"].values()}
+    assert len(pids) == 6 and os.getpid() not in pids          # six separate processes
+    assert {c["role"] for c in summary["components"].values()} >= {"sim", "coordinator",
+                                                                     "recorder"}
+    assert all(c["exit_code"] == 0 for c in summary["components"].values())
+    assert all(n == 0 for n in summary["rejected_messages"].values())
+
+
+@pytest.mark.slow
+def test_the_recorded_log_holds_every_channel_and_decodes(mini_run):
+    _, out = mini_run
+    with open(out / "run.mcap", "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        topics = {c.topic for c in summary.channels.values()}
+        count = 0
+        for _, channel, message in reader.iter_messages():
+            if channel.message_encoding == "msgpack":
+                decode(message.data)
+                count += 1
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert {"sim/clock", "ocean/currents", "fleet/events", "fleet/asv1/state",
+            "fleet/auv1/plan", "sim/auv2/nav", "sim/auv2/command"} <= topics
+    assert count == summary.statistics.message_count
+    assert meta["run"]["scenario"] == "mini-fleet" and meta["run"]["seed"] == "5"
+
+
+def test_an_unknown_vehicle_id_is_bad_input():
+    proc = subprocess.run(FLEET + ["agent", str(MINI), "--id", "nobody"], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "no vehicle 'nobody'" in proc.stderr and "asv1, auv1, auv2" in proc.stderr
+
+
+def test_a_component_that_cannot_reach_its_endpoint_exits_1_within_seconds():
+    started = time.monotonic()
+    proc = subprocess.run(FLEET + ["sim", str(MINI), "--connect", f"tcp/127.0.0.1:{_port()}",
+                                   "--connect-timeout", "2"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 1
+    assert "cannot open a Zenoh session" in proc.stderr
+    assert time.monotonic() - started < 15.0
+
+
+def _start(argv, log: Path, prefix=()):
+    return subprocess.Popen(list(prefix) + argv, stdout=open(log, "wb"), stderr=subprocess.STDOUT)
+
+
+def _deploy(tmp: Path, router_ep: str, hub_prefix=(), edge_prefix=()) -> dict:
+    """Router, simulator and coordinator on one 'host', agents on another, all in client mode
+    through the router; the coordinator ends the mission when everyone has met."""
+    common = [str(MINI), "--mode", "client", "--connect", router_ep]
+    procs = [_start(FLEET + ["router", "--listen", router_ep], tmp / "router.log", hub_prefix)]
+    time.sleep(1.0)
+    procs.append(_start(FLEET + ["sim"] + common + ["--stats", str(tmp / "sim.json")],
+                        tmp / "sim.log", hub_prefix))
+    procs.append(_start(FLEET + ["coordinator"] + common + ["--stats", str(tmp / "coord.json")],
+                        tmp / "coord.log", hub_prefix))
+    for vid in ("asv1", "auv1", "auv2"):
+        procs.append(_start(FLEET + ["agent", "--id", vid] + common
+                            + ["--stats", str(tmp / f"{vid}.json")], tmp / f"{vid}.log",
+                            edge_prefix))
+    try:
+        procs[1].wait(timeout=240)            # the simulator stops at mission complete
+    finally:
+        for p in procs[2:] + [procs[0]]:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    assert procs[1].returncode == 0, (tmp / "sim.log").read_text()[-2000:]
+    return {name: json.loads((tmp / f"{name}.json").read_text())
+            for name in ("sim", "coord", "asv1", "auv1", "auv2")}
+
+
+def _check_deployment(stats: dict) -> None:
+    assert stats["coord"]["plans_made"] >= 1
+    point = np.asarray(stats["coord"]["plans"][-1]["rendezvous_point"])
+    for vid in ("asv1", "auv1", "auv2"):
+        assert stats[vid]["mode"] == "arrived", stats[vid]
+        p = np.asarray(stats["sim"]["vehicles"][vid]["position"])
+        assert np.linalg.norm(p - point) < 100.0
+
+
+@pytest.mark.slow
+def test_deployment_through_a_router_on_distinct_loopback_endpoints(tmp_path):
+    _check_deployment(_deploy(tmp_path, f"tcp/127.0.0.1:{_port()}"))
+
+
+def _netns_available() -> bool:
+    if shutil.which("ip") is None or os.geteuid() != 0:
+        return False
+    probe = subprocess.run(["ip", "netns", "add", "fleet-probe"], capture_output=True)
+    subprocess.run(["ip", "netns", "del", "fleet-probe"], capture_output=True)
+    return probe.returncode == 0
+
+
+@pytest.fixture
+def two_hosts():
+    """Two network namespaces joined by a veth pair: 10.231.7.1 (hub) and 10.231.7.2 (edge)."""
+    if not _netns_available():
+        pytest.skip("network namespaces unavailable (needs root and iproute2); the loopback "
+                    "deployment test covers the same path")
+    tag = f"{os.getpid() % 10000}"
+    hub, edge = f"fleet-hub-{tag}", f"fleet-edge-{tag}"
+    cmds = [["ip", "netns", "add", hub], ["ip", "netns", "add", edge],
+            ["ip", "link", "add", f"vh{tag}", "type", "veth", "peer", "name", f"ve{tag}"],
+            ["ip", "link", "set", f"vh{tag}", "netns", hub],
+            ["ip", "link", "set", f"ve{tag}", "netns", edge],
+            ["ip", "-n", hub, "addr", "add", "10.231.7.1/24", "dev", f"vh{tag}"],
+            ["ip", "-n", edge, "addr", "add", "10.231.7.2/24", "dev", f"ve{tag}"],
+            ["ip", "-n", hub, "link", "set", f"vh{tag}", "up"],
+            ["ip", "-n", edge, "link", "set", f"ve{tag}", "up"],
+            ["ip", "-n", hub, "link", "set", "lo", "up"],
+            ["ip", "-n", edge, "link", "set", "lo", "up"]]
+    try:
+        for c in cmds:
+            subprocess.run(c, check=True, capture_output=True)
+        yield ("ip", "netns", "exec", hub), ("ip", "netns", "exec", edge)
+    finally:
+        subprocess.run(["ip", "netns", "del", hub], capture_output=True)
+        subprocess.run(["ip", "netns", "del", edge], capture_output=True)
+
+
+@pytest.mark.slow
+def test_deployment_across_two_network_namespaces(tmp_path, two_hosts):
+    hub, edge = two_hosts
+    _check_deployment(_deploy(tmp_path, "tcp/10.231.7.1:7447", hub, edge))
