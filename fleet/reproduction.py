@@ -1,9 +1,12 @@
-"""``fleet reproduce``: re-run the comparisons of thesis chapters 2-3 and write
+"""``fleet reproduce``: re-run the comparisons of thesis chapters 2, 3 and 5 and write
 docs/reproduction.md with our numbers beside the thesis's and a verdict for every claim.
 
 The verdicts are computed from the runs (means, and a two-sided Mann-Whitney U test at the
 5 % level for "A beats B"); nothing is tuned to make a claim hold. Run counts are reduced from
 the thesis's 100 / 1000 to fit in about ten minutes on two cores (``make reproduce``).
+Chapter 5 (the rendezvous schemes, the speed modes and the robustness studies of 5.7) is one
+section between markers; ``fleet reproduce --only chapter5`` re-runs it alone and replaces it
+in the existing report, keeping the rest.
 """
 
 from __future__ import annotations
@@ -18,10 +21,12 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import mannwhitneyu
 
-from fleet.montecarlo import RunRecord, cells_for, run_montecarlo, summarise, worker_pool
+from fleet.montecarlo import (Cell, FleetVariation, RunRecord, cells_for, resize_fleet,
+                              run_montecarlo, summarise, worker_pool)
 from fleet.scenario import Scenario, load_scenario
 
 THESIS = Path(__file__).resolve().parent.parent / "scenarios" / "thesis"
+CHAPTER5 = THESIS / "chapter5"
 
 #: Table 2.4 (mean, std of the best fitness in s; A* is deterministic).
 TABLE_2_4 = {
@@ -54,6 +59,32 @@ TABLE_3_3 = {
 }
 
 
+#: Tables 5.4-5.6: scheme -> (M, S) in s, the thesis's single plans.
+TABLE_5_SCHEMES = {
+    "5.4": {"centroid": (85144.0, 11928.0), "mass-centre": (72291.0, 6482.0),
+            "optimized-full-scale": (68242.0, 358.0), "optimized-mass-centre": (67683.0, 156.0)},
+    "5.5": {"centroid": (72010.0, 17299.0), "mass-centre": (70323.0, 7314.0),
+            "optimized-full-scale": (64895.0, 2566.0), "optimized-mass-centre": (64156.0, 2125.0)},
+    "5.6": {"centroid": (7748.79, 1099.32), "mass-centre": (7275.89, 224.19),
+            "optimized-full-scale": (6951.79, 4.78), "optimized-mass-centre": (6895.18, 0.94)},
+}
+#: Table 5.7: speed mode -> (M, S, E, e) as printed. The printed deterministic E (1,189,017)
+#: is not the sum of its own row (333,939 + 72,097 + 156,787 = 562,823).
+TABLE_5_7 = {"deterministic": (62332.0, 1784.0, 1189017.0, 14224.0),
+             "optimised": (63372.0, 352.0, 537528.0, 2109.0)}
+TABLE_5_7_ROW_E = {"deterministic": 333939.0 + 72097.0 + 156787.0,
+                   "optimised": 327309.0 + 69607.0 + 140612.0}
+SCHEME_NAMES = {"centroid": "Centroid", "mass-centre": "Mass-centre",
+                "optimized-full-scale": "Optimised full-scale",
+                "optimized-mass-centre": "Optimised mass-centre"}
+FOUR = tuple(SCHEME_NAMES)
+DETERMINISTIC = ("centroid", "mass-centre")
+OPTIMISED = ("optimized-full-scale", "optimized-mass-centre")
+BEGIN_5 = "<!-- chapter 5: begin (fleet reproduce --only chapter5 replaces this section) -->"
+END_5 = "<!-- chapter 5: end -->"
+TITLE = "# Reproduction of the thesis comparisons (chapters 2, 3 and 5)"
+
+
 @dataclass(frozen=True)
 class RunCounts:
     """Run counts and optional overrides of the scenarios' planner budgets (for quick runs)."""
@@ -67,10 +98,18 @@ class RunCounts:
     samples: int | None = None
     jobs: int | None = None
     classes: int = 10
+    # Chapter 5: the scheme tables (2D, 3D), the speed modes, the 5.7 studies and the sweeps.
+    runs_5_schemes: int = 10
+    runs_5_3d: int = 5
+    runs_5_speed: int = 10
+    runs_5_7: int = 10
+    runs_5_sweep: int = 6
+    populations: tuple[int, ...] = (200, 500, 1000)
+    fleet_sizes: tuple[int, ...] = (3, 5, 7)
 
 
-def _scenario(name: str, budget: RunCounts) -> Scenario:
-    s = load_scenario(THESIS / name)
+def _scenario(name: str, budget: RunCounts, folder: Path = THESIS) -> Scenario:
+    s = load_scenario(folder / name)
     b = s.planner.budget
     b = replace(b, population=budget.population or b.population,
                 iterations=budget.iterations or b.iterations)
@@ -90,11 +129,11 @@ def _beats(records: list[RunRecord], a: str, b: str) -> tuple[bool | None, str]:
     return _compare(fa, fb, " s")
 
 
-def _lower(records: list[RunRecord], a: str, b: str,
-           value: Callable[[RunRecord], float]) -> tuple[bool | None, str]:
-    """Is ``value`` lower for cell a than for cell b over all their runs?"""
-    va = [value(r) for r in records if r.cell.label == a]
-    vb = [value(r) for r in records if r.cell.label == b]
+def _lower(records: list[RunRecord], a: str, b: str, value: Callable[[RunRecord], float],
+           feasible: bool = False) -> tuple[bool | None, str]:
+    """Is ``value`` lower for cell a than for cell b over all their runs (or the feasible)?"""
+    va = [value(r) for r in records if r.cell.label == a and (r.feasible or not feasible)]
+    vb = [value(r) for r in records if r.cell.label == b and (r.feasible or not feasible)]
     if not va or not vb:
         return None, "no runs"
     return _compare(va, vb, "")
@@ -142,12 +181,19 @@ def _pm(v: float | None, s: float | None, fmt: str = ",.1f") -> str:
 
 
 def reproduce(budget: RunCounts, progress: Callable[[str], None] | None = None,
-              outside: bool = True) -> str:
-    """Run every experiment (on one pool of worker processes) and return the markdown report."""
+              outside: bool = True, only: str | None = None, previous: str | None = None) -> str:
+    """Run every experiment (on one pool of worker processes) and return the markdown report.
+
+    ``only="chapter5"`` runs the chapter 5 section alone and puts it into ``previous`` (the
+    existing report, whose other sections are kept), or into a report of its own."""
     global _POOL
     with worker_pool(budget.jobs) as pool:
         _POOL = pool
         try:
+            if only == "chapter5":
+                return merge_chapter5(previous, _chapter5(budget, progress))
+            if only is not None:
+                raise ValueError(f"unknown section {only!r}; valid: chapter5")
             return _reproduce(budget, progress, outside)
         finally:
             _POOL = None
@@ -155,7 +201,7 @@ def reproduce(budget: RunCounts, progress: Callable[[str], None] | None = None,
 
 def _reproduce(budget: RunCounts, progress: Callable[[str], None] | None, outside: bool) -> str:
     started = time.perf_counter()
-    parts = ["# Reproduction of the thesis comparisons (chapters 2-3)", "",
+    parts = [TITLE, "",
              "Generated by `make reproduce` (`fleet reproduce`); do not edit by hand. Every "
              "verdict below is computed from these runs: *confirmed* means our runs show the "
              "claimed ordering with a two-sided Mann-Whitney U test at p < 0.05, *refuted* "
@@ -261,20 +307,9 @@ def _reproduce(budget: RunCounts, progress: Callable[[str], None] | None, outsid
         parts.append(f"- SSD loses least often: {_verdict(fewest_losses == 'ssd')} (fewest "
                      f"losses: {fewest_losses.upper()})")
         parts.append("")
-    claims = [line for line in parts if line.startswith("- ") and "**" in line]
-    summary = ["## Verdicts at a glance", ""]
-    table = sub = ""
-    for line in parts:
-        if line.startswith("## Table"):
-            table, sub = line.lstrip("# ").split(":")[0], ""
-        elif line.startswith("### "):
-            sub = line[4:].lower()
-        section = f"{table}, {sub}" if sub else table
-        if line in claims:
-            claim, _, rest = line[2:].partition(": ")
-            summary.append(f"- {section}: {claim}: {rest.split(' (')[0]}")
-    summary.append("")
-    parts[header_end:header_end] = summary
+    parts[header_end:header_end] = ["## Verdicts at a glance", ""] + _glance(parts, "## Table")
+    if budget.runs_5_schemes > 0:
+        parts += _chapter5(budget, progress)
     elapsed = time.perf_counter() - started
     parts += ["## How this was made", "",
               f"- {elapsed:.0f} s wall on {platform.machine()} with "
@@ -282,5 +317,424 @@ def _reproduce(budget: RunCounts, progress: Callable[[str], None] | None, outsid
               "- Budgets: the scenario files' (thesis values) unless overridden: "
               f"population {budget.population or 'as in the files'}, iterations "
               f"{budget.iterations or 'as in the files'}, samples {budget.samples or 'as in the files'}.",
-              "- Regenerate: `make reproduce`.", ""]
+              "- Regenerate: `make reproduce`; the chapter 5 section alone: `fleet reproduce "
+              "--only chapter5` (it replaces that section of the existing report).", ""]
     return "\n".join(parts)
+
+
+def _glance(parts: list[str], heading: str, lower: bool = True) -> list[str]:
+    """One line per verdict of ``parts``, named by its ``heading`` section and sub-section."""
+    claims = [line for line in parts if line.startswith("- ") and "**" in line]
+    summary = []
+    table = sub = ""
+    for line in parts:
+        if line.startswith(heading):
+            table, sub = line.lstrip("# ").split(":")[0], ""
+        elif line.startswith("### "):
+            sub = line[4:].lower() if lower else line[4:].split(":")[0]
+        section = f"{table}, {sub}" if sub else table
+        if line in claims:
+            claim, _, rest = line[2:].partition(": ")
+            summary.append(f"- {section}: {claim}: {rest.split(' (')[0]}")
+    summary.append("")
+    return summary
+
+
+# ---------------------------------------------------------------- chapter 5
+
+def merge_chapter5(previous: str | None, section: list[str]) -> str:
+    """``previous`` (a report) with its chapter 5 section replaced by ``section`` (or added
+    before "How this was made"); a report of its own when there is none."""
+    text = "\n".join(section)
+    if not previous:
+        return "\n".join([TITLE, "", "Generated by `fleet reproduce --only chapter5`; do not "
+                          "edit by hand.", "", text, ""])
+    lines = previous.split("\n")
+    if lines and lines[0].startswith("# Reproduction of the thesis comparisons"):
+        lines[0] = TITLE
+    previous = "\n".join(lines)
+    if BEGIN_5 in previous and END_5 in previous:
+        head, rest = previous.split(BEGIN_5, 1)
+        return head + text + rest.split(END_5, 1)[1]
+    marker = "## How this was made"
+    if marker in previous:
+        head, rest = previous.split(marker, 1)
+        return head + text + "\n\n" + marker + rest
+    return previous.rstrip("\n") + "\n\n" + text + "\n"
+
+
+def _fleet_label(scenario: Scenario, scheme: str, speed: str) -> str:
+    return Cell(scenario.planner.algorithm, scenario.planner.path.decomposition, scheme,
+                speed).label
+
+
+def _fleet_experiment(scenario: Scenario, runs: int, schemes: tuple[str, ...],
+                      speeds: tuple[str, ...], progress: Callable[[str], None] | None,
+                      variation: FleetVariation | None = None) -> tuple[dict, list[RunRecord]]:
+    """Every (scheme, speed mode) cell of the scenario's planner over ``runs`` runs."""
+    cells = cells_for([scenario.planner.algorithm], [scenario.planner.path.decomposition],
+                      list(schemes), list(speeds))
+    if progress:
+        progress(f"{scenario.name} ({len(scenario.vehicles)} vehicles, population "
+                 f"{scenario.planner.budget.population}): {len(cells)} cells x {runs} runs")
+    started = time.perf_counter()
+    records = run_montecarlo(scenario, runs, cells, pool=_POOL, variation=variation,
+                             jobs=None if _POOL is not None else 1)
+    return summarise(scenario, records, cells, runs, time.perf_counter() - started), records
+
+
+def _rows(summary: dict) -> dict[tuple[str, str], dict]:
+    return {(r["scheme"], r["speed"]): r for r in summary["results"]}
+
+
+def _values(records: list[RunRecord], label: str, key: str) -> list[float]:
+    return [getattr(r, key) for r in records if r.cell.label == label and r.feasible]
+
+
+def _combine(results: list[tuple[bool | None, str]], names: list[str]) -> tuple[bool | None, str]:
+    """All confirmed: confirmed; any refuted: refuted; otherwise not shown."""
+    verdicts = [v for v, _ in results]
+    v = True if all(x is True for x in verdicts) else False if any(x is False for x in verdicts) \
+        else None
+    return v, "; ".join(f"{n}: {ev}" for n, (_, ev) in zip(names, results))
+
+
+def _pct(a: float | None, b: float | None) -> str:
+    """The change from b to a in per cent."""
+    if a is None or b is None or not b:
+        return "-"
+    return f"{(a / b - 1.0) * 100.0:+.1f} %"
+
+
+def _ratio(row: dict) -> str:
+    r = row.get("S_over_M")
+    return "-" if r is None else f"{100.0 * r:.2f} %"
+
+
+def _scheme_claims(records: list[RunRecord], s: Scenario, speed: str = "deterministic") -> list[str]:
+    """The thesis's claims that the optimised points beat the deterministic ones (F, S)."""
+    lab = {k: _fleet_label(s, k, speed) for k in FOUR}
+    v, ev = _beats(records, lab["mass-centre"], lab["centroid"])
+    out = [f"- Mass-centre beats centroid (F): {_verdict(v)} ({ev})"]
+    for opt in OPTIMISED:
+        v, ev = _combine([_beats(records, lab[opt], lab[d]) for d in DETERMINISTIC],
+                         [f"vs {d}" for d in DETERMINISTIC])
+        out.append(f"- {SCHEME_NAMES[opt]} beats both deterministic points (F): {_verdict(v)} "
+                   f"({ev})")
+    v, ev = _beats(records, lab["optimized-mass-centre"], lab["optimized-full-scale"])
+    out.append(f"- Optimised mass-centre beats optimised full-scale (F): {_verdict(v)} ({ev})")
+    v, ev = _combine([_lower(records, lab["optimized-mass-centre"], lab[o], lambda r: r.S, True)
+                      for o in FOUR[:3]], [f"vs {o}" for o in FOUR[:3]])
+    out.append(f"- Optimised mass-centre waits least (S): {_verdict(v)} ({ev})")
+    return out
+
+
+def _scheme_table(records: list[RunRecord], summary: dict, s: Scenario,
+                  thesis: dict | None) -> list[str]:
+    rows = _rows(summary)
+    head = "| scheme | "
+    head += "thesis M (s) | thesis S (s) | thesis S/M | " if thesis else ""
+    head += "ours F (s) | M (s) | S (s) | S/M | E | e | iterations | feasible |"
+    out = [head, "|" + "---|" * (head.count("|") - 1)]
+    for k in FOUR:
+        r = rows[(k, "deterministic")]
+        line = f"| {SCHEME_NAMES[k]} | "
+        if thesis:
+            m, w = thesis[k]
+            line += f"{m:,.0f} | {w:,.0f} | {100 * w / m:.2f} % | "
+        line += (f"{_pm(r['mean'], r['std'], ',.0f')} | {_pm(r['M'], None, ',.0f')} | "
+                 f"{_pm(r['S'], r['std_S'], ',.0f')} | {_ratio(r)} | {_pm(r['E'], None, ',.0f')} | "
+                 f"{_pm(r['e'], None, ',.0f')} | {_pm(r['mean_iterations'], None, '.1f')} | "
+                 f"{r['feasible']}/{r['runs']} |")
+        out.append(line)
+    return out + [""]
+
+
+def _schemes_section(budget: RunCounts, progress) -> list[str]:
+    parts = []
+    cases = (("5.4", "table-5.4-variable-ocean.toml", budget.runs_5_schemes,
+              "Case 5.6.3-1: a variable ocean, no obstacles"),
+             ("5.5", "table-5.5-2d-obstacles.toml", budget.runs_5_schemes,
+              "Case 5.6.3-2, 2D: terrain and dynamic obstacles"),
+             ("5.6", "table-5.6-3d.toml", budget.runs_5_3d,
+              "Case 5.6.3-2, 3D: seabed and moving spheres"))
+    for table, name, runs, what in cases:
+        s = _scenario(name, budget, CHAPTER5)
+        summary, records = _fleet_experiment(s, runs, FOUR, ("deterministic",), progress)
+        parts += [f"### Table {table}: {what}", "",
+                  f"`{name}`, {runs} runs per scheme (planner seeds; the thesis: one plan), "
+                  f"full speeds, population {s.planner.budget.population}.", ""]
+        parts += _scheme_table(records, summary, s, TABLE_5_SCHEMES[table])
+        parts += _scheme_claims(records, s)
+        lab = {k: _fleet_label(s, k, "deterministic") for k in FOUR}
+        v, ev = _combine([_lower(records, lab[o], lab["centroid"], lambda r: r.S, True)
+                          for o in FOUR[1:]], [f"{o} vs centroid" for o in FOUR[1:]])
+        parts.append(f"- Centroid waits most (S): {_verdict(v)} ({ev})")
+        v, ev = _lower(records, lab["mass-centre"], lab["optimized-mass-centre"],
+                       lambda r: float(r.iterations))
+        parts.append(f"- The deterministic mass-centre point converges in fewer iterations "
+                     f"than the optimised one: {_verdict(v)} ({ev})")
+        parts.append("")
+    return parts
+
+
+def _speed_rows(summary: dict, scheme: str, thesis: str | None) -> list[str]:
+    """Both speed modes of ``scheme``; ``thesis`` "values" adds the Table 5.7 columns, "blank"
+    adds them empty."""
+    rows = _rows(summary)
+    out = []
+    for mode in ("deterministic", "optimised"):
+        r = rows[(scheme, mode)]
+        t = TABLE_5_7[mode]
+        out.append(f"| {SCHEME_NAMES[scheme]} | {mode} | "
+                   + {"values": f"{t[0]:,.0f} | {t[1]:,.0f} | {t[2]:,.0f} | {t[3]:,.0f} | ",
+                      "blank": "- | - | - | - | ", None: ""}[thesis]
+                   + f"{_pm(r['mean'], r['std'], ',.0f')} | {_pm(r['M'], None, ',.0f')} | "
+                   f"{_pm(r['S'], None, ',.0f')} | {_pm(r['E'], r['std_E'], ',.0f')} | "
+                   f"{_pm(r['e'], None, ',.0f')} | {_pm(r['speed_fraction'], None, '.3f')} | "
+                   f"{r['feasible']}/{r['runs']} |")
+    return out
+
+
+def _reduction(rows: dict, scheme: str, key: str) -> float | None:
+    det, opt = rows[(scheme, "deterministic")][key], rows[(scheme, "optimised")][key]
+    if det is None or opt is None or not det:
+        return None
+    return (1.0 - opt / det) * 100.0
+
+
+def _magnitude(ours: float | None, claimed: float, what: str) -> str:
+    """A claimed size of effect: confirmed within 10 percentage points, refuted outside."""
+    if ours is None:
+        return f"- {what} about {claimed:.0f} % lower: {_verdict(None)} (no feasible runs)"
+    v = abs(ours - claimed) <= 10.0
+    said = f"{ours:.1f} % lower" if ours >= 0 else f"{-ours:.1f} % higher"
+    return (f"- {what} about {claimed:.0f} % lower: {_verdict(v)} (ours {said}; confirmed "
+            "within 10 percentage points of the claim)")
+
+
+def _speed_claims(records: list[RunRecord], s: Scenario, scheme: str, tag: str) -> list[str]:
+    det, opt = _fleet_label(s, scheme, "deterministic"), _fleet_label(s, scheme, "optimised")
+    out = []
+    for key, what in (("E", "less propulsion energy E"), ("S", "less waiting S"),
+                      ("e", "less waiting energy e")):
+        v, ev = _lower(records, opt, det, lambda r, k=key: getattr(r, k), True)
+        out.append(f"- Optimised speed spends {what}{tag}: {_verdict(v)} ({ev})")
+    v, ev = _lower(records, det, opt, lambda r: r.M, True)
+    out.append(f"- Optimised speed travels longer (M){tag}: {_verdict(v)} (deterministic vs "
+               f"optimised: {ev})")
+    return out
+
+
+def _speed_section(budget: RunCounts, progress) -> list[str]:
+    s = _scenario("table-5.7-speed.toml", budget, CHAPTER5)
+    runs = budget.runs_5_speed
+    schemes = ("optimized-mass-centre", "mass-centre")
+    summary, records = _fleet_experiment(s, runs, schemes, ("deterministic", "optimised"),
+                                         progress)
+    rows = _rows(summary)
+    det_e, opt_e = TABLE_5_7["deterministic"], TABLE_5_7["optimised"]
+    printed = (1.0 - opt_e[2] / det_e[2]) * 100.0
+    own_rows = (1.0 - TABLE_5_7_ROW_E["optimised"] / TABLE_5_7_ROW_E["deterministic"]) * 100.0
+    parts = ["### Table 5.7: deterministic against optimised operational speed (5.6.4-1)", "",
+             f"`table-5.7-speed.toml`, {runs} runs per cell; speeds chosen in 90-100 % of full "
+             "(5.4.2). The thesis's case uses an optimised point; the deterministic mass-centre "
+             "point is added to show the speed module where the point cannot absorb the "
+             "differences in arrival.", "",
+             "| point | speed | thesis M | thesis S | thesis E | thesis e | ours F (s) | M (s) | "
+             "S (s) | E | e | speed / full | feasible |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    parts += _speed_rows(summary, schemes[0], "values") + _speed_rows(summary, schemes[1], "blank")
+    parts.append("")
+    for scheme in schemes:
+        parts.append(f"- {SCHEME_NAMES[scheme]} point, optimised against deterministic speed: "
+                     f"E {_pct(rows[(scheme, 'optimised')]['E'], rows[(scheme, 'deterministic')]['E'])}, "
+                     f"S {_pct(rows[(scheme, 'optimised')]['S'], rows[(scheme, 'deterministic')]['S'])}, "
+                     f"e {_pct(rows[(scheme, 'optimised')]['e'], rows[(scheme, 'deterministic')]['e'])}, "
+                     f"M {_pct(rows[(scheme, 'optimised')]['M'], rows[(scheme, 'deterministic')]['M'])} "
+                     "(means).")
+    parts += [f"- The thesis: E {-printed:+.1f} % as printed, but its deterministic E "
+              f"(1,189,017) is not the sum of its own row ({TABLE_5_7_ROW_E['deterministic']:,.0f});"
+              f" from the rows E changes by {-own_rows:+.1f} %. S {_pct(opt_e[1], det_e[1])}, "
+              f"e {_pct(opt_e[3], det_e[3])}, M {_pct(opt_e[0], det_e[0])}. With speeds of at "
+              "least 90 % of full, still-water energy V^3 t ~ V^2 can fall by at most 19 %. "
+              "F (5-2) holds no energy term, and with p = 1 an early vehicle that slows down "
+              "leaves F unchanged (its travel grows as much as its wait shrinks): the planner "
+              "has no reason to slow down, so what energy it saves is incidental.", ""]
+    parts += _speed_claims(records, s, schemes[0], "")
+    parts.append(_magnitude(_reduction(rows, schemes[0], "E"), printed, "Energy E"))
+    parts.append(_magnitude(_reduction(rows, schemes[0], "S"),
+                            (1.0 - opt_e[1] / det_e[1]) * 100.0, "Waiting S"))
+    parts.append(_magnitude(_reduction(rows, schemes[0], "e"),
+                            (1.0 - opt_e[3] / det_e[3]) * 100.0, "Waiting energy e"))
+    parts += _speed_claims(records, s, schemes[1], " (mass-centre point)")
+    parts.append("")
+
+    # 5.7.4: the Monte Carlo of the speed modes.
+    base = _scenario("table-5.7-robustness.toml", budget, CHAPTER5)
+    runs = budget.runs_5_7
+    var = FleetVariation(speeds=(1.0, 3.0), start_sigma=10000.0)
+    summary, records = _fleet_experiment(base, runs, schemes[:1], ("deterministic", "optimised"),
+                                         progress, var)
+    rows = _rows(summary)
+    parts += ["### Section 5.7.4: the speed modes over random instances", "",
+              f"`table-5.7-robustness.toml` with every full speed drawn in 1-3 m/s and every "
+              f"start displaced (standard deviation 10 km) per run; {runs} runs per mode "
+              "(thesis: 1000), optimised mass-centre point. The thesis reports the mean "
+              "\"fitness with respect to power\" 5.2e6 (optimised) against 6.1e6 (deterministic).",
+              "", "| point | speed | F (s) | M (s) | S (s) | E | e | speed / full | feasible |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    parts += _speed_rows(summary, schemes[0], None)
+    parts.append("")
+    r = rows
+    parts.append(f"- Optimised against deterministic speed: E "
+                 f"{_pct(r[(schemes[0], 'optimised')]['E'], r[(schemes[0], 'deterministic')]['E'])}, "
+                 f"e {_pct(r[(schemes[0], 'optimised')]['e'], r[(schemes[0], 'deterministic')]['e'])}, "
+                 f"E + e {_pct(_sum(r[(schemes[0], 'optimised')]), _sum(r[(schemes[0], 'deterministic')]))} "
+                 "(thesis: -14.8 %).")
+    parts += _speed_claims(records, base, schemes[0], "")
+    parts.append("")
+    return parts
+
+
+def _sum(row: dict) -> float | None:
+    return None if row["E"] is None or row["e"] is None else row["E"] + row["e"]
+
+
+def _study_table(label: str, summaries: list[tuple[str, dict]]) -> list[str]:
+    """One row per setting: F (S) per scheme."""
+    head = f"| {label} | " + " | ".join(f"{SCHEME_NAMES[k]} F / M / S (s)" for k in FOUR) + " |"
+    out = [head, "|" + "---|" * (len(FOUR) + 1)]
+    for setting, summary in summaries:
+        rows = _rows(summary)
+        cells = []
+        for k in FOUR:
+            r = rows[(k, "deterministic")]
+            cells.append("-" if r["mean"] is None else
+                         f"{r['mean']:,.0f} / {r['M']:,.0f} / {r['S']:,.0f}"
+                         + ("" if r["feasible"] == r["runs"] else f" ({r['feasible']}/{r['runs']})"))
+        out.append(f"| {setting} | " + " | ".join(cells) + " |")
+    return out + [""]
+
+
+def _robustness_section(budget: RunCounts, progress) -> list[str]:
+    base = _scenario("table-5.7-robustness.toml", budget, CHAPTER5)
+    runs = budget.runs_5_7
+    parts = ["### Section 5.7.1: the vehicles' speeds and starts", "",
+             f"`table-5.7-robustness.toml`, {runs} runs per scheme (thesis: 1000), full speeds. "
+             "Speeds: every full speed drawn in 1-3 m/s per run, starts fixed. Starts: every "
+             "start displaced uniformly with a 10 km standard deviation, all at 2 m/s.", ""]
+    studies = []
+    for what, var in (("speeds 1-3 m/s", FleetVariation(speeds=(1.0, 3.0))),
+                      ("starts +- 10 km", FleetVariation(start_sigma=10000.0))):
+        summary, records = _fleet_experiment(base, runs, FOUR, ("deterministic",), progress, var)
+        studies.append((what, summary, records))
+    parts += _study_table("varying", [(w, sm) for w, sm, _ in studies])
+    for what, _, records in studies:
+        parts += [line.replace(": **", f" ({what}): **", 1) for line in _scheme_claims(records, base)]
+    parts.append("")
+
+    # 5.7.2: the population.
+    runs = budget.runs_5_sweep
+    speeds = FleetVariation(speeds=(1.0, 3.0))
+    pops = []
+    for pop in budget.populations:
+        s = replace(base, planner=replace(base.planner, budget=replace(base.planner.budget,
+                                                                      population=pop)))
+        pops.append((pop, *_fleet_experiment(s, runs, FOUR, ("deterministic",), progress, speeds)))
+    parts += ["### Section 5.7.2: the population", "",
+              f"Speeds drawn in 1-3 m/s per run, {runs} runs per scheme and population "
+              f"(thesis: 100, populations 200-2000 in steps of 200).", ""]
+    parts += _study_table("population", [(f"{p:,}", sm) for p, sm, _ in pops])
+    lab = {k: _fleet_label(base, k, "deterministic") for k in FOUR}
+    results, names = [], []
+    for pop, _, records in pops:
+        for opt in OPTIMISED:
+            for det in DETERMINISTIC:
+                results.append(_beats(records, lab[opt], lab[det]))
+                names.append(f"{pop}: {opt} vs {det}")
+    v, ev = _combine(results, names)
+    parts.append(f"- The optimised points beat the deterministic ones at every population: "
+                 f"{_verdict(v)} ({ev})")
+    (lo, _, rec_lo), (hi, _, rec_hi) = pops[0], pops[-1]
+    gains = {}
+    for k in FOUR:
+        a, b = _values(rec_hi, lab[k], "fitness"), _values(rec_lo, lab[k], "fitness")
+        gains[k] = (1.0 - np.mean(a) / np.mean(b)) * 100.0 if a and b else None
+    v, ev = _combine([_compare(_values(rec_hi, lab[k], "fitness"),
+                               _values(rec_lo, lab[k], "fitness"), " s") if gains[k] is not None
+                      else (None, "no feasible runs") for k in OPTIMISED],
+                     [f"{k} {hi} vs {lo}" for k in OPTIMISED])
+    parts.append(f"- The optimised points improve with the population: {_verdict(v)} ({ev})")
+    g_det = [gains[k] for k in DETERMINISTIC if gains[k] is not None]
+    g_opt = [gains[k] for k in OPTIMISED if gains[k] is not None]
+    v = None if not g_det or not g_opt else bool(max(g_det) < min(g_opt))
+    parts.append(f"- The deterministic points gain less from a larger population than the "
+                 f"optimised ones: {_verdict(v)} (F {lo} -> {hi}: "
+                 + ", ".join(f"{k} {'-' if gains[k] is None else format(-gains[k], '+.2f')} %"
+                             for k in FOUR) + "; means, no test)")
+    parts.append("")
+
+    # 5.7.3: the fleet size.
+    sizes = []
+    for n in budget.fleet_sizes:
+        s = replace(resize_fleet(base, n), name=f"{base.name}-{n}")
+        sizes.append((n, *_fleet_experiment(s, runs, FOUR, ("deterministic",), progress, speeds)))
+    parts += ["### Section 5.7.3: the fleet size", "",
+              f"N vehicles evenly on the circle of the three starts (radius 40 km), speeds drawn "
+              f"in 1-3 m/s per run, {runs} runs per scheme and size (thesis: 200, 3-7 vehicles).", ""]
+    parts += _study_table("vehicles", [(str(n), sm) for n, sm, _ in sizes])
+    (n_lo, _, rec_lo), (n_hi, sum_hi, rec_hi) = sizes[0], sizes[-1]
+    v, ev = _combine([_compare(_values(rec_lo, lab[k], "fitness"), _values(rec_hi, lab[k], "fitness"),
+                               " s") for k in FOUR], [f"{k} {n_lo} vs {n_hi}" for k in FOUR])
+    parts.append(f"- F grows with the number of vehicles (every scheme): {_verdict(v)} ({ev})")
+    parts += [line.replace(": **", f" ({n_lo} vehicles): **", 1)
+              for line in _scheme_claims(rec_lo, base)[1:3]]
+    growth = {}
+    for k in FOUR:
+        a, b = _values(rec_hi, lab[k], "S"), _values(rec_lo, lab[k], "S")
+        growth[k] = float(np.mean(a) - np.mean(b)) if a and b else None
+    det_s = [x for k in DETERMINISTIC for x in _values(rec_hi, lab[k], "S")]
+    opt_s = [x for k in OPTIMISED for x in _values(rec_hi, lab[k], "S")]
+    v, ev = _compare(opt_s, det_s, " s") if det_s and opt_s else (None, "no feasible runs")
+    known = [growth[k] for k in FOUR if growth[k] is not None]
+    if v is not None and len(known) == 4:
+        faster = min(growth[k] for k in DETERMINISTIC) > max(growth[k] for k in OPTIMISED)
+        v = v if faster == v else None
+    parts.append(f"- The deterministic points' waiting S grows faster with the fleet than the "
+                 f"optimised ones': {_verdict(v)} (S growth {n_lo} -> {n_hi} vehicles: "
+                 + ", ".join(f"{k} {'-' if growth[k] is None else format(growth[k], '+,.0f')} s"
+                             for k in FOUR)
+                 + f"; S at {n_hi} vehicles, optimised vs deterministic points pooled: {ev})")
+    parts.append("")
+    return parts
+
+
+def _chapter5(budget: RunCounts, progress: Callable[[str], None] | None) -> list[str]:
+    """The chapter 5 section: Tables 5.4-5.7 and the robustness studies of 5.7."""
+    started = time.perf_counter()
+    parts = [BEGIN_5, "## Chapter 5: rendezvous point schemes and speed modes (5.6.3, 5.6.4, 5.7)",
+             "", "Three or more vehicles planned together with DSSD-QPSO "
+             "(`coordinator/planning/rendezvous.py`), F = M + p S with p = 1 (5-2..5-4), "
+             "E = sum V^3 K T and e = sum V^3 K dT with K = 1 (5-9..5-11); all figures are means "
+             "over the feasible runs. The scenario files are in `scenarios/thesis/chapter5/` "
+             "(reduced budgets: 500 particles, 100 iterations with the stopping rule (3-41), 600 "
+             "samples). With p = 1 and a point fixed in advance F is n times the last arrival, so "
+             "the early vehicles' M and S trade one for one. The thesis reports one plan per "
+             "table; we report means over planner seeds (and, in 5.7, over random instances).",
+             "", "The mass centre (5-6) weights each start by its vehicle's speed, which pulls the "
+             "point towards the fast vehicles; simultaneous arrival in still water needs the "
+             "opposite (each distance proportional to the speed; for two vehicles, weights 1 / V). "
+             "Where the "
+             "mass-centre point loses to the centroid below, this is why; the optimised "
+             "mass-centre scheme searches a disc of radius R (the mean distance from the starts "
+             "to the mass centre) about that point.", ""]
+    body = _schemes_section(budget, progress) + _speed_section(budget, progress) \
+        + _robustness_section(budget, progress)
+    glance = _glance(["## Chapter 5"] + body, "## Chapter 5", lower=False)
+    elapsed = time.perf_counter() - started
+    parts += ["### Chapter 5 verdicts at a glance", ""] + glance + body
+    parts += [f"Chapter 5 took {elapsed:.0f} s wall on {platform.machine()} with "
+              f"{budget.jobs or 'all'} worker processes (`fleet reproduce --only chapter5`).", "",
+              END_5]
+    return parts
