@@ -93,8 +93,12 @@ def cmd_field(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from fleet.bench import run_benchmark
-    result = run_benchmark(args.name, repeats=args.repeats, reference=args.reference)
+    if args.name == "run":
+        from fleet.runtime_bench import bench_run
+        result = bench_run(args.scenario)
+    else:
+        from fleet.bench import run_benchmark
+        result = run_benchmark(args.name, repeats=args.repeats, reference=args.reference)
     if args.json:
         json.dump(result, sys.stdout)
         sys.stdout.write("\n")
@@ -275,9 +279,13 @@ def build_parser() -> argparse.ArgumentParser:
                        "against the near-optimal reference on 12 seeded fields x 2 seeds. scaling: "
                        "rendezvous planning time for fleets of 2 to 20 vehicles. replan: one "
                        "on-line re-planning cycle (100 particles, 10 iterations, 12 control "
-                       "points, 1152 samples), key cycle_ms.")
-    p.add_argument("name", choices=("planner", "rendezvous", "optimality", "scaling", "replan"),
+                       "points, 1152 samples), key cycle_ms. run: the default fleet (or "
+                       "--scenario) launched as processes over Zenoh, keys wall_seconds and "
+                       "sim_seconds, plus loopback state-message latency p50/p99.")
+    p.add_argument("name", choices=("planner", "rendezvous", "optimality", "scaling", "replan",
+                                    "run"),
                    help="which benchmark")
+    p.add_argument("--scenario", metavar="FILE", help="run: the scenario (default: the demo's)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--repeats", type=int, default=5, help="timed runs after the warm-up (default 5)")
     p.add_argument("--reference", action="store_true",

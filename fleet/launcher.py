@@ -52,6 +52,8 @@ class Child:
     started: float = 0.0
 
     def start(self, env: dict) -> None:
+        if self.name != "coordinator":   # the planner uses every core; the others need one
+            env = {**env, "NUMBA_NUM_THREADS": env.get("NUMBA_NUM_THREADS", "1")}
         self.log.parent.mkdir(parents=True, exist_ok=True)
         out = open(self.log, "wb")
         self.process = subprocess.Popen(self.argv, stdout=out, stderr=subprocess.STDOUT, env=env,
@@ -134,7 +136,6 @@ class Launcher:
 
     def start_children(self) -> None:
         env = dict(os.environ)
-        env.setdefault("NUMBA_NUM_THREADS", "1")
         env["PYTHONUNBUFFERED"] = "1"
         # The simulator listens first: everyone else connects to it.
         order = sorted(self.children, key=lambda c: {"sim": 0, "recorder": 1}.get(c.name, 2))

@@ -67,6 +67,15 @@ def obstacle_message(obstacles: Obstacles, index: np.ndarray | None = None) -> O
                           obstacles.sigma_growth[idx])
 
 
+def _percentiles(values: list[float]) -> dict:
+    """p50/p90/p99/max of a tick's publish-to-last-answer time (ms), the lockstep round trip."""
+    if not values:
+        return {}
+    a = np.asarray(values)
+    return {"p50": float(np.percentile(a, 50)), "p90": float(np.percentile(a, 90)),
+            "p99": float(np.percentile(a, 99)), "max": float(a.max()), "count": int(a.size)}
+
+
 class OceanSimulator:
     """The shell around :class:`SeaState`; ``run()`` plays until stopped or the time limit."""
 
@@ -83,6 +92,7 @@ class OceanSimulator:
         self.answered: set[str] = set()
         self.alive: set[str] = set()
         self.late_ticks = 0
+        self.answer_ms: list[float] = []
         self.stale_answers = 0
         self.unknown_vehicles = 0
         self.wall_started = 0.0
@@ -213,8 +223,11 @@ class OceanSimulator:
             while not self.stopping.is_set() and self.sea.t < s.time_limit:
                 self.answered = set()
                 self._progress.clear()
+                began = time.perf_counter()
                 self._publish_tick()
                 await self._await_answers()
+                if s.lockstep:
+                    self.answer_ms.append(1000.0 * (time.perf_counter() - began))
                 self.sea = advance(self.sea, self.hulls, self.commands, s.dt, s.obstacle_noise,
                                    self.rng)
             stamp = int(round(self.sea.t * NS))
@@ -245,6 +258,7 @@ class OceanSimulator:
         return {"sim_seconds": self.sea.t, "ticks": self.sea.tick,
                 "wall_seconds": time.monotonic() - self.wall_started if self.wall_started else 0.0,
                 "late_ticks": self.late_ticks, "stale_answers": self.stale_answers,
+                "answer_ms": _percentiles(self.answer_ms),
                 "unknown_vehicles": self.unknown_vehicles, "inbox": self.inbox.stats(),
                 "sent": self.out.sent,
                 "vehicles": {vid: {"position": v.position.tolist(), "energy": v.energy}
