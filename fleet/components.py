@@ -98,7 +98,8 @@ def sim_service(scenario: Scenario, bus, time_limit: float | None = None):
                            adcp_bins=run.adcp_bins, adcp_period=run.adcp_period,
                            sensor_range=run.sensor_range, obstacle_noise=run.obstacle_noise,
                            participants=("coordinator",) if run.lockstep else (),
-                           round_period=run.state_period)
+                           round_period=run.state_period,
+                           start_timeout=30.0 + 2.0 * len(scenario.vehicles))
     return OceanSimulator(bus, sea, hulls, settings, stream(scenario.seed, STREAM_SIM))
 
 

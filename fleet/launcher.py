@@ -118,7 +118,7 @@ class Launcher:
 
     def plan_children(self) -> str:
         ports = {}
-        sim_port = free_port()
+        sim_port = self.sim_port = free_port()
         hub = f"tcp/127.0.0.1:{sim_port}"
         specs = [("recorder", "recorder", ["recorder", "--out", str(self.out / "run.mcap"),
                                            "--metadata", str(self.out / "metadata.json")]),
@@ -142,7 +142,17 @@ class Launcher:
         for child in order:
             child.start(env)
             if child.name == "sim":
-                time.sleep(0.3)
+                self._wait_listening(self.sim_port, child)
+
+    def _wait_listening(self, port: int, child: Child, timeout: float = 60.0) -> None:
+        """Block until the simulator accepts connections (or has died, or the timeout)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and child.alive():
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+                    return
+            except OSError:
+                time.sleep(0.05)
 
     def stop_children(self, grace: float = 10.0) -> None:
         # Agents and the coordinator first, the recorder last so it logs their goodbyes.
@@ -199,7 +209,8 @@ class Launcher:
     async def _watch(self, hub: str) -> None:
         loop = asyncio.get_running_loop()
         session = await loop.run_in_executor(
-            None, open_session, Endpoints(listen=(f"tcp/127.0.0.1:{free_port()}",), connect=(hub,)))
+            None, open_session, Endpoints(listen=(f"tcp/127.0.0.1:{free_port()}",), connect=(hub,),
+                                          connect_timeout_s=30.0))
         bus = ZenohBus("launcher", session, loop)
         out = Outbox(bus, "launcher")
         subs = [bus.subscribe(keys.CLOCK, self._on_clock),
