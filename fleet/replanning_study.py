@@ -375,7 +375,56 @@ def _verdict(case_rows_: list[dict], mc_rows: list[dict]) -> list[str]:
             f"{np.mean([(f - a) / f for a, f in adaptive]) * 100:+.2f} %)."]
 
 
-def replanning_report(say: Callable[[str], None] = print, case_runs: int = 3,
+def _claims(mc_rows: list[dict]) -> list[str]:
+    """The thesis's statements about each study of 4.5, checked on our numbers."""
+    by = {}
+    for row in mc_rows:
+        rp, rc = _paired(row["replan"], row["reactive"])
+        by.setdefault(row["study"][:5], []).append(
+            (row["value"], _mean(rp, "executed"), _mean(rc, "executed"), _mean(rp, "simulated"),
+             _mean(row["replan"], "violation"), _mean(row["reactive"], "violation")))
+
+    def yes(ok: bool) -> str:
+        return "holds" if ok else "does not hold"
+
+    out = []
+    rows = by.get("4.5.1", [])
+    if rows:
+        better = all(r[1] < r[2] for r in rows)
+        out.append(f"- 4.5.1, re-planning better than reactive for every obstacle count: "
+                   f"{yes(better)} (margins {', '.join(f'{(r[2] - r[1]) / r[2] * 100:+.1f} %' for r in rows)}). "
+                   f"Re-planning's executed tracks touch keep-out regions more "
+                   f"({np.mean([r[4] for r in rows]):.0f} m against {np.mean([r[5] for r in rows]):.0f} m "
+                   "on average): its paths hug the obstacles (the thesis's 'more aggressive', 4.4.5), "
+                   "and the vehicle passes the moving, growing obstacles later or earlier than planned "
+                   "when the true currents differ.")
+    rows = by.get("4.5.2", [])
+    if rows:
+        out.append(f"- 4.5.2, re-planning better for every target noise level: "
+                   f"{yes(all(r[1] < r[2] for r in rows))}.")
+    rows = by.get("4.5.3", [])
+    if rows:
+        gap_lo, gap_hi = rows[0][1] - rows[0][3], rows[-1][1] - rows[-1][3]
+        m_lo = (rows[0][2] - rows[0][1]) / rows[0][2] * 100
+        m_hi = (rows[-1][2] - rows[-1][1]) / rows[-1][2] * 100
+        out.append(f"- 4.5.3, executed exceeds simulated more as the currents change faster: "
+                   f"{yes(gap_hi > gap_lo)} (PRP R - S {gap_lo:+.1f} s at {rows[0][0]}, "
+                   f"{gap_hi:+.1f} s at {rows[-1][0]}); re-planning's advantage shrinks as the "
+                   f"rate grows: {yes(m_hi < m_lo)} ({m_lo:+.1f} % -> {m_hi:+.1f} %).")
+    rows = by.get("4.5.4", [])
+    if rows:
+        prp = [r[1] for r in rows]
+        rpp = [r[2] for r in rows]
+        out.append(f"- 4.5.4, re-planning's executed time falls as the refresh period halves: "
+                   f"{yes(all(b <= a + 0.5 for a, b in zip(prp, prp[1:])))} "
+                   f"({' -> '.join(f'{x:.1f}' for x in prp)} s); the reactive planner's falls "
+                   f"too: {'yes' if all(b <= a + 0.5 for a, b in zip(rpp, rpp[1:])) else 'no'} "
+                   f"({' -> '.join(f'{x:.1f}' for x in rpp)} s; each refresh restarts it from "
+                   "scratch at the same 10 iterations).")
+    return out
+
+
+def replanning_report(say: Callable[[str], None] = print, case_runs: int = 5,
                       mc_runs: int = 6) -> str:
     """The chapter-4 section of the reproduction report (markdown)."""
     t0 = time.perf_counter()
@@ -391,7 +440,7 @@ def replanning_report(say: Callable[[str], None] = print, case_runs: int = 3,
              "shells at the same iteration budget; -S = the travel time the planner expects, "
              "-R = the time taken following the committed sections through the true, "
              "continuously changing field. Times in seconds, means over the runs.", "",
-             "### Verdict", ""] + _verdict(cases, mc) + [
+             "### Verdict", ""] + _verdict(cases, mc) + _claims(mc) + [
              "", f"### Cases 4-1..4-5 ({case_runs} runs each: planner and sensor seeds; one truth "
              "per case)", ""] + _case_table(cases) + [
              "", f"### Monte Carlo (4.5), {mc_runs} runs per value (the thesis: 100 or 1000)",
@@ -407,7 +456,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fleet.replanning_study",
                                      description="Chapter 4 re-planning reproduction")
     parser.add_argument("--out", default="docs/replanning-reproduction.md")
-    parser.add_argument("--case-runs", type=int, default=3)
+    parser.add_argument("--case-runs", type=int, default=5)
     parser.add_argument("--mc-runs", type=int, default=6)
     args = parser.parse_args(argv)
     text = replanning_report(lambda s: print(s, file=sys.stderr, flush=True), args.case_runs,

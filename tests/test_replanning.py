@@ -211,6 +211,19 @@ def test_fleet_replan_reuses_the_population_and_follows_a_moving_point(eddies):
     assert reuse.plan.fitness < react.plan.fitness
 
 
+def test_fleet_vehicle_inside_a_keep_out_region_plans_its_way_out(eddies):
+    blocked = replace(eddies, obstacles=Obstacles(np.array([[12.0, 12.0]]), np.zeros((1, 2)),
+                                                  np.array([8.0]), np.zeros(1)))
+    vehicles = (FleetVehicle("auv1", np.array([10.0, 10.0]), 3.0),
+                FleetVehicle("auv2", np.array([60.0, 480.0]), 2.0))
+    problem = RendezvousProblem(blocked, vehicles, scheme="fixed", point=np.array([400.0, 300.0]))
+    out = replan_rendezvous(problem, None, PathSettings(8, 1152), QPSOSettings(100, 20),
+                            np.random.default_rng(0))
+    stuck = out.plan.plans["auv1"]
+    assert not stuck.feasible and 0 < stuck.violation < 40 and len(stuck.path) == 1152
+    assert out.plan.plans["auv2"].feasible
+
+
 # -- measurements blended into the forecast ------------------------------------------------------
 
 def test_hadcp_profile_corrects_the_forecast_near_the_bins():

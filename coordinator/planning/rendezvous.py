@@ -34,6 +34,7 @@ from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE, decompose
 from coordinator.planning.path import PathPlan, PathSettings, finish_plan, infeasible_plan
 from coordinator.planning.path import PathProblem
 from coordinator.planning.population import OnIteration, OptimiserSettings
+from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.world import World
 
 SCHEMES = ("fixed", "centroid", "mass-centre", "optimized-full-scale", "optimized-mass-centre")
@@ -459,12 +460,19 @@ class RendezvousPlan(FleetFigures):
 def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
                     optimiser: OptimiserSettings, rng: np.random.Generator,
                     on_iteration: OnIteration | None = None,
-                    initial: np.ndarray | None = None) -> RendezvousPlan:
+                    initial: np.ndarray | None = None,
+                    start_in_obstacle: bool = False) -> RendezvousPlan:
     """Plan the fleet's rendezvous with DSSD and the given population optimiser (ch. 5),
     from ``initial`` particles (P, D) when given (on-line re-planning reuses the previous
-    cycle's population, Algorithm 4.1), else from a uniform draw inside the bounds."""
+    cycle's population, Algorithm 4.1), else from a uniform draw inside the bounds.
+
+    A start inside an obstacle's keep-out region makes the plan infeasible, unless
+    ``start_in_obstacle`` (on-line: the vehicle is there and plans its way out, the stretch
+    inside counting as violation)."""
     for v in problem.vehicles:
-        why = problem.world.point_problem(v.start, problem.t0)
+        check = replace(problem.world, obstacles=Obstacles.none()) if start_in_obstacle \
+            else problem.world
+        why = check.point_problem(v.start, problem.t0)
         if why:
             return _infeasible(problem, f"{v.id} start: {why}")
     enc = encode(problem, settings)

@@ -486,14 +486,16 @@ def replan_rendezvous(problem: RendezvousProblem, state: FleetReplanState | None
     ``fixed`` one may move) and speeds are chosen again by DSSD-QPSO (chapter 5), starting
     from the previous cycle's population (Algorithm 4.1) unless ``scheme`` is "reactive" or
     there is no ``state``. Vehicles are matched by id; a vehicle new to the fleet gets fresh
-    control points."""
+    control points. A vehicle inside an obstacle's keep-out region plans its way out (its
+    plan is flagged infeasible with the violation) rather than failing the fleet."""
     if scheme not in SCHEMES:
         raise ValueError(f"unknown re-planning scheme {scheme!r}; valid: {', '.join(SCHEMES)}")
     enc = encode(problem, settings)
     initial, kept, total = None, 0, 0
     if state is not None and scheme == "replan":
         initial, kept, total = _reused_fleet(enc, state, optimiser.population, rng)
-    plan = plan_rendezvous(problem, settings, optimiser, rng, initial=initial)
+    plan = plan_rendezvous(problem, settings, optimiser, rng, initial=initial,
+                           start_in_obstacle=True)
     population = plan.population if plan.population is not None else enc.initial(2, rng)
     new_state = _fleet_state(enc, population, 0 if state is None else state.cycle + 1)
     return FleetReplan(plan, new_state, kept, total)
