@@ -22,7 +22,7 @@ test: install lint
 	$(BIN)/python -m pytest -q
 
 demo: install
-	$(BIN)/fleet plan scenarios/single-auv.toml --plot out/demo.png
+	$(BIN)/fleet run --out out/demo
 
 bench: install
 	$(BIN)/fleet bench planner --reference

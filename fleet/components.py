@@ -160,3 +160,15 @@ def agent_service(scenario: Scenario, bus, vid: str):
     from agents.agent import VehicleAgent
     return VehicleAgent(bus, agent_settings(scenario, vid))
 
+
+class Together:
+    """Several services in one process on one session (the coordinator inside the ASV's
+    agent): each runs until ``stop``; their statistics are returned by name."""
+
+    def __init__(self, services: dict[str, object]) -> None:
+        self.services = services
+
+    async def run(self, stop: asyncio.Event) -> dict:
+        results = await asyncio.gather(*(s.run(stop) for s in self.services.values()))
+        return dict(zip(self.services, results))
+

@@ -96,7 +96,8 @@ class Watch:
 class Launcher:
     def __init__(self, scenario: Scenario, scenario_path: Path, out: Path,
                  wall_limit: float = 600.0, time_limit: float | None = None,
-                 progress: bool = False) -> None:
+                 progress: bool = False, coordinator_on: str | None = None) -> None:
+        self.coordinator_on = coordinator_on
         self.scenario = scenario
         self.scenario_path = scenario_path
         self.out = out
@@ -124,8 +125,15 @@ class Launcher:
                                            "--metadata", str(self.out / "metadata.json")]),
                  ("sim", "sim", ["sim"] + (["--time-limit", str(self.time_limit)]
                                            if self.time_limit else [])),
-                 ("coordinator", "coordinator", ["coordinator"])]
-        specs += [(v.id, f"agent ({v.kind})", ["agent", "--id", v.id]) for v in self.scenario.vehicles]
+                 ]
+        if self.coordinator_on is None:
+            specs.append(("coordinator", "coordinator", ["coordinator"]))
+        for v in self.scenario.vehicles:
+            if v.id == self.coordinator_on:
+                specs.append((v.id, f"agent ({v.kind}) + coordinator",
+                              ["agent", "--id", v.id, "--coordinator"]))
+            else:
+                specs.append((v.id, f"agent ({v.kind})", ["agent", "--id", v.id]))
         for name, role, component in specs:
             port = sim_port if name == "sim" else free_port()
             ports[name] = port
@@ -321,12 +329,12 @@ class Launcher:
         M = float(sum(arrivals.values())) if met else None
         S = float(sum(last - t for t in arrivals.values())) if met else None
         E = float(sum(w.energy_at_arrival[v] for v in fleet)) if met else None
-        coordinator = stats.get("coordinator", {})
+        coordinator = stats.get("coordinator") or stats.get(self.coordinator_on or "", {}).get(
+            "coordinator", {})
         first_plan = (coordinator.get("plans") or [{}])[0]
         components = {c.name: {"pid": c.pid, "role": c.role, "exit_code": c.exit_code,
                                "log": str(c.log.relative_to(self.out))} for c in self.children}
-        rejected = {c.name: stats[c.name].get("inbox", {}).get("rejected_total", 0)
-                    for c in self.children if stats.get(c.name)}
+        rejected = {c.name: _rejected(stats[c.name]) for c in self.children if stats.get(c.name)}
         return {
             "scenario": self.scenario.name, "seed": self.scenario.seed,
             "all_met": met, "stop_reason": self.stop_reason,
@@ -349,6 +357,13 @@ class Launcher:
             "rejected_messages": rejected,
             "log": "run.mcap",
         }
+
+
+def _rejected(stats: dict) -> int:
+    """Rejected messages of a component (or of the services sharing its process)."""
+    if "inbox" in stats:
+        return int(stats["inbox"].get("rejected_total", 0))
+    return sum(_rejected(v) for v in stats.values() if isinstance(v, dict))
 
 
 def summary_text(summary: dict) -> str:

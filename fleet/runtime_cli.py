@@ -52,10 +52,14 @@ def cmd_coordinator(args: argparse.Namespace) -> int:
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
-    from fleet.components import agent_service, agent_settings, serve
+    from fleet.components import Together, agent_service, agent_settings, coordinator_service, serve
     _, scenario = _scenario(args)
     agent_settings(scenario, args.id)  # an unknown id is bad input: exit 2 before connecting
-    return serve(args.id, _edge(args), lambda bus: agent_service(scenario, bus, args.id))
+    if not args.coordinator:
+        return serve(args.id, _edge(args), lambda bus: agent_service(scenario, bus, args.id))
+    return serve(args.id, _edge(args), lambda bus: Together({
+        args.id: agent_service(scenario, bus, args.id),
+        "coordinator": coordinator_service(scenario, bus)}))
 
 
 def cmd_recorder(args: argparse.Namespace) -> int:
@@ -89,8 +93,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     from fleet.launcher import Launcher, summary_text
     path, scenario = _scenario(args)
     out = Path(args.out) if args.out else Path("out") / f"run-{scenario.name}"
+    if args.coordinator_on and args.coordinator_on not in {v.id for v in scenario.vehicles}:
+        raise FleetInputError(f"--coordinator-on {args.coordinator_on}: no such vehicle "
+                              f"(vehicles: {', '.join(v.id for v in scenario.vehicles)})")
+    if args.fault or args.standby_coordinator:
+        raise FleetInputError("--fault and --standby-coordinator are not available yet "
+                              "(fault drills come with issue 8)")
     launcher = Launcher(scenario, path, out, wall_limit=args.wall_limit,
-                        time_limit=args.time_limit, progress=sys.stderr.isatty())
+                        time_limit=args.time_limit, progress=sys.stderr.isatty(),
+                        coordinator_on=args.coordinator_on)
     summary = launcher.run()
     if args.json:
         print(json.dumps(summary, indent=1))
@@ -127,6 +138,9 @@ def add_runtime_commands(sub) -> None:
                    help="fault drill kill:TARGET@WHEN (repeatable)")
     p.add_argument("--standby-coordinator", action="store_true",
                    help="start a second coordinator that takes over if the first is lost")
+    p.add_argument("--coordinator-on", metavar="ID",
+                   help="run the coordinator inside this vehicle's agent (an ASV, say) instead "
+                   "of as its own process")
     p.add_argument("--time-limit", type=float, metavar="S", help="sim seconds before giving up")
     p.add_argument("--wall-limit", type=float, default=600.0, metavar="S",
                    help="wall-clock seconds before giving up (default 600)")
@@ -147,6 +161,8 @@ def add_runtime_commands(sub) -> None:
     p = sub.add_parser("agent", help="run one vehicle's agent alone")
     _zenoh_args(p)
     p.add_argument("--id", required=True, help="the vehicle id (a [[vehicles]] id of the scenario)")
+    p.add_argument("--coordinator", action="store_true",
+                   help="also run the fleet coordinator in this process (e.g. on the ASV)")
     p.set_defaults(func=cmd_agent)
 
     p = sub.add_parser("recorder", help="record every bus message to an MCAP file")

@@ -180,3 +180,23 @@ def two_hosts():
 def test_deployment_across_two_network_namespaces(tmp_path, two_hosts):
     hub, edge = two_hosts
     _check_deployment(_deploy(tmp_path, "tcp/10.231.7.1:7447", hub, edge))
+
+
+@pytest.mark.slow
+def test_the_coordinator_can_ride_in_the_asv_agent(tmp_path):
+    proc = subprocess.run(FLEET + ["run", str(MINI), "--out", str(tmp_path), "--json",
+                                   "--coordinator-on", "asv1"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    summary = json.loads(proc.stdout)
+    assert summary["all_met"] and "coordinator" not in summary["components"]
+    assert summary["components"]["asv1"]["role"] == "agent (asv) + coordinator"
+    assert summary["replans"] >= 1 and summary["S"] <= 0.01 * summary["M"]
+
+
+def test_bad_run_flags_exit_2():
+    for extra, needle in ((["--coordinator-on", "nobody"], "no such vehicle"),
+                          (["--fault", "kill:auv1@50%"], "not available yet")):
+        proc = subprocess.run(FLEET + ["run", str(MINI)] + extra, capture_output=True, text=True,
+                              timeout=60)
+        assert proc.returncode == 2 and needle in proc.stderr
