@@ -221,6 +221,9 @@ class Launcher:
                                           connect_timeout_s=30.0))
         bus = ZenohBus("launcher", session, loop)
         out = Outbox(bus, "launcher")
+        interrupted: list[str] = []
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, interrupted.append, signal.Signals(sig).name)
         subs = [bus.subscribe(keys.CLOCK, self._on_clock),
                 bus.subscribe("fleet/*/plan", self._on_plan),
                 bus.subscribe("fleet/*/state", self._on_state),
@@ -230,6 +233,9 @@ class Launcher:
         try:
             while True:
                 await asyncio.sleep(0.05)
+                if interrupted:
+                    self.stop_reason = f"interrupted ({interrupted[0]})"
+                    break
                 if self.watch.all_met():
                     self.stop_reason = "all vehicles met"
                     out.send(keys.EVENTS, FleetEvent("mission-complete", "fleet"),

@@ -200,3 +200,25 @@ def test_bad_run_flags_exit_2():
         proc = subprocess.run(FLEET + ["run", str(MINI)] + extra, capture_output=True, text=True,
                               timeout=60)
         assert proc.returncode == 2 and needle in proc.stderr
+
+
+@pytest.mark.slow
+def test_sigterm_stops_every_child_and_still_writes_the_summary(tmp_path):
+    default = Path(__file__).parents[1] / "scenarios" / "default.toml"   # hours of sim time
+    proc = subprocess.Popen(FLEET + ["run", str(default), "--out", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (tmp_path / "logs").exists():
+        time.sleep(0.2)
+    time.sleep(4.0)                                  # mid-mission
+    proc.terminate()
+    out, _ = proc.communicate(timeout=120)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["stop_reason"] == "interrupted (SIGTERM)" and not summary["all_met"]
+    assert proc.returncode == 1
+    for c in summary["components"].values():
+        assert c["exit_code"] == 0                   # each stopped cleanly on its SIGTERM
+        with pytest.raises(ProcessLookupError):
+            os.kill(c["pid"], 0)
+    with open(tmp_path / "run.mcap", "rb") as f:     # the recorder finished its file
+        assert make_reader(f).get_summary() is not None

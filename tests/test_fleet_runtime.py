@@ -88,3 +88,39 @@ async def test_a_missing_agent_is_planned_without_and_the_rest_meet():
     fleet = await run_memory_fleet(scenario, vehicles=["asv1", "auv1"])
     assert fleet.coordinator.history[0]["members"] == ["asv1", "auv1"]
     assert set(fleet.arrived()) == {"asv1", "auv1"}
+
+
+def _with_run(**changes):
+    from dataclasses import replace
+    scenario = load_scenario(MINI)
+    return replace(scenario, run=replace(scenario.run, **changes))
+
+
+async def _lose_coordinator(fleet):
+    while fleet.sim.sea.t < 600.0:
+        await asyncio.sleep(0.005)
+    fleet.coordinator.bus.close()
+
+
+async def test_lost_link_continue_keeps_following_the_last_plan():
+    fleet = await run_memory_fleet(_with_run(lost_link="continue", lost_link_after=60.0),
+                                   during=_lose_coordinator)
+    assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}
+    assert all(a.lost_link_events == 0 for a in fleet.agents.values())
+
+
+async def test_lost_link_hold_keeps_station_where_the_link_was_lost():
+    scenario = _with_run(lost_link="hold", lost_link_after=60.0, time_limit=3000.0)
+    held = {}
+
+    async def lose_and_mark(fleet):
+        await _lose_coordinator(fleet)
+        while fleet.sim.sea.t < 700.0:
+            await asyncio.sleep(0.005)
+        held.update({vid: v.position.copy() for vid, v in fleet.sim.sea.vessels.items()})
+    fleet = await run_memory_fleet(scenario, during=lose_and_mark)
+    assert fleet.arrived() == {}
+    for vid, agent in fleet.agents.items():
+        assert agent.mode == "lost-link" and agent.lost_link_events == 1
+        drift = np.linalg.norm(fleet.sim.sea.vessels[vid].position - held[vid])
+        assert drift < 60.0, (vid, drift)      # station kept for 2300 s against the current

@@ -188,6 +188,10 @@ class Coordinator:
         env = self.inbox.accept(key, payload, Clock, sender="sim")
         if env is None:
             return
+        if self.clock is not None and env.stamp_ns < self.clock_stamp:
+            self.inbox.reject("clock-backwards", key, f"t = {env.stamp_ns / NS:.3f} s after "
+                              f"{self.clock_stamp / NS:.3f} s")
+            return
         self.clock = env.message
         self.clock_stamp = env.stamp_ns
         period = int(round(self.settings.state_period * NS))
