@@ -39,6 +39,7 @@ class AgentSettings:
     lost_link: str = "continue"         # what to do when no coordinator is alive
     lost_link_after: float = 120.0      # s of sim time without a coordinator before acting
     surface_speed: float = 0.5          # m/s climb rate of an AUV surfacing
+    recovery_at: float | None = None    # s: on its own survey until then, then asks for recovery
 
     def __post_init__(self) -> None:
         if self.lost_link not in POLICIES:
@@ -77,7 +78,7 @@ class VehicleAgent:
         self.book = PlanBook(self.vid)
         self.track: Track | None = None
         self.hint = 0
-        self.mode = "waiting-plan"
+        self.mode = "waiting-plan" if settings.recovery_at is None else "surveying"
         self.arrived_ns = -1
         self.last_steer: Steer | None = None
         self.coordinators: set[str] = set()
@@ -161,6 +162,8 @@ class VehicleAgent:
                 self.mode = "following"
         position = np.asarray(nav.position, float)
         current = np.asarray(nav.current, float)
+        if self.mode in ("surveying", "surfacing"):
+            return self._survey(position, current, t)
         if self.track is None:
             self.mode = "waiting-plan"
             return self._hold(position, current)
@@ -190,6 +193,23 @@ class VehicleAgent:
             self.log.info("arrived at t = %.0f s", t)
             self.out.send(keys.EVENTS, FleetEvent("arrived", self.vid, "", t), self.arrived_ns)
         return result.water_velocity
+
+    def _survey(self, position: np.ndarray, current: np.ndarray, t: float) -> np.ndarray:
+        """On its own mission (kept on station here) until ``recovery_at``; then surface
+        (an AUV climbs to z = 0) and ask the coordinator for recovery (Case 5.6.2-1)."""
+        cmd = self._hold(position, current)
+        if t < self.settings.recovery_at:
+            return cmd
+        if self.settings.kind == "auv" and position[2] < -0.5:
+            self.mode = "surfacing"
+            cmd[2] = self.settings.surface_speed
+            return cmd
+        self.mode = "waiting-plan"
+        self.hold_point = None
+        self.log.info("surfaced at t = %.0f s: asking for recovery", t)
+        self.out.send(keys.EVENTS, FleetEvent("recovery-request", self.vid, "surfaced", t),
+                      int(round(t * NS)))
+        return cmd
 
     def _hold(self, position: np.ndarray, current: np.ndarray) -> np.ndarray:
         if self.hold_point is None:

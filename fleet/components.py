@@ -153,7 +153,7 @@ def agent_settings(scenario: Scenario, vid: str):
     run = scenario.run
     guidance = GuidanceSettings(lookahead=run.lookahead, acceptance_radius=run.acceptance_radius)
     return AgentSettings(vid, vehicle.kind, vehicle.speed, guidance, run.state_period,
-                         run.lost_link, run.lost_link_after)
+                         run.lost_link, run.lost_link_after, recovery_at=vehicle.recovery_at)
 
 
 def agent_service(scenario: Scenario, bus, vid: str):

@@ -81,6 +81,7 @@ class Watch:
     states: dict[str, VehicleState] = field(default_factory=dict)
     arrivals: dict[str, float] = field(default_factory=dict)
     energy_at_arrival: dict[str, float] = field(default_factory=dict)
+    energy_at_departure: dict[str, float] = field(default_factory=dict)
     events: list[dict] = field(default_factory=list)
     lost: dict[str, float] = field(default_factory=dict)
 
@@ -191,7 +192,10 @@ class Launcher:
         env = self.inbox.accept(key, payload, Plan)
         if env is not None:
             p = env.message
-            self.watch.first_plans.setdefault(p.vehicle, p)
+            if p.vehicle not in self.watch.first_plans:
+                self.watch.first_plans[p.vehicle] = p
+                state = self.watch.states.get(p.vehicle)   # what it spent before it set off
+                self.watch.energy_at_departure[p.vehicle] = state.energy if state else 0.0
             old = self.watch.plans.get(p.vehicle)
             if old is None or (p.epoch, p.sequence) > (old.epoch, old.sequence):
                 self.watch.plans[p.vehicle] = p
@@ -318,23 +322,29 @@ class Launcher:
         met = len(arrivals) == len(fleet) and bool(fleet)
         last = max(arrivals.values()) if arrivals else math.nan
         vehicles = {}
+        departures = {vid: p.valid_from_ns / NS for vid, p in w.first_plans.items()}
         for vid in w.vehicles:
             first, latest = w.first_plans.get(vid), w.plans.get(vid)
             state = w.states.get(vid)
             vehicles[vid] = {
+                "departure_s": departures.get(vid),
+                "travel_time_s": (w.arrivals[vid] - departures.get(vid, 0.0))
+                if vid in w.arrivals else None,
                 "planned_arrival_s": float(first.times_ns[-1] / NS) if first is not None else None,
                 "replanned_arrival_s": float(latest.times_ns[-1] / NS) if latest is not None else None,
                 "arrival_s": w.arrivals.get(vid),
                 "met": vid in w.arrivals,
                 "waiting_s": (last - w.arrivals[vid]) if vid in w.arrivals and met else None,
-                "energy": w.energy_at_arrival.get(vid, state.energy if state else None),
+                "energy": (w.energy_at_arrival[vid] - w.energy_at_departure.get(vid, 0.0))
+                if vid in w.energy_at_arrival else None,
                 "speed_mps": float(latest.speed_mps) if latest is not None else None,
                 "final_mode": state.mode if state else None,
                 "final_position": [float(x) for x in state.position] if state else None,
             }
-        M = float(sum(arrivals.values())) if met else None
+        M = float(sum(t - departures.get(v, 0.0) for v, t in arrivals.items())) if met else None
         S = float(sum(last - t for t in arrivals.values())) if met else None
-        E = float(sum(w.energy_at_arrival[v] for v in fleet)) if met else None
+        E = float(sum(w.energy_at_arrival[v] - w.energy_at_departure.get(v, 0.0)
+                      for v in fleet)) if met else None
         coordinator = stats.get("coordinator") or stats.get(self.coordinator_on or "", {}).get(
             "coordinator", {})
         first_plan = (coordinator.get("plans") or [{}])[0]

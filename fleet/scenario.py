@@ -204,6 +204,7 @@ class Vehicle:
     speed_window: tuple[float, float] = (0.9, 1.0)
     departure_window: tuple[float, float] = (0.0, 0.0)
     motion: str = "kinematic"
+    recovery_at: float | None = None
 
 
 @dataclass(frozen=True)
@@ -454,8 +455,12 @@ def _parse_vehicles(top: _Table, dims: int) -> tuple[Vehicle, ...]:
                 raise t.error("start", list(start), f"a start of its own ({other.id} starts "
                               "there too)")
         motion = t.string("motion", "kinematic", choices=MOTIONS)
+        recovery = t.number("recovery_at", None, lo=0.0) if t.has("recovery_at") else None
+        if recovery is not None and kind != "auv":
+            raise t.error("recovery_at", recovery, f"no recovery_at for the {kind} {vid} (an AUV "
+                          "on its own survey asks for recovery)")
         t.done()
-        out.append(Vehicle(vid, kind, start, speed, drag, window, departure, motion))
+        out.append(Vehicle(vid, kind, start, speed, drag, window, departure, motion, recovery))
     return tuple(out)
 
 

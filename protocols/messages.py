@@ -141,7 +141,8 @@ def _pack_array(a: np.ndarray, dtype: str) -> dict:
 ID = Spec("text")
 VEC3 = Spec("array", -1e9, 1e9, (3,))
 NS = Spec("int", 0, MAX_NS)
-MODES = ("idle", "waiting-plan", "following", "holding", "surfacing", "arrived", "lost-link")
+MODES = ("idle", "surveying", "waiting-plan", "following", "holding", "surfacing", "arrived",
+         "lost-link")
 KINDS = ("auv", "asv")
 EVENTS = ("vehicle-joined", "vehicle-lost", "replanned", "recovery-request", "arrived",
           "mission-complete", "leader", "plan-rejected")

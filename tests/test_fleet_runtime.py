@@ -124,3 +124,19 @@ async def test_lost_link_hold_keeps_station_where_the_link_was_lost():
         assert agent.mode == "lost-link" and agent.lost_link_events == 1
         drift = np.linalg.norm(fleet.sim.sea.vessels[vid].position - held[vid])
         assert drift < 60.0, (vid, drift)      # station kept for 2300 s against the current
+
+
+async def test_an_auv_that_surfaces_and_asks_for_recovery_gets_a_rendezvous():
+    from dataclasses import replace
+    scenario = load_scenario(MINI)
+    vehicles = tuple(replace(v, recovery_at=900.0) if v.id == "auv2" else v
+                     for v in scenario.vehicles)
+    fleet = await run_memory_fleet(replace(scenario, vehicles=vehicles))
+    history = fleet.coordinator.history
+    assert history[0]["members"] == ["asv1", "auv1"]           # auv2 still on its survey
+    asked = [h for h in history if h["reason"] == "auv2 asks for recovery"]
+    assert asked and asked[0]["t"] == pytest.approx(900.0, abs=30.0)
+    assert asked[0]["members"] == ["asv1", "auv1", "auv2"]
+    assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}
+    arrivals = fleet.arrived()
+    assert max(arrivals.values()) - min(arrivals.values()) <= 60.0

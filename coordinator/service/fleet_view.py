@@ -35,9 +35,10 @@ class FleetView:
         return [vid for vid, m in self.members.items() if m.alive]
 
     def travelling(self) -> list[str]:
-        """Live members with a state that have not arrived."""
+        """Live members with a state that take part and have not arrived (a vehicle still on
+        its own survey joins when it asks for recovery)."""
         return [vid for vid, m in self.members.items()
-                if m.alive and m.state is not None and m.state.mode != "arrived"]
+                if m.alive and m.state is not None and m.state.mode not in ("arrived", "surveying")]
 
     def arrived(self) -> list[str]:
         return [vid for vid, m in self.members.items()
