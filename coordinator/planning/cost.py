@@ -345,7 +345,7 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     if bound is not None and not np.all(polygons[:, -1] == goal):
         raise ValueError("a bound needs paths that share their last point")
     # At most CHUNK paths a chunk, spread evenly so that little padding is computed.
-    n_chunks = max(-(-n_paths // CHUNK), 2 if n_paths >= 64 else 1)
+    n_chunks = -(-n_paths // CHUNK)
     size = -(-n_paths // n_chunks)
     pad = n_chunks * size - n_paths
     columns = [v, limit, base, per_m, top, _per_path(t0, n_paths)]
