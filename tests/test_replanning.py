@@ -321,3 +321,18 @@ def test_the_replanner_object_is_deterministic_for_a_seed(eddies):
     b = planner.plan(problem, None, np.random.default_rng(5))
     assert np.array_equal(a.path, b.path) and np.array_equal(a.times, b.times)
     assert a.status == "ok" and a.times[0] == 0.0 and np.all(np.diff(a.times) > 0)
+
+
+def test_replanning_in_3d_keeps_the_arrival_in_a_uniform_current():
+    world = World(uniform_grid((2000.0, 2000.0, 200.0), (0.2, 0.1, 0.0), (11, 11)))
+    settings = ReplanSettings(control_points=6, initial_iterations=20)
+    goal = np.array([1800.0, 1500.0, -150.0])
+    plan = replan(ReplanProblem(world, [100.0, 100.0, -20.0], 0.0, goal, 2.0), None, settings,
+                  np.random.default_rng(0))
+    assert plan.status == "ok" and plan.path.shape == (1152, 3)
+    section, times = committed_section(plan, 300.0)
+    nxt = replan(ReplanProblem(world, section[-1], times[-1], goal, 2.0), plan.state, settings,
+                 np.random.default_rng(1))
+    # Straight-line time with the current's along-track help is about 994 s.
+    assert nxt.arrival_time <= plan.arrival_time + 0.5 and nxt.arrival_time < 1000.0
+    assert nxt.control_points == 5 and np.allclose(nxt.path[-1], goal)
