@@ -23,7 +23,9 @@ from agents.plan_book import PlanBook, due, offer
 from protocols import keys
 from protocols.bus import Bus
 from protocols.inbox import Inbox, Outbox
-from protocols.messages import Command, FleetEvent, NavSample, Plan, VehicleState
+from agents.local_planner import LocalPlanner
+from protocols.messages import (Command, CurrentForecast, CurrentProfile, FleetEvent, NavSample,
+                                MessageRejected, ObstacleReport, Plan, VehicleState, decode)
 
 NS = 1_000_000_000
 POLICIES = ("continue", "hold", "surface")
@@ -68,7 +70,8 @@ class VehicleAgent:
     """One vehicle's agent on a bus; ``run(stop)`` serves until ``stop`` is set."""
 
     def __init__(self, bus: Bus, settings: AgentSettings,
-                 telemetry: Callable[["VehicleAgent", NavSample, int], None] | None = None) -> None:
+                 telemetry: Callable[["VehicleAgent", NavSample, int], None] | None = None,
+                 local: LocalPlanner | None = None) -> None:
         self.bus = bus
         self.settings = settings
         self.vid = settings.vehicle
@@ -92,6 +95,8 @@ class VehicleAgent:
         self.plans_refused = 0
         self.lost_link_events = 0
         self.telemetry = telemetry
+        self.local = local
+        self._planning = False
 
     # ---- intake ------------------------------------------------------------------------------
     def _on_plan(self, key: str, payload: bytes) -> None:
@@ -134,16 +139,55 @@ class VehicleAgent:
         self.last_nav = nav
         self._stamp = env.stamp_ns
         self._t = env.stamp_ns / NS
+        if (self.local is not None and self.track is not None and self.mode == "following"
+                and not self._planning and self.book.pending is None and self.local.due(self._t)):
+            self._planning = True
+            asyncio.ensure_future(self._replan_then_answer(nav, env.stamp_ns))
+            return
+        self._answer(nav, env.stamp_ns)
+
+    async def _replan_then_answer(self, nav: NavSample, stamp_ns: int) -> None:
+        """A local cycle off the loop; in lockstep the simulator waits for this answer."""
+        t = stamp_ns / NS
+        try:
+            problem = self.local.problem(self.track, nav.position, t)
+            result = await asyncio.get_running_loop().run_in_executor(None, self.local.plan,
+                                                                      problem)
+            track = self.local.adopt(result, problem, self.track, self.hint)
+            if track is not None and self.book.pending is None:
+                self.track, self.hint = track, 0
+        except Exception as exc:  # a planner failure must not stop the vehicle
+            self.log.exception("local re-planning failed: %s", exc)
+        finally:
+            self._planning = False
+        self._answer(nav, stamp_ns)
+
+    def _answer(self, nav: NavSample, stamp_ns: int) -> None:
         was = self.mode
         command = self.decide(nav, self._t)
-        self.out.send(keys.command(self.vid), Command(self.vid, nav.tick, command), env.stamp_ns)
+        self.out.send(keys.command(self.vid), Command(self.vid, nav.tick, command), stamp_ns)
         period_ns = int(round(self.settings.state_period * NS))
-        if (env.stamp_ns % period_ns == 0 or self.mode != was
+        if (stamp_ns % period_ns == 0 or self.mode != was
                 or self._t - self.last_state_t >= self.settings.state_period - 1e-9):
             self.last_state_t = self._t
-            self.publish_state(nav, env.stamp_ns)
+            self.publish_state(nav, stamp_ns)
         if self.telemetry is not None:
-            self.telemetry(self, nav, env.stamp_ns)
+            self.telemetry(self, nav, stamp_ns)
+
+    def _on_forecast(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, CurrentForecast, sender="sim")
+        if env is not None:
+            self.local.take_forecast(env.message)
+
+    def _on_adcp(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, CurrentProfile, sender="sim")
+        if env is not None and env.message.vehicle == self.vid:
+            self.local.take_profile(env.message, env.stamp_ns / NS)
+
+    def _on_detections(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, ObstacleReport, sender="sim")
+        if env is not None:
+            self.local.take_detections(env.message, env.stamp_ns / NS)
 
     # ---- decisions ---------------------------------------------------------------------------
     def _lost_link(self, t: float) -> bool:
@@ -158,6 +202,9 @@ class VehicleAgent:
             self.track = track_of(self.book.current)
             self.hint = 0
             self.plans_applied += 1
+            if self.local is not None:
+                self.local.reset()
+                self.local.last_t = t
             if self.mode != "arrived":
                 self.mode = "following"
         position = np.asarray(nav.position, float)
@@ -232,8 +279,18 @@ class VehicleAgent:
         subs = [bus.subscribe(keys.plan(self.vid), self._on_plan),
                 bus.subscribe(keys.nav(self.vid), self._on_nav),
                 bus.watch_tokens(f"{keys.ALIVE}/coordinator$*", self._on_token)]
+        if self.local is not None:
+            subs += [bus.subscribe(keys.CURRENTS, self._on_forecast),
+                     bus.subscribe(keys.adcp(self.vid), self._on_adcp),
+                     bus.subscribe(keys.detections(self.vid), self._on_detections)]
         token = bus.declare_token(keys.alive(self.vid))
         try:
+            if self.local is not None:   # a query's answer may repeat a published sequence
+                for payload in await bus.fetch(keys.CURRENTS, timeout=2.0):
+                    try:
+                        self.local.take_forecast(decode(payload, CurrentForecast).message)
+                    except MessageRejected as exc:
+                        self.inbox.reject("invalid", keys.CURRENTS, exc.reason)
             await stop.wait()
         finally:
             token.close()
@@ -244,5 +301,6 @@ class VehicleAgent:
     def stats(self) -> dict:
         return {"vehicle": self.vid, "mode": self.mode, "arrived_s": self.arrived_ns / NS
                 if self.arrived_ns >= 0 else None, "plans_applied": self.plans_applied,
+                "local_planning": self.local.stats() if self.local is not None else None,
                 "plans_refused": self.plans_refused, "lost_link_events": self.lost_link_events,
                 "inbox": self.inbox.stats(), "sent": self.out.sent}

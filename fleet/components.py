@@ -85,7 +85,8 @@ def _jsonable(value):
 
 # ---- the services, built from a scenario -----------------------------------------------------
 
-def sim_service(scenario: Scenario, bus, time_limit: float | None = None):
+def sim_service(scenario: Scenario, bus, time_limit: float | None = None,
+                wait_for: tuple[str, ...] = ()):
     from sim_ocean.model.sea import Hull, initial_sea
     from sim_ocean.service.simulator import OceanSimulator, SimSettings
     run = scenario.run
@@ -99,7 +100,8 @@ def sim_service(scenario: Scenario, bus, time_limit: float | None = None):
                            sensor_range=run.sensor_range, obstacle_noise=run.obstacle_noise,
                            participants=("coordinator",) if run.lockstep else (),
                            round_period=run.state_period,
-                           start_timeout=30.0 + 2.0 * len(scenario.vehicles))
+                           start_timeout=30.0 + 2.0 * len(scenario.vehicles),
+                           wait_for=wait_for)
     return OceanSimulator(bus, sea, hulls, settings, stream(scenario.seed, STREAM_SIM))
 
 
@@ -156,9 +158,21 @@ def agent_settings(scenario: Scenario, vid: str):
                          run.lost_link, run.lost_link_after, recovery_at=vehicle.recovery_at)
 
 
+STREAM_AGENT = 5
+
+
 def agent_service(scenario: Scenario, bus, vid: str):
     from agents.agent import VehicleAgent
-    return VehicleAgent(bus, agent_settings(scenario, vid))
+    from agents.local_planner import LocalPlanner, LocalPlanning
+    settings = agent_settings(scenario, vid)
+    local = None
+    if scenario.run.agent_replan_period > 0:
+        index = [v.id for v in scenario.vehicles].index(vid)
+        seed = scenario.seed
+        local = LocalPlanner(build_world(scenario), settings.full_speed,
+                             LocalPlanning(scenario.run.agent_replan_period),
+                             lambda k: stream(seed, STREAM_AGENT, index, k))
+    return VehicleAgent(bus, settings, local=local)
 
 
 class Together:

@@ -124,8 +124,8 @@ class Launcher:
         hub = f"tcp/127.0.0.1:{sim_port}"
         specs = [("recorder", "recorder", ["recorder", "--out", str(self.out / "run.mcap"),
                                            "--metadata", str(self.out / "metadata.json")]),
-                 ("sim", "sim", ["sim"] + (["--time-limit", str(self.time_limit)]
-                                           if self.time_limit else [])),
+                 ("sim", "sim", ["sim", "--wait-for", "recorder", "--wait-for", "launcher"]
+                  + (["--time-limit", str(self.time_limit)] if self.time_limit else [])),
                  ]
         if self.coordinator_on is None:
             specs.append(("coordinator", "coordinator", ["coordinator"]))
@@ -232,6 +232,7 @@ class Launcher:
                 bus.subscribe("fleet/*/plan", self._on_plan),
                 bus.subscribe("fleet/*/state", self._on_state),
                 bus.subscribe(keys.EVENTS, self._on_event)]
+        token = bus.declare_token(keys.alive("launcher"))   # the simulator starts once we listen
         started = time.monotonic()
         last_shown = 0.0
         try:
@@ -262,6 +263,7 @@ class Launcher:
         finally:
             if self.progress:
                 sys.stderr.write("\n")
+            token.close()
             for s in subs:
                 s.close()
             bus.close()

@@ -41,7 +41,8 @@ def _scenario(args: argparse.Namespace):
 def cmd_sim(args: argparse.Namespace) -> int:
     from fleet.components import serve, sim_service
     _, scenario = _scenario(args)
-    return serve("sim", _edge(args), lambda bus: sim_service(scenario, bus, args.time_limit))
+    return serve("sim", _edge(args), lambda bus: sim_service(scenario, bus, args.time_limit,
+                                                             tuple(args.wait_for)))
 
 
 def cmd_coordinator(args: argparse.Namespace) -> int:
@@ -150,6 +151,8 @@ def add_runtime_commands(sub) -> None:
     p = sub.add_parser("sim", help="run the simulated ocean alone (owns the sim clock)")
     _zenoh_args(p)
     p.add_argument("--time-limit", type=float, metavar="S", help="sim seconds to run at most")
+    p.add_argument("--wait-for", action="append", default=[], metavar="NAME",
+                   help="also wait for this component's liveliness before tick 0 (repeatable)")
     p.set_defaults(func=cmd_sim)
 
     p = sub.add_parser("coordinator", help="run the fleet coordinator alone")

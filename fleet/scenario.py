@@ -270,6 +270,7 @@ class RunSpec:
     sensor_range: float = 2000.0
     obstacle_noise: float = 0.0
     lookahead: float = 200.0
+    agent_replan_period: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -491,7 +492,8 @@ def _parse_run(t: _Table) -> RunSpec:
         adcp_period=t.number("adcp_period", d.adcp_period, lo=0.0, lo_open=True),
         sensor_range=t.number("sensor_range", d.sensor_range, lo=0.0),
         obstacle_noise=t.number("obstacle_noise", d.obstacle_noise, lo=0.0),
-        lookahead=t.number("lookahead", d.lookahead, lo=0.0, lo_open=True))
+        lookahead=t.number("lookahead", d.lookahead, lo=0.0, lo_open=True),
+        agent_replan_period=t.number("agent_replan_period", d.agent_replan_period, lo=0.0))
     ratio = spec.state_period / spec.dt
     if abs(ratio - round(ratio)) > 1e-9:
         raise t.error("state_period", spec.state_period, f"a whole multiple of dt = {spec.dt:g} s "

@@ -12,7 +12,6 @@ from protocols import keys
 from protocols.messages import Clock, Command, NavSample, Plan, VehicleState, encode
 from memory_fleet import MINI, run_memory_fleet
 
-pytestmark = pytest.mark.asyncio
 
 
 def _figures(arrivals: dict[str, float]) -> tuple[float, float]:
@@ -140,3 +139,34 @@ async def test_an_auv_that_surfaces_and_asks_for_recovery_gets_a_rendezvous():
     assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}
     arrivals = fleet.arrived()
     assert max(arrivals.values()) - min(arrivals.values()) <= 60.0
+
+
+async def test_agents_replan_locally_on_their_measured_forecast_and_still_meet():
+    fleet = await run_memory_fleet(_with_run(agent_replan_period=300.0, forecast="initial"))
+    assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}
+    M, S = _figures(fleet.arrived())
+    assert S <= 0.01 * M
+    for agent in fleet.agents.values():
+        local = agent.local.stats()
+        assert local["cycles"] >= 3
+        assert local["applied"] + local["kept_old"] + local["infeasible"] == local["cycles"]
+        assert local["measurements_rejected"] == 0
+
+
+def test_an_implausible_current_measurement_is_rejected_and_the_forecast_kept():
+    from agents.local_planner import LocalPlanner, LocalPlanning
+    from fleet.scenario import build_world
+    from protocols.messages import CurrentProfile
+    from sim_ocean.service.simulator import forecast_message
+    scenario = load_scenario(MINI)
+    world = build_world(scenario)
+    local = LocalPlanner(world, 1.5, LocalPlanning(), lambda k: np.random.default_rng(k))
+    local.take_forecast(forecast_message(world.currents, 0.0))
+    before = local.forecast.currents
+    local.take_profile(CurrentProfile("auv1", np.full((4, 3), 1000.0), np.full((4, 3), 20.0)), 60.0)
+    assert local.rejected == 1 and local.forecast.currents is before
+    local.take_profile(CurrentProfile("auv1", np.array([[1000.0, 1500.0, 0.0]]),
+                                      np.array([[0.3, 0.0, 0.0]])), 60.0)
+    assert local.rejected == 1 and local.forecast.currents is not before
+    u = local.forecast.currents.sample(np.array([[1000.0, 1500.0]]), 60.0)[0, 0]
+    assert u == pytest.approx(0.3, abs=0.03)           # the analysis honours the measurement

@@ -49,6 +49,7 @@ class SimSettings:
     obstacle_period: float = 60.0
     obstacle_noise: float = 0.0
     participants: tuple[str, ...] = ("coordinator",)
+    wait_for: tuple[str, ...] = ()        # also alive before tick 0 (the recorder, a launcher)
     round_period: float = 10.0            # participants answer the ticks at multiples of this
     start_timeout: float = 30.0           # wall seconds to wait for everyone before tick 0
     answer_timeout: float = 120.0         # wall seconds to wait for a lockstep answer
@@ -100,7 +101,8 @@ class OceanSimulator:
         self._progress = asyncio.Event()
         forecast = sea.world.currents if settings.forecast == "truth" else \
             sea.world.currents.at_time_index(0)
-        self._forecast_bytes = encode(forecast_message(forecast, 0.0), "sim", 0, 0)
+        self._forecast = forecast_message(forecast, 0.0)
+        self._forecast_bytes = encode(self._forecast, "sim", 0, 0)
 
     # ---- intake ------------------------------------------------------------------------------
     def _on_command(self, key: str, payload: bytes) -> None:
@@ -190,12 +192,16 @@ class OceanSimulator:
             self.out.send(keys.OBSTACLES, obstacle_message(sea.world.obstacles), stamp)
 
     def publish_forecast(self) -> None:
+        """Publish the forecast (a new sequence number each time); queries get the latest."""
+        self.out.seq += 1
+        self._forecast_bytes = encode(self._forecast, "sim", self.out.seq,
+                                      int(round(self.sea.t * NS)))
         self.bus.publish(keys.CURRENTS, self._forecast_bytes)
 
     # ---- the loop ----------------------------------------------------------------------------
     async def _wait_for_everyone(self) -> None:
         deadline = time.monotonic() + self.settings.start_timeout
-        everyone = set(self.hulls) | set(self.settings.participants)
+        everyone = set(self.hulls) | set(self.settings.participants) | set(self.settings.wait_for)
         while not everyone <= self.alive and time.monotonic() < deadline:
             if self.stopping.is_set():
                 return

@@ -1,0 +1,135 @@
+"""The agent's own on-line re-planning (chapter 4): keep the rendezvous with what it measures.
+
+Between the coordinator's plans, every ``period`` seconds of sim time the agent re-plans its
+path from where it is to the rendezvous point, to arrive at the fleet's rendezvous time
+(choosing its speed in its window), on its forecast corrected by its own H-ADCP profiles
+(:func:`sim_ocean.model.measurement.assimilate`, 4.4.2) and with the obstacles its sensor
+reports (4.4.5). The first local cycle plans afresh; later ones reuse the population
+(Algorithm 4.1). A new coordinator plan resets it. The planning call itself is pure
+(:class:`coordinator.planning.replanning.Replanner`) and runs in an executor.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from agents.guidance import Track
+from coordinator.planning.schedule import path_schedule
+from coordinator.planning.replanning import Replan, ReplanProblem, Replanner, ReplanSettings, ReplanState
+from protocols.messages import CurrentForecast, CurrentProfile, ObstacleReport
+from sim_ocean.model.measurement import CurrentProfile as Measurement
+from sim_ocean.model.measurement import Forecast, assimilate, refresh_forecast
+from sim_ocean.model.obstacles import Obstacles
+from sim_ocean.model.world import World
+
+NS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class LocalPlanning:
+    period: float = 600.0                 # s of sim time between local cycles
+    speed_window: tuple[float, float] = (0.5, 1.0)
+    settings: ReplanSettings = ReplanSettings()
+
+
+class LocalPlanner:
+    """The agent's forecast, its detections and its re-planning state."""
+
+    def __init__(self, chart: World, full_speed: float, config: LocalPlanning,
+                 rng: Callable[[int], np.random.Generator]) -> None:
+        self.chart = chart
+        self.full_speed = full_speed
+        self.config = config
+        self.rng = rng
+        self.replanner = Replanner(config.settings)
+        self.forecast: Forecast | None = None
+        self.obstacles: Obstacles = chart.obstacles
+        self.state: ReplanState | None = None
+        self.last_t = -np.inf
+        self.cycles = 0
+        self.applied = 0
+        self.kept = 0
+        self.infeasible = 0
+
+    # ---- inputs ------------------------------------------------------------------------------
+    def take_forecast(self, msg: CurrentForecast) -> None:
+        base = self.forecast or Forecast(self.chart.currents)
+        self.forecast = refresh_forecast(base, msg.x, msg.y, msg.z, msg.t, msg.u.astype(float),
+                                         msg.v.astype(float), msg.w.astype(float))
+
+    def take_profile(self, msg: CurrentProfile, t: float) -> None:
+        if self.forecast is None:
+            return
+        d = self.chart.dims
+        self.forecast = assimilate(self.forecast, Measurement(t, msg.points[:, :d],
+                                                              msg.velocities[:, :d]))
+
+    def take_detections(self, msg: ObstacleReport, t: float) -> None:
+        try:
+            self.obstacles = Obstacles(msg.positions, msg.velocities, msg.sigmas,
+                                       msg.sigma_growth, t)
+        except ValueError:
+            pass
+
+    @property
+    def rejected(self) -> int:
+        return self.forecast.rejected if self.forecast is not None else 0
+
+    # ---- cycles ------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """A new plan from the coordinator: the next local cycle starts afresh."""
+        self.state = None
+
+    def due(self, t: float) -> bool:
+        return self.forecast is not None and t - self.last_t >= self.config.period - 1e-9
+
+    def problem(self, track: Track, position: np.ndarray, t: float) -> ReplanProblem:
+        d = self.chart.dims
+        world = replace(self.chart, currents=self.forecast.currents, obstacles=self.obstacles)
+        lo, hi = self.config.speed_window
+        return ReplanProblem(world, np.asarray(position, float)[:d], t,
+                             np.asarray(track.rendezvous_point, float)[:d], self.full_speed,
+                             track.rendezvous_time, (lo, hi))
+
+    def plan(self, problem: ReplanProblem) -> Replan:
+        """The pure cycle (safe in an executor)."""
+        return self.replanner.plan(problem, self.state, self.rng(self.cycles))
+
+    def adopt(self, result: Replan, problem: ReplanProblem, old: Track, hint: int) -> Track | None:
+        """Record the cycle; the new track, or None to keep following the old one.
+
+        The new path is taken only when, on the current forecast and at full speed, it reaches
+        the point no later than what is left of the old one: a small per-cycle budget must not
+        make a good path worse. Its clock is then stretched to end at the rendezvous time.
+        """
+        t = problem.time
+        self.cycles += 1
+        self.last_t = t
+        if result.status != "ok" or len(result.path) < 2:
+            self.infeasible += result.status == "infeasible"
+            return None
+        self.state = result.state
+        d = self.chart.dims
+        rest = np.vstack([problem.position[None], old.points[hint + 1:, :d]])
+        new_full = path_schedule(result.path, self.full_speed, problem.world, t)
+        old_full = path_schedule(rest, self.full_speed, problem.world, t)
+        if not np.isfinite(new_full[-1]) or new_full[-1] > old_full[-1]:
+            self.kept += 1
+            return None
+        self.applied += 1
+        pts = np.zeros((len(result.path), 3))
+        pts[:, :d] = result.path
+        meet = old.rendezvous_time
+        times, speed = new_full, self.full_speed
+        if meet > new_full[-1] > t:
+            ratio = (new_full[-1] - t) / (meet - t)
+            times, speed = t + (new_full - t) / ratio, self.full_speed * ratio
+        return Track(pts, times, speed, old.rendezvous_point, max(meet, float(times[-1])))
+
+    def stats(self) -> dict:
+        return {"cycles": self.cycles, "applied": self.applied, "kept_old": self.kept,
+                "infeasible": self.infeasible,
+                "measurements_rejected": self.rejected}
