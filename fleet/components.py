@@ -26,6 +26,7 @@ from fleet.scenario import STREAM_PLANNER, Scenario, build_world, stream
 from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, open_session
 
 STREAM_SIM = 4
+MAVLINK_KEY_ENV = "FLEET_MAVLINK_KEY"   # passphrase of the fleet's MAVLink signing key
 
 
 @dataclass(frozen=True)
@@ -172,7 +173,16 @@ def agent_service(scenario: Scenario, bus, vid: str):
         local = LocalPlanner(build_world(scenario), settings.full_speed,
                              LocalPlanning(scenario.run.agent_replan_period),
                              lambda k: stream(seed, STREAM_AGENT, index, k))
-    return VehicleAgent(bus, settings, local=local)
+    telemetry = None
+    if scenario.run.mavlink_period > 0:
+        from agents.telemetry import MavlinkTelemetry
+        from protocols.mavlink_codec import MavlinkSender, fleet_key, system_id
+        index = [v.id for v in scenario.vehicles].index(vid)
+        secret = os.environ.get(MAVLINK_KEY_ENV)
+        sender = MavlinkSender(system_id(index), scenario.origin,
+                               fleet_key(secret) if secret else None)
+        telemetry = MavlinkTelemetry(sender, bus, vid, scenario.run.mavlink_period)
+    return VehicleAgent(bus, settings, telemetry=telemetry, local=local)
 
 
 class Together:

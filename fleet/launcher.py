@@ -97,8 +97,10 @@ class Watch:
 class Launcher:
     def __init__(self, scenario: Scenario, scenario_path: Path, out: Path,
                  wall_limit: float = 600.0, time_limit: float | None = None,
-                 progress: bool = False, coordinator_on: str | None = None) -> None:
+                 progress: bool = False, coordinator_on: str | None = None,
+                 mavlink_udp: str | None = None) -> None:
         self.coordinator_on = coordinator_on
+        self.mavlink_udp = mavlink_udp
         self.scenario = scenario
         self.scenario_path = scenario_path
         self.out = out
@@ -112,7 +114,8 @@ class Launcher:
 
     # ---- processes ---------------------------------------------------------------------------
     def _argv(self, component: list[str], port: int, hub: str | None, stats: Path) -> list[str]:
-        argv = [sys.executable, "-m", "fleet", *component, str(self.scenario_path),
+        scenario = [] if component[0] == "mavlink" else [str(self.scenario_path)]
+        argv = [sys.executable, "-m", "fleet", *component, *scenario,
                 "--listen", f"tcp/127.0.0.1:{port}", "--stats", str(stats)]
         if hub:
             argv += ["--connect", hub]
@@ -129,6 +132,8 @@ class Launcher:
                  ]
         if self.coordinator_on is None:
             specs.append(("coordinator", "coordinator", ["coordinator"]))
+        if self.mavlink_udp:
+            specs.append(("mavlink", "MAVLink bridge", ["mavlink", "--udp", self.mavlink_udp]))
         for v in self.scenario.vehicles:
             if v.id == self.coordinator_on:
                 specs.append((v.id, f"agent ({v.kind}) + coordinator",
@@ -165,7 +170,8 @@ class Launcher:
 
     def stop_children(self, grace: float = 10.0) -> None:
         # Agents and the coordinator first, the recorder last so it logs their goodbyes.
-        for group in (lambda c: c.name not in ("sim", "recorder"), lambda c: c.name == "sim",
+        for group in (lambda c: c.name not in ("sim", "recorder", "mavlink"),
+                      lambda c: c.name in ("sim", "mavlink"),
                       lambda c: c.name == "recorder"):
             batch = [c for c in self.children if group(c) and c.alive()]
             for c in batch:

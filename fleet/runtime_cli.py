@@ -77,6 +77,16 @@ def cmd_recorder(args: argparse.Namespace) -> int:
     return serve("recorder", _edge(args), lambda bus: Recorder(bus, Path(args.out), metadata))
 
 
+def cmd_mavlink(args: argparse.Namespace) -> int:
+    from fleet.components import serve
+    from fleet.mavlink_bridge import MavlinkBridge, parse_udp
+    try:
+        target = parse_udp(args.udp)
+    except ValueError as exc:
+        raise FleetInputError(str(exc)) from None
+    return serve("mavlink", _edge(args), lambda bus: MavlinkBridge(bus, target))
+
+
 def cmd_router(args: argparse.Namespace) -> int:
     from fleet.components import serve
 
@@ -100,9 +110,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.fault or args.standby_coordinator:
         raise FleetInputError("--fault and --standby-coordinator are not available yet "
                               "(fault drills come with issue 8)")
+    if args.mavlink_udp:
+        from fleet.mavlink_bridge import parse_udp
+        try:
+            parse_udp(args.mavlink_udp)
+        except ValueError as exc:
+            raise FleetInputError(str(exc)) from None
     launcher = Launcher(scenario, path, out, wall_limit=args.wall_limit,
                         time_limit=args.time_limit, progress=sys.stderr.isatty(),
-                        coordinator_on=args.coordinator_on)
+                        coordinator_on=args.coordinator_on, mavlink_udp=args.mavlink_udp)
     summary = launcher.run()
     if args.json:
         print(json.dumps(summary, indent=1))
@@ -142,6 +158,8 @@ def add_runtime_commands(sub) -> None:
     p.add_argument("--coordinator-on", metavar="ID",
                    help="run the coordinator inside this vehicle's agent (an ASV, say) instead "
                    "of as its own process")
+    p.add_argument("--mavlink-udp", metavar="HOST:PORT",
+                   help="also bridge every vehicle's MAVLink to a ground station on UDP HOST:PORT")
     p.add_argument("--time-limit", type=float, metavar="S", help="sim seconds before giving up")
     p.add_argument("--wall-limit", type=float, default=600.0, metavar="S",
                    help="wall-clock seconds before giving up (default 600)")
@@ -173,6 +191,14 @@ def add_runtime_commands(sub) -> None:
     p.add_argument("--out", required=True, metavar="FILE.mcap", help="the log file")
     p.add_argument("--metadata", metavar="FILE.json", help="key/value metadata to record")
     p.set_defaults(func=cmd_recorder)
+
+    p = sub.add_parser("mavlink", help="bridge every vehicle's MAVLink to a ground station (UDP)",
+                       description="Forward every vehicle's MAVLink 2 frames (fleet/*/mavlink) "
+                       "to a ground station listening on UDP HOST:PORT (MAVProxy: --master "
+                       "udpin:HOST:PORT; QGroundControl: a UDP comm link on PORT).")
+    _zenoh_args(p, scenario=False)
+    p.add_argument("--udp", required=True, metavar="HOST:PORT", help="where the GCS listens")
+    p.set_defaults(func=cmd_mavlink)
 
     p = sub.add_parser("router", help="run a Zenoh router (for client-mode components)")
     _zenoh_args(p, scenario=False)

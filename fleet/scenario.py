@@ -271,6 +271,7 @@ class RunSpec:
     obstacle_noise: float = 0.0
     lookahead: float = 200.0
     agent_replan_period: float = 0.0
+    mavlink_period: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -493,11 +494,14 @@ def _parse_run(t: _Table) -> RunSpec:
         sensor_range=t.number("sensor_range", d.sensor_range, lo=0.0),
         obstacle_noise=t.number("obstacle_noise", d.obstacle_noise, lo=0.0),
         lookahead=t.number("lookahead", d.lookahead, lo=0.0, lo_open=True),
-        agent_replan_period=t.number("agent_replan_period", d.agent_replan_period, lo=0.0))
-    ratio = spec.state_period / spec.dt
-    if abs(ratio - round(ratio)) > 1e-9:
-        raise t.error("state_period", spec.state_period, f"a whole multiple of dt = {spec.dt:g} s "
-                      "(state rounds fall on ticks)")
+        agent_replan_period=t.number("agent_replan_period", d.agent_replan_period, lo=0.0),
+        mavlink_period=t.number("mavlink_period", None, lo=0.0) if t.has("mavlink_period")
+        else t.number("state_period", d.state_period, lo=dt))
+    for name in ("state_period", "mavlink_period"):
+        ratio = getattr(spec, name) / spec.dt
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise t.error(name, getattr(spec, name), f"a whole multiple of dt = {spec.dt:g} s "
+                          "(reports fall on ticks)")
     if not spec.lockstep and spec.warp <= 0.0:
         raise t.error("warp", spec.warp, "> 0 (times real time) when lockstep = false")
     t.done()

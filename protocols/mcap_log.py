@@ -22,6 +22,7 @@ from mcap.writer import CompressionType, Writer
 from protocols.messages import MESSAGE_TYPES, SCHEMA_VERSION, Envelope, MessageRejected, decode
 
 MESSAGE_ENCODING = "msgpack"
+MAVLINK_ENCODING = "mavlink"
 SCHEMA_ENCODING = "fleet-msgpack/v1"
 PROFILE = "fleet-rendezvous"
 
@@ -66,7 +67,11 @@ class LogWriter:
         return cid
 
     def write(self, key: str, payload: bytes, log_time_ns: int) -> None:
-        """One bus payload; undecodable payloads are kept too (schema-less channel)."""
+        """One bus payload; undecodable payloads are kept too (schema-less channel). MAVLink
+        frames (``fleet/<id>/mavlink``) go raw on channels of message encoding ``mavlink``."""
+        if key.endswith("/mavlink"):
+            self.write_raw(key, MAVLINK_ENCODING, payload, log_time_ns, log_time_ns)
+            return
         try:
             env = decode(payload)
             kind, stamp, seq = env.message.KIND, env.stamp_ns, env.seq
