@@ -87,6 +87,24 @@ def cmd_mavlink(args: argparse.Namespace) -> int:
     return serve("mavlink", _edge(args), lambda bus: MavlinkBridge(bus, target))
 
 
+def cmd_log_recover(args: argparse.Namespace) -> int:
+    from protocols.mcap_log import LogError, recover
+    source = Path(args.input)
+    if not source.is_file():
+        raise FleetInputError(f"{source}: no such log file")
+    if Path(args.out).resolve() == source.resolve():
+        raise FleetInputError("--out must differ from the input (the input is kept as it is)")
+    try:
+        result = recover(source, args.out)
+    except LogError as exc:
+        raise FleetInputError(str(exc)) from None
+    state = "whole" if result.damage is None else f"damaged, {result.damage}"
+    print(f"{source}: {state}")
+    print(f"wrote {args.out}: {result.messages} messages on {result.channels} channels, "
+          f"{result.metadata} metadata records")
+    return EXIT_OK if result.messages else EXIT_FAILURE
+
+
 def cmd_router(args: argparse.Namespace) -> int:
     from fleet.components import serve
 
@@ -199,6 +217,17 @@ def add_runtime_commands(sub) -> None:
     _zenoh_args(p, scenario=False)
     p.add_argument("--udp", required=True, metavar="HOST:PORT", help="where the GCS listens")
     p.set_defaults(func=cmd_mavlink)
+
+    p = sub.add_parser("log", help="work on run logs (MCAP)")
+    logs = p.add_subparsers(dest="log_command", required=True, parser_class=type(p))
+    q = logs.add_parser("recover", help="rewrite the readable part of a damaged log as a valid file",
+                        description="Stream-read every record of IN that is readable (a log cut "
+                        "short by a crash ends in a partial chunk) and write them to OUT as a "
+                        "valid, indexed MCAP file. Exit 0 when messages were recovered, 1 when "
+                        "none were.")
+    q.add_argument("input", metavar="IN.mcap")
+    q.add_argument("--out", required=True, metavar="OUT.mcap")
+    q.set_defaults(func=cmd_log_recover)
 
     p = sub.add_parser("router", help="run a Zenoh router (for client-mode components)")
     _zenoh_args(p, scenario=False)

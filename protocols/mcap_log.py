@@ -17,6 +17,8 @@ from pathlib import Path
 from typing import IO
 
 from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from protocols.messages import MESSAGE_TYPES, SCHEMA_VERSION, Envelope, MessageRejected, decode
@@ -91,7 +93,9 @@ class LogWriter:
         self._writer.add_metadata(name, {k: str(v) for k, v in data.items()})
 
     def flush(self) -> None:
-        self._file.flush()
+        """Close the chunk in progress and push it to the OS: a crash after this loses
+        nothing written so far (the file then lacks its summary; see :func:`recover`)."""
+        self._writer.flush()
 
     def finish(self) -> None:
         if not self.finished:
@@ -135,3 +139,68 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
     with open(path, "rb") as f:
         reader = make_reader(f)
         return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """What :func:`recover` salvaged: messages, channels, metadata records, and where and why
+    the input stopped being readable (None when it was whole)."""
+
+    messages: int
+    channels: int
+    metadata: int
+    damage: str | None
+
+
+def recover(source: str | Path, target: str | Path) -> Recovery:
+    """Stream-read every record of ``source`` that is readable, in file order, and write them
+    to ``target`` as a valid, indexed MCAP file. Reading stops at the first damaged record (a
+    file cut short by a crash ends in a partial chunk)."""
+    try:
+        f = open(source, "rb")
+    except OSError as exc:
+        raise LogError(f"{source}: cannot open ({exc.strerror})") from None
+    out = open(target, "wb")
+    writer = Writer(out, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+    writer.start(PROFILE, "fleet-rendezvous (recovered)")
+    schemas: dict[int, int] = {}
+    channels: dict[int, int] = {}
+    counts = {"messages": 0, "metadata": 0}
+    damage = None
+    with f:
+        try:
+            for record in StreamReader(f, validate_crcs=True).records:
+                if isinstance(record, Schema) and record.id not in schemas:
+                    schemas[record.id] = writer.register_schema(record.name, record.encoding,
+                                                                record.data)
+                elif isinstance(record, Channel) and record.id not in channels:
+                    channels[record.id] = writer.register_channel(
+                        record.topic, record.message_encoding, schemas.get(record.schema_id, 0),
+                        dict(record.metadata))
+                elif isinstance(record, Message) and record.channel_id in channels:
+                    writer.add_message(channels[record.channel_id], record.log_time, record.data,
+                                       record.publish_time, record.sequence)
+                    counts["messages"] += 1
+                elif isinstance(record, Metadata):
+                    writer.add_metadata(record.name, dict(record.metadata))
+                    counts["metadata"] += 1
+        except Exception as exc:  # the damaged tail: a truncated or corrupt record
+            damage = f"unreadable after byte {f.tell()}: {type(exc).__name__}: {exc}"[:300]
+    writer.finish()
+    out.close()
+    return Recovery(counts["messages"], len(channels), counts["metadata"], damage)
+
+
+def check_log(path: str | Path) -> str | None:
+    """Why ``path`` is not a complete, indexed log (None when it is)."""
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            if summary is None:
+                return "it has no summary or index (the writer did not finish: a crash?)"
+    except OSError as exc:
+        return f"cannot open ({exc.strerror})"
+    except Exception as exc:
+        return f"{type(exc).__name__}: {exc}"
+    return None
