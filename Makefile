@@ -23,6 +23,7 @@ test: install lint
 
 demo: install
 	$(BIN)/fleet run --out out/demo
+	$(BIN)/fleet analyze out/demo/run.mcap --plot out/demo/run.png
 
 bench: install
 	$(BIN)/fleet bench planner --reference

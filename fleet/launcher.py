@@ -313,6 +313,7 @@ class Launcher:
                 "seed": self.scenario.seed, "python": platform.python_version(),
                 "fleet": version("fleet-rendezvous"), "eclipse-zenoh": version("eclipse-zenoh"),
                 "host": socket.gethostname(),
+                "drag_constants": json.dumps({v.id: v.drag_constant for v in self.scenario.vehicles}),
                 "components": ", ".join(c.name for c in self.children)}
 
     def summary(self, wall: float) -> dict:

@@ -105,6 +105,36 @@ def cmd_log_recover(args: argparse.Namespace) -> int:
     return EXIT_OK if result.messages else EXIT_FAILURE
 
 
+def cmd_analyze(args: argparse.Namespace) -> int:
+    if len(args.logs) > 2:
+        raise FleetInputError(f"fleet analyze takes one or two logs, not {len(args.logs)}")
+    from fleet.analysis import analyze, load_run, side_by_side, text_report
+    from protocols.mcap_log import LogError
+    runs = []
+    for path in args.logs:
+        if not Path(path).is_file():
+            raise FleetInputError(f"{path}: no such log file")
+        try:
+            run = load_run(path)
+        except LogError as exc:
+            raise FleetInputError(str(exc)) from None
+        runs.append((run, analyze(run)))
+    if args.plot:
+        from fleet.run_plot import plot_runs
+        plot_runs(runs, Path(args.plot))
+    figures = [f for _, f in runs]
+    if args.json:
+        print(json.dumps(figures[0] if len(figures) == 1 else {"a": figures[0], "b": figures[1]},
+                         indent=1))
+    elif len(figures) == 1:
+        print(text_report(figures[0]))
+    else:
+        print(side_by_side(*figures))
+    if args.plot:
+        print(f"wrote {args.plot}", file=sys.stderr)
+    return EXIT_OK
+
+
 def cmd_router(args: argparse.Namespace) -> int:
     from fleet.components import serve
 
@@ -217,6 +247,17 @@ def add_runtime_commands(sub) -> None:
     _zenoh_args(p, scenario=False)
     p.add_argument("--udp", required=True, metavar="HOST:PORT", help="where the GCS listens")
     p.set_defaults(func=cmd_mavlink)
+
+    p = sub.add_parser("analyze", help="metrics of a recorded run (two logs: side by side)",
+                       description="Per vehicle: departure, planned and executed arrival, "
+                       "waiting, energy, waiting energy, path length, minimum clearance to "
+                       "obstacles and to other vehicles; for the fleet M, S, E and e, from the "
+                       "log alone. Two logs are put side by side.")
+    p.add_argument("logs", nargs="+", metavar="LOG.mcap", help="one or two run logs")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--plot", metavar="FILE.png", help="tracks over the current, obstacles, the "
+                   "rendezvous point and the arrival timeline")
+    p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("log", help="work on run logs (MCAP)")
     logs = p.add_subparsers(dest="log_command", required=True, parser_class=type(p))

@@ -222,3 +222,34 @@ def test_sigterm_stops_every_child_and_still_writes_the_summary(tmp_path):
             os.kill(c["pid"], 0)
     with open(tmp_path / "run.mcap", "rb") as f:     # the recorder finished its file
         assert make_reader(f).get_summary() is not None
+
+
+@pytest.mark.slow
+def test_fleet_analyze_of_the_log_agrees_with_the_live_summary(mini_run, tmp_path):
+    _, out = mini_run
+    summary = json.loads((out / "summary.json").read_text())
+    proc = subprocess.run(FLEET + ["analyze", str(out / "run.mcap"), "--json", "--plot",
+                                   str(tmp_path / "run.png")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    figures = json.loads(proc.stdout)
+    assert figures["all_met"] is summary["all_met"] is True
+    for key in ("M", "S", "E"):
+        assert figures[key] == pytest.approx(summary[key], rel=1e-9)
+    for vid, v in summary["vehicles"].items():
+        a = figures["vehicles"][vid]
+        assert a["arrival_s"] == v["arrival_s"] and a["met"] == v["met"]
+        assert a["planned_arrival_s"] == pytest.approx(v["planned_arrival_s"])
+        assert 3000 < a["path_length_m"] < 6000
+        assert a["min_obstacle_clearance_m"] > -10.0
+    assert (tmp_path / "run.png").stat().st_size > 20_000
+    assert figures["invalid_messages"] == 0 and figures["mavlink_frames"] > 0
+
+
+def test_fleet_analyze_names_a_damaged_log_and_suggests_recover(tmp_path):
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 100)
+    proc = subprocess.run(FLEET + ["analyze", str(bad)], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2
+    assert "fleet log recover" in proc.stderr and str(bad) in proc.stderr

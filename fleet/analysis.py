@@ -1,0 +1,248 @@
+"""``fleet analyze``: the figures of a run from its log alone.
+
+From the recorded bus traffic: each vehicle's departure (its first plan's valid-from time), its
+arrival (its first ``arrived`` state), the executed travel time, the energy used in between
+(5-9), the waiting for the last arrival and the waiting energy e (5-11, with the drag constants
+recorded in the log's metadata), the path length sailed (from its navigation samples), its
+minimum clearance to the obstacles' keep-out regions and to the other vehicles, and planned
+against executed arrival. M, S and E follow (5-3), (5-4), (5-10) as in ``summary.json``, with
+the same rules, so the two agree.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from protocols import keys
+from protocols.mcap_log import LogError, read_log, read_metadata
+from protocols.messages import (CurrentForecast, FleetEvent, MessageRejected, NavSample,
+                                ObstacleReport, Plan, VehicleState, decode)
+from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS
+
+NS = 1_000_000_000
+WANTED = {"nav", "state", "plan", "obstacles", "event", "forecast"}
+
+
+@dataclass
+class RunLog:
+    """The parts of a log the analysis needs, decoded and in order."""
+
+    path: str
+    metadata: dict
+    nav: dict[str, list[tuple[float, np.ndarray]]] = field(default_factory=lambda: defaultdict(list))
+    states: dict[str, list[tuple[int, VehicleState]]] = field(default_factory=lambda: defaultdict(list))
+    first_plans: dict[str, Plan] = field(default_factory=dict)
+    last_plans: dict[str, Plan] = field(default_factory=dict)
+    obstacles: list[tuple[float, ObstacleReport]] = field(default_factory=list)
+    events: list[dict] = field(default_factory=list)
+    forecast: CurrentForecast | None = None
+    messages: int = 0
+    invalid: int = 0
+    mavlink_frames: int = 0
+    end_t: float = 0.0
+
+
+def load_run(path: str | Path) -> RunLog:
+    """Decode what the analysis needs; raises :class:`LogError` for a damaged file."""
+    try:
+        meta = read_metadata(path).get("run", {})
+    except Exception as exc:
+        raise LogError(f"{path}: damaged log ({type(exc).__name__}: {exc}); try "
+                       f"`fleet log recover {path} --out FIXED.mcap`") from None
+    run = RunLog(str(path), meta)
+    for m in read_log(path):
+        run.messages += 1
+        if m.key.endswith("/mavlink"):
+            run.mavlink_frames += 1
+            continue
+        kind = m.key.rsplit("/", 1)[-1]
+        if kind not in ("nav", "state", "plan", "obstacles", "events", "currents"):
+            continue
+        try:
+            env = decode(m.payload)
+        except MessageRejected:
+            run.invalid += 1
+            continue
+        msg, stamp = env.message, env.stamp_ns
+        run.end_t = max(run.end_t, stamp / NS)
+        if isinstance(msg, NavSample) and env.sender == "sim":
+            run.nav[msg.vehicle].append((stamp / NS, np.asarray(msg.position)))
+        elif isinstance(msg, VehicleState) and env.sender == msg.vehicle:
+            run.states[msg.vehicle].append((stamp, msg))
+        elif isinstance(msg, Plan) and env.sender.startswith("coordinator"):
+            run.first_plans.setdefault(msg.vehicle, msg)
+            old = run.last_plans.get(msg.vehicle)
+            if old is None or (msg.epoch, msg.sequence) > (old.epoch, old.sequence):
+                run.last_plans[msg.vehicle] = msg
+        elif isinstance(msg, ObstacleReport) and m.key == keys.OBSTACLES:
+            run.obstacles.append((stamp / NS, msg))
+        elif isinstance(msg, FleetEvent):
+            run.events.append({"t": stamp / NS, "event": msg.event, "subject": msg.subject,
+                               "detail": msg.detail, "sender": env.sender})
+        elif isinstance(msg, CurrentForecast) and run.forecast is None:
+            run.forecast = msg
+    return run
+
+
+def _path_length(track: list[tuple[float, np.ndarray]], t0: float, t1: float) -> float:
+    pts = np.array([p for t, p in track if t0 - 1e-9 <= t <= t1 + 1e-9])
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) if len(pts) > 1 else 0.0
+
+
+def _obstacle_clearance(run: RunLog, vid: str, t1: float) -> float | None:
+    """Smallest distance (m) from the vehicle to any keep-out region (2 sigma(t)) while it
+    travelled, using the obstacle report nearest in time before each navigation sample."""
+    if not run.obstacles:
+        return None
+    times = np.array([t for t, _ in run.obstacles])
+    best = math.inf
+    for t, p in run.nav.get(vid, []):
+        if t > t1:
+            break
+        k = int(np.searchsorted(times, t, side="right")) - 1
+        if k < 0:
+            continue
+        t_obs, rep = run.obstacles[k]
+        dt = t - t_obs
+        centres = rep.positions + dt * rep.velocities
+        radius = KEEP_OUT_SIGMAS * (rep.sigmas + dt * rep.sigma_growth)
+        if len(radius):
+            best = min(best, float(np.min(np.linalg.norm(centres - p, axis=1) - radius)))
+    return None if math.isinf(best) else best
+
+
+def _vehicle_separation(run: RunLog, vid: str, t1: float) -> float | None:
+    """Smallest distance (m) to another vehicle at the same sim time, before arriving."""
+    mine = {round(t * 1000): p for t, p in run.nav.get(vid, []) if t <= t1}
+    best = math.inf
+    for other, track in run.nav.items():
+        if other == vid:
+            continue
+        for t, p in track:
+            q = mine.get(round(t * 1000))
+            if q is not None:
+                best = min(best, float(np.linalg.norm(q - p)))
+    return None if math.isinf(best) else best
+
+
+def analyze(run: RunLog) -> dict:
+    """The figures of one run (the keys of ``summary.json`` where they overlap)."""
+    try:
+        drag = {k: float(v) for k, v in json.loads(run.metadata.get("drag_constants", "{}")).items()}
+    except ValueError:
+        drag = {}
+    vehicles = sorted(set(run.nav) | set(run.states))
+    arrivals: dict[str, float] = {}
+    energy_used: dict[str, float] = {}
+    departures = {vid: p.valid_from_ns / NS for vid, p in run.first_plans.items()}
+    for vid in vehicles:
+        states = run.states.get(vid, [])
+        arrived = next((s for _, s in states if s.mode == "arrived" and s.arrived_ns >= 0), None)
+        if arrived is not None:
+            arrivals[vid] = arrived.arrived_ns / NS
+            dep_ns = run.first_plans[vid].valid_from_ns if vid in run.first_plans else 0
+            before = [s for stamp, s in states if stamp <= dep_ns]
+            energy_used[vid] = arrived.energy - (before[-1].energy if before else 0.0)
+    fleet = set(run.last_plans[max(run.last_plans, key=lambda v: (run.last_plans[v].epoch,
+                                                                  run.last_plans[v].sequence))]
+                .fleet) if run.last_plans else set()
+    fleet |= set(arrivals)
+    met = bool(fleet) and fleet <= set(arrivals)
+    last = max(arrivals.values()) if arrivals else math.nan
+    out_vehicles = {}
+    for vid in vehicles:
+        first, latest = run.first_plans.get(vid), run.last_plans.get(vid)
+        t1 = arrivals.get(vid, run.end_t)
+        t0 = departures.get(vid, 0.0)
+        speed = float(latest.speed_mps) if latest is not None else None
+        wait = (last - arrivals[vid]) if vid in arrivals and met else None
+        out_vehicles[vid] = {
+            "departure_s": departures.get(vid),
+            "planned_arrival_s": float(first.times_ns[-1] / NS) if first is not None else None,
+            "arrival_s": arrivals.get(vid),
+            "met": vid in arrivals,
+            "travel_time_s": (arrivals[vid] - t0) if vid in arrivals else None,
+            "waiting_s": wait,
+            "energy": energy_used.get(vid),
+            "waiting_energy": (speed ** 3 * drag.get(vid, 1.0) * wait)
+            if wait is not None and speed is not None else None,
+            "speed_mps": speed,
+            "path_length_m": _path_length(run.nav.get(vid, []), t0, t1),
+            "min_obstacle_clearance_m": _obstacle_clearance(run, vid, t1),
+            "min_vehicle_separation_m": _vehicle_separation(run, vid, t1),
+        }
+    figures = [v for v in out_vehicles.values() if v["met"]]
+    M = float(sum(v["travel_time_s"] for v in figures)) if met else None
+    S = float(sum(v["waiting_s"] for v in figures)) if met else None
+    E = float(sum(v["energy"] for v in figures)) if met else None
+    e = float(sum(v["waiting_energy"] or 0.0 for v in figures)) if met else None
+    point = None
+    if run.last_plans:
+        point = [float(x) for x in next(iter(run.last_plans.values())).rendezvous_point]
+    return {"log": run.path, "scenario": run.metadata.get("scenario"),
+            "seed": _int(run.metadata.get("seed")), "all_met": met, "sim_seconds": run.end_t,
+            "M": M, "S": S, "E": E, "e": e, "S_over_M": (S / M) if met and M else None,
+            "rendezvous_point": point, "plans": len({p.plan_id for p in run.last_plans.values()}),
+            "vehicles": out_vehicles, "events": run.events,
+            "messages": run.messages, "invalid_messages": run.invalid,
+            "mavlink_frames": run.mavlink_frames}
+
+
+def _int(text):
+    try:
+        return int(text)
+    except (TypeError, ValueError):
+        return None
+
+
+def side_by_side(a: dict, b: dict) -> str:
+    """Two runs' figures as a readable table."""
+    rows = [("all met", a["all_met"], b["all_met"]), ("sim seconds", a["sim_seconds"], b["sim_seconds"]),
+            ("M s", a["M"], b["M"]), ("S s", a["S"], b["S"]), ("E", a["E"], b["E"]),
+            ("e", a["e"], b["e"])]
+    for vid in sorted(set(a["vehicles"]) | set(b["vehicles"])):
+        va, vb = a["vehicles"].get(vid, {}), b["vehicles"].get(vid, {})
+        rows.append((f"{vid} arrival s", va.get("arrival_s"), vb.get("arrival_s")))
+        rows.append((f"{vid} path km", _km(va.get("path_length_m")), _km(vb.get("path_length_m"))))
+    width = max(len(r[0]) for r in rows)
+    lines = [f"{'':<{width}}  {'A':>14}  {'B':>14}",
+             f"{'':<{width}}  {Path(a['log']).name[-14:]:>14}  {Path(b['log']).name[-14:]:>14}"]
+    for name, x, y in rows:
+        lines.append(f"{name:<{width}}  {_fmt(x):>14}  {_fmt(y):>14}")
+    return "\n".join(lines)
+
+
+def _km(v):
+    return None if v is None else v / 1000.0
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    return f"{v:,.2f}" if abs(v) < 100 else f"{v:,.0f}"
+
+
+def text_report(r: dict) -> str:
+    lines = [f"{r['log']}: scenario {r['scenario']} (seed {r['seed']}), "
+             f"{'all met' if r['all_met'] else 'NOT all met'}, {r['sim_seconds'] / 3600:.2f} h",
+             f"  {'vehicle':<8}{'planned s':>11}{'arrived s':>11}{'wait s':>8}{'energy':>10}"
+             f"{'path km':>9}{'obst m':>8}{'sep m':>8}"]
+    for vid, v in r["vehicles"].items():
+        lines.append(f"  {vid:<8}{_fmt(v['planned_arrival_s']):>11}{_fmt(v['arrival_s']):>11}"
+                     f"{_fmt(v['waiting_s']):>8}{_fmt(v['energy']):>10}"
+                     f"{_fmt(_km(v['path_length_m'])):>9}{_fmt(v['min_obstacle_clearance_m']):>8}"
+                     f"{_fmt(v['min_vehicle_separation_m']):>8}")
+    if r["M"] is not None:
+        lines.append(f"  M {r['M']:,.0f} s, S {r['S']:,.1f} s ({100 * r['S_over_M']:.2f} % of M), "
+                     f"E {r['E']:,.0f}, e {r['e']:,.0f}")
+    lines.append(f"  {r['messages']} messages ({r['invalid_messages']} invalid), "
+                 f"{r['mavlink_frames']} MAVLink frames")
+    return "\n".join(lines)
