@@ -135,6 +135,22 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from fleet.components import serve
+    from fleet.replay import Replayer
+    from protocols.mcap_log import check_log
+    if not Path(args.log).is_file():
+        raise FleetInputError(f"{args.log}: no such log file")
+    why = check_log(args.log)
+    if why:
+        raise FleetInputError(f"{args.log}: {why}; try `fleet log recover {args.log} --out "
+                              "FIXED.mcap`")
+    if not args.speed > 0:
+        raise FleetInputError(f"--speed must be > 0, got {args.speed}")
+    return serve("replay", _edge(args), lambda bus: Replayer(bus, args.log, args.speed,
+                                                             args.force, not args.no_tokens))
+
+
 def cmd_router(args: argparse.Namespace) -> int:
     from fleet.components import serve
 
@@ -247,6 +263,19 @@ def add_runtime_commands(sub) -> None:
     _zenoh_args(p, scenario=False)
     p.add_argument("--udp", required=True, metavar="HOST:PORT", help="where the GCS listens")
     p.set_defaults(func=cmd_mavlink)
+
+    p = sub.add_parser("replay", help="republish a log on its original keys",
+                       description="Republish every message of LOG on its original key with the "
+                       "original timing divided by --speed, declaring the vehicles' liveliness "
+                       "tokens meanwhile, so that a coordinator, the MAVLink bridge or an "
+                       "analyser sees the run as if live. Refused when one of the log's vehicles "
+                       "is live on the bus, unless --force.")
+    p.add_argument("log", metavar="LOG.mcap")
+    _zenoh_args(p, scenario=False)
+    p.add_argument("--speed", type=float, default=1.0, help="time scale (default 1: real time)")
+    p.add_argument("--force", action="store_true", help="replay even if a vehicle is live")
+    p.add_argument("--no-tokens", action="store_true", help="do not declare liveliness tokens")
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("analyze", help="metrics of a recorded run (two logs: side by side)",
                        description="Per vehicle: departure, planned and executed arrival, "

@@ -253,3 +253,54 @@ def test_fleet_analyze_names_a_damaged_log_and_suggests_recover(tmp_path):
                           timeout=60)
     assert proc.returncode == 2
     assert "fleet log recover" in proc.stderr and str(bad) in proc.stderr
+
+
+def _listening_session(port: int):
+    import zenoh
+    from protocols.zenoh_bus import Endpoints, zenoh_config
+    return zenoh.open(zenoh_config(Endpoints(listen=(f"tcp/127.0.0.1:{port}",))))
+
+
+@pytest.mark.slow
+def test_fleet_replay_republishes_the_log_on_its_keys_with_scaled_timing(mini_run):
+    from protocols.mcap_log import read_log
+    _, out = mini_run
+    logged = list(read_log(out / "run.mcap"))
+    want = sum(1 for m in logged if m.key.endswith("/state"))
+    span = (logged[-1].log_time_ns - logged[0].log_time_ns) / 1e9
+    port = _port()
+    session = _listening_session(port)
+    got, tokens = [], set()
+    try:
+        session.declare_subscriber("fleet/*/state", lambda s: got.append(time.monotonic()))
+        session.liveliness().declare_subscriber(
+            "fleet/alive/*", lambda s: tokens.add(str(s.key_expr)), history=True)
+        proc = subprocess.run(FLEET + ["replay", str(out / "run.mcap"), "--speed", "4",
+                                       "--connect", f"tcp/127.0.0.1:{port}"],
+                              capture_output=True, text=True, timeout=120)
+        time.sleep(0.5)
+    finally:
+        session.close()
+    assert proc.returncode == 0, proc.stderr[-1500:]
+    assert len(got) == want
+    assert (got[-1] - got[0]) == pytest.approx(span / 4, rel=0.35, abs=0.3)
+    assert {"fleet/alive/asv1", "fleet/alive/auv1", "fleet/alive/auv2"} <= tokens
+
+
+@pytest.mark.slow
+def test_a_replay_onto_a_bus_where_the_vehicle_is_live_is_refused_unless_forced(mini_run):
+    _, out = mini_run
+    port = _port()
+    session = _listening_session(port)
+    try:
+        token = session.liveliness().declare_token("fleet/alive/auv1")  # noqa: F841 (kept alive)
+        refused = subprocess.run(FLEET + ["replay", str(out / "run.mcap"), "--speed", "50",
+                                          "--connect", f"tcp/127.0.0.1:{port}"],
+                                 capture_output=True, text=True, timeout=120)
+        forced = subprocess.run(FLEET + ["replay", str(out / "run.mcap"), "--speed", "50",
+                                         "--force", "--connect", f"tcp/127.0.0.1:{port}"],
+                                capture_output=True, text=True, timeout=120)
+    finally:
+        session.close()
+    assert refused.returncode == 2 and "auv1 live on this bus" in refused.stderr
+    assert forced.returncode == 0, forced.stderr[-1500:]
