@@ -297,6 +297,8 @@ def test_target_inside_an_obstacle_is_infeasible_with_a_reason(eddies):
     nan = replan(ReplanProblem(eddies, np.array([np.nan, 1.0]), 0.0, GOAL, 3.0), None,
                  ReplanSettings(), np.random.default_rng(0))
     assert nan.status == "infeasible"
+    with pytest.raises(ValueError, match="goal must have 2 coordinates"):
+        ReplanProblem(eddies, START, 0.0, [1.0, 2.0, 3.0], 3.0)   # a caller's bug, not the sea's
 
 
 # -- options and purity --------------------------------------------------------------------------

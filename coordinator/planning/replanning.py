@@ -116,6 +116,9 @@ class ReplanProblem:
         object.__setattr__(self, "position", np.asarray(self.position, dtype=float))
         if not isinstance(self.goal, MovingTarget):
             object.__setattr__(self, "goal", np.asarray(self.goal, dtype=float))
+            if self.goal.shape != (self.world.dims,):
+                raise ValueError(f"goal must have {self.world.dims} coordinates, got "
+                                 f"{self.goal.tolist()}")
         if self.position.shape != (self.world.dims,):
             raise ValueError(f"position must have {self.world.dims} coordinates")
         if not self.speed > 0:
