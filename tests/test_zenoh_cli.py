@@ -1,0 +1,55 @@
+"""A real outside client: zenoh-cli prints the fleet's messages through our decoder plugin."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zenoh
+
+from protocols.mavlink_codec import MavlinkSender, Telemetry
+from protocols.messages import VehicleState, encode
+from protocols.zenoh_bus import Endpoints, zenoh_config
+
+ZENOH = shutil.which("zenoh") or str(Path(sys.executable).parent / "zenoh")
+
+
+@pytest.mark.slow
+def test_zenoh_cli_subscribe_prints_readable_fleet_messages():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    cli = subprocess.Popen([ZENOH, "--mode", "peer", "--listen", f"tcp/127.0.0.1:{port}",
+                            "--cfg", "scouting/multicast/enabled:false", "subscribe",
+                            "-k", "fleet/**", "--decoder", "fleet"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(2.0)
+        session = zenoh.open(zenoh_config(Endpoints(connect=(f"tcp/127.0.0.1:{port}",),
+                                                    connect_timeout_s=20.0)))
+        time.sleep(1.0)
+        p = np.array([10.0, 20.0, -5.0])
+        state = VehicleState("auv1", "auv", p, p * 0, 0.2, 1.5, 42.0, "following", 1, 3)
+        session.put("fleet/auv1/state", encode(state, "auv1", 7, 5 * 10**9))
+        frame = MavlinkSender(2).telemetry(Telemetry(5.0, "auv", "following", p, p * 0, 0.2,
+                                                     1.5, 42.0))[0]
+        session.put("fleet/auv1/mavlink", frame)
+        session.put("fleet/auv1/state", b"\x00garbage")
+        time.sleep(1.5)
+        session.close()
+    finally:
+        cli.terminate()
+        out, err = cli.communicate(timeout=20)
+    lines = [json.loads(line) for line in out.splitlines() if line.strip()]
+    assert len(lines) == 3, (out, err[-1000:])
+    assert lines[0]["kind"] == "state" and lines[0]["body"]["position"] == [10.0, 20.0, -5.0]
+    assert lines[0]["sender"] == "auv1" and lines[0]["stamp_ns"] == 5 * 10**9
+    assert lines[1]["mavlink"] == "HEARTBEAT" and lines[1]["system"] == 2
+    assert "invalid" in lines[2]
