@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from agents.guidance import Track
-from coordinator.planning.schedule import path_schedule
+from coordinator.planning.replanning import follow
 from coordinator.planning.replanning import Replan, ReplanProblem, Replanner, ReplanSettings, ReplanState
 from protocols.messages import CurrentForecast, CurrentProfile, ObstacleReport
 from sim_ocean.model.measurement import CurrentProfile as Measurement
@@ -114,8 +114,8 @@ class LocalPlanner:
         self.state = result.state
         d = self.chart.dims
         rest = np.vstack([problem.position[None], old.points[hint + 1:, :d]])
-        new_full = path_schedule(result.path, self.full_speed, problem.world, t)
-        old_full = path_schedule(rest, self.full_speed, problem.world, t)
+        new_full = follow(result.path, self.full_speed, problem.world, t)[0]
+        old_full = follow(rest, self.full_speed, problem.world, t)[0]
         if not np.isfinite(new_full[-1]) or new_full[-1] > old_full[-1]:
             self.kept += 1
             return None

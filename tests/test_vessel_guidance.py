@@ -9,7 +9,7 @@ import pytest
 
 from agents.guidance import GuidanceSettings, Track, project, steer
 from agents.plan_book import PlanBook, due, offer
-from coordinator.planning.schedule import path_schedule
+from coordinator.planning.replanning import follow
 from protocols.messages import Plan
 from sim_ocean.model.grid import uniform_grid
 from sim_ocean.model.vessel import (DynamicParams, VesselState, step_dynamic, step_kinematic,
@@ -50,7 +50,7 @@ def test_unknown_motion_model_is_an_error():
 
 def _track(world: World, speed: float) -> Track:
     path = np.stack([np.linspace(1000, 11000, 200), np.full(200, 5000.0)], axis=1)
-    times = path_schedule(path, speed, world, 0.0)
+    times = follow(path, speed, world, 0.0)[0]
     pts = np.column_stack([path, np.zeros(len(path))])
     return Track(pts, times, speed, pts[-1], float(times[-1]))
 

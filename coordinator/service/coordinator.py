@@ -30,7 +30,7 @@ from coordinator.planning.path import PathSettings
 from coordinator.planning.population import OptimiserSettings
 from coordinator.planning.rendezvous import FleetVehicle, RendezvousPlan, RendezvousProblem
 from coordinator.planning.replanning import FleetReplan, FleetReplanState, replan_rendezvous
-from coordinator.planning.schedule import path_schedule
+from coordinator.planning.replanning import follow
 from coordinator.service.fleet_view import (FleetView, plan_reason, planned, round_complete,
                                             with_change, with_liveliness, with_state)
 from protocols import keys
@@ -306,7 +306,7 @@ class Coordinator:
             return
         world = problem.world
         departures = result.departures or {}
-        schedules = {vid: path_schedule(p.path, p.speed, world, t0 + departures.get(vid, 0.0))
+        schedules = {vid: follow(p.path, p.speed, world, t0 + departures.get(vid, 0.0))[0]
                      for vid, p in result.plans.items()}
         meet = max(float(s[-1]) for s in schedules.values())
         self.point = _pad3(result.point[None])[0]
