@@ -292,8 +292,13 @@ class Launcher:
         self.out.mkdir(parents=True, exist_ok=True)
         hub = self.plan_children()
         wall_start = time.monotonic()
-        (self.out / "metadata.json").write_text(json.dumps(self._metadata()))
+        metadata = self._metadata()
+        (self.out / "metadata.json").write_text(json.dumps(metadata))
         self.start_children()
+        metadata["components_started"] = {c.name: {"pid": c.pid, "role": c.role,
+                                                   "host": socket.gethostname()}
+                                          for c in self.children}
+        (self.out / "metadata.json").write_text(json.dumps(metadata))
         try:
             asyncio.run(self._watch(hub))
         except KeyboardInterrupt:

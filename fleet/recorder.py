@@ -9,24 +9,31 @@ the scenario, the seed, the versions and whatever the launcher passes (component
 from __future__ import annotations
 
 import asyncio
+import json
 import logging
 import time
 from pathlib import Path
 
-from protocols import keys
+from protocols import foxglove, keys
 from protocols.bus import Bus
+from protocols.geodesy import GeodeticOrigin
 from protocols.mcap_log import LogWriter
+from protocols.messages import MessageRejected, ObstacleReport, Plan, VehicleState, decode
 
 log = logging.getLogger("recorder")
 
 
 class Recorder:
     def __init__(self, bus: Bus, path: Path, metadata: dict[str, str],
-                 flush_period: float = 0.25) -> None:
+                 flush_period: float = 0.25, origin: GeodeticOrigin | None = None,
+                 metadata_file: Path | None = None) -> None:
         self.bus = bus
         self.path = path
         self.metadata = metadata
         self.flush_period = flush_period
+        self.origin = origin or GeodeticOrigin(0.0, 0.0)
+        self.metadata_file = metadata_file
+        self.mirrored = 0
         self.writer: LogWriter | None = None
         self.received = 0
         self.bytes = 0
@@ -35,11 +42,49 @@ class Recorder:
     def _on_sample(self, key: str, payload: bytes) -> None:
         self.received += 1
         self.bytes += len(payload)
-        self.writer.write(key, payload, time.time_ns())
+        now_ns = time.time_ns()
+        self.writer.write(key, payload, now_ns)
+        self._mirror(key, payload, now_ns)
         now = time.monotonic()
         if now - self._last_flush >= self.flush_period:
             self._last_flush = now
             self.writer.flush()
+
+    def _mirror(self, key: str, payload: bytes, now_ns: int) -> None:
+        """Foxglove-viewable JSON beside the raw channel (LocationFix, PosesInFrame, SceneUpdate)."""
+        kind = key.rsplit("/", 1)[-1]
+        if kind not in ("state", "plan", "obstacles") or key.startswith("sim/"):
+            return
+        try:
+            env = decode(payload)
+        except MessageRejected:
+            return
+        msg, stamp = env.message, env.stamp_ns
+        if isinstance(msg, VehicleState):
+            topic, schema, data = (f"foxglove/{msg.vehicle}/location", "foxglove.LocationFix",
+                                   foxglove.location_fix(msg, self.origin, stamp))
+        elif isinstance(msg, Plan):
+            topic, schema, data = (f"foxglove/{msg.vehicle}/plan", "foxglove.PosesInFrame",
+                                   foxglove.plan_poses(msg, stamp))
+        elif isinstance(msg, ObstacleReport) and key == keys.OBSTACLES:
+            topic, schema, data = ("foxglove/obstacles", "foxglove.SceneUpdate",
+                                   foxglove.obstacle_scene(msg, stamp))
+        else:
+            return
+        self.writer.write_json(topic, schema, foxglove.schema_bytes(schema), data, now_ns, stamp)
+        self.mirrored += 1
+
+    def _components(self) -> None:
+        """The launcher's component list (pids, hosts), written once they had started."""
+        if self.metadata_file is None:
+            return
+        try:
+            data = json.loads(self.metadata_file.read_text())
+        except (OSError, ValueError):
+            return
+        if isinstance(data.get("components_started"), dict):
+            self.writer.metadata("components", {k: json.dumps(v) for k, v in
+                                                data["components_started"].items()})
 
     async def run(self, stop: asyncio.Event) -> dict:
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -56,6 +101,8 @@ class Recorder:
         finally:
             sub.close()
             token.close()
+            self._components()
             self.writer.finish()
         log.info("recorded %d messages (%d bytes) to %s", self.received, self.bytes, self.path)
-        return {"messages": self.received, "bytes": self.bytes, "path": str(self.path)}
+        return {"messages": self.received, "bytes": self.bytes, "mirrored": self.mirrored,
+                "path": str(self.path)}

@@ -47,7 +47,8 @@ class Replayer:
         return live
 
     async def run(self, stop: asyncio.Event) -> dict:
-        messages = list(read_log(self.path))
+        # The Foxglove mirrors are the recorder's own; only what crossed the bus goes back.
+        messages = [m for m in read_log(self.path) if not m.key.startswith("foxglove/")]
         vehicles = sorted({v for m in messages if (v := keys.vehicle_of(m.key))
                            and m.key.startswith("fleet/")})
         clash = sorted(set(vehicles) & await self._live_names())

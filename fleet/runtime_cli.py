@@ -72,9 +72,14 @@ def cmd_recorder(args: argparse.Namespace) -> int:
             metadata = json.loads(Path(args.metadata).read_text())
         except (OSError, ValueError) as exc:
             raise FleetInputError(f"{args.metadata}: cannot read the metadata JSON ({exc})") from None
+    origin = None
     if args.scenario:
         metadata.setdefault("scenario_file", args.scenario)
-    return serve("recorder", _edge(args), lambda bus: Recorder(bus, Path(args.out), metadata))
+        _, scenario = _scenario(args)
+        origin = scenario.origin
+    return serve("recorder", _edge(args), lambda bus: Recorder(
+        bus, Path(args.out), metadata, origin=origin,
+        metadata_file=Path(args.metadata) if args.metadata else None))
 
 
 def cmd_mavlink(args: argparse.Namespace) -> int:

@@ -89,6 +89,19 @@ class LogWriter:
         self._writer.add_message(cid, log_time_ns, payload, publish_time_ns)
         self.messages += 1
 
+    def write_json(self, topic: str, schema_name: str, schema: bytes, data: bytes,
+                   log_time_ns: int, publish_time_ns: int) -> None:
+        """A JSON message with a JSON Schema (the Foxglove mirrors)."""
+        cid = self._channels.get(topic)
+        if cid is None:
+            sid = self._schemas.get(schema_name)
+            if sid is None:
+                sid = self._schemas[schema_name] = self._writer.register_schema(
+                    schema_name, "jsonschema", schema)
+            cid = self._channels[topic] = self._writer.register_channel(topic, "json", sid, {})
+        self._writer.add_message(cid, log_time_ns, data, publish_time_ns)
+        self.messages += 1
+
     def metadata(self, name: str, data: dict[str, str]) -> None:
         self._writer.add_metadata(name, {k: str(v) for k, v in data.items()})
 

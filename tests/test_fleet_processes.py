@@ -65,16 +65,32 @@ def test_the_recorded_log_holds_every_channel_and_decodes(mini_run):
         reader = make_reader(f)
         summary = reader.get_summary()
         topics = {c.topic for c in summary.channels.values()}
-        count = 0
-        for _, channel, message in reader.iter_messages():
+        count, fixes = 0, 0
+        for schema, channel, message in reader.iter_messages():
             if channel.message_encoding == "msgpack":
                 decode(message.data)
                 count += 1
+            elif channel.topic.endswith("/location"):
+                fix = json.loads(message.data)
+                assert schema.name == "foxglove.LocationFix" and schema.encoding == "jsonschema"
+                assert abs(fix["latitude"]) < 0.1 and abs(fix["longitude"]) < 0.1   # origin 0, 0
+                fixes += 1
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        encodings = {c.topic: c.message_encoding for c in summary.channels.values()}
     assert {"sim/clock", "ocean/currents", "fleet/events", "fleet/asv1/state",
-            "fleet/auv1/plan", "sim/auv2/nav", "sim/auv2/command"} <= topics
-    assert count == summary.statistics.message_count
+            "fleet/auv1/plan", "sim/auv2/nav", "sim/auv2/command", "foxglove/auv1/location",
+            "foxglove/auv1/plan", "foxglove/obstacles"} <= topics
+    assert encodings["fleet/auv1/mavlink"] == "mavlink"
+    n_mavlink = sum(1 for c in summary.channels.values() if c.message_encoding == "mavlink")
+    assert count + fixes < summary.statistics.message_count and n_mavlink == 3
+    per_channel = summary.statistics.channel_message_counts
+    states = sum(per_channel[i] for i, c in summary.channels.items()
+                 if c.topic.startswith("fleet/") and c.topic.endswith("/state"))
+    assert fixes == states > 0                     # one LocationFix per state report
     assert meta["run"]["scenario"] == "mini-fleet" and meta["run"]["seed"] == "5"
+    started = {k: json.loads(v) for k, v in meta["components"].items()}
+    assert set(started) == {"recorder", "sim", "coordinator", "asv1", "auv1", "auv2"}
+    assert all(v["pid"] > 0 for v in started.values())
 
 
 def test_an_unknown_vehicle_id_is_bad_input():
