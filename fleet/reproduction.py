@@ -363,6 +363,10 @@ def merge_chapter5(previous: str | None, section: list[str]) -> str:
     return previous.rstrip("\n") + "\n\n" + text + "\n"
 
 
+#: CPU seconds of every fleet plan of the chapter 5 section (for its timing line).
+_PLANS: list[float] = []
+
+
 def _fleet_label(scenario: Scenario, scheme: str, speed: str) -> str:
     return Cell(scenario.planner.algorithm, scenario.planner.path.decomposition, scheme,
                 speed).label
@@ -380,6 +384,7 @@ def _fleet_experiment(scenario: Scenario, runs: int, schemes: tuple[str, ...],
     started = time.perf_counter()
     records = run_montecarlo(scenario, runs, cells, pool=_POOL, variation=variation,
                              jobs=None if _POOL is not None else 1)
+    _PLANS.extend(r.cpu_seconds for r in records)
     return summarise(scenario, records, cells, runs, time.perf_counter() - started), records
 
 
@@ -713,6 +718,7 @@ def _robustness_section(budget: RunCounts, progress) -> list[str]:
 def _chapter5(budget: RunCounts, progress: Callable[[str], None] | None) -> list[str]:
     """The chapter 5 section: Tables 5.4-5.7 and the robustness studies of 5.7."""
     started = time.perf_counter()
+    _PLANS.clear()
     parts = [BEGIN_5, "## Chapter 5: rendezvous point schemes and speed modes (5.6.3, 5.6.4, 5.7)",
              "", "Three or more vehicles planned together with DSSD-QPSO "
              "(`coordinator/planning/rendezvous.py`), F = M + p S with p = 1 (5-2..5-4), "
@@ -735,6 +741,7 @@ def _chapter5(budget: RunCounts, progress: Callable[[str], None] | None) -> list
     elapsed = time.perf_counter() - started
     parts += ["### Chapter 5 verdicts at a glance", ""] + glance + body
     parts += [f"Chapter 5 took {elapsed:.0f} s wall on {platform.machine()} with "
-              f"{budget.jobs or 'all'} worker processes (`fleet reproduce --only chapter5`).", "",
+              f"{budget.jobs or 'all'} worker processes: {len(_PLANS)} fleet plans, "
+              f"{sum(_PLANS):.0f} CPU s of planning (`fleet reproduce --only chapter5`).", "",
               END_5]
     return parts
