@@ -56,14 +56,12 @@ def load_run(path: str | Path) -> RunLog:
         raise LogError(f"{path}: damaged log ({type(exc).__name__}: {exc}); try "
                        f"`fleet log recover {path} --out FIXED.mcap`") from None
     run = RunLog(str(path), meta)
-    for m in read_log(path):
-        run.messages += 1
-        if m.key.endswith("/mavlink"):
-            run.mavlink_frames += 1
-            continue
-        kind = m.key.rsplit("/", 1)[-1]
-        if kind not in ("nav", "state", "plan", "obstacles", "events", "currents"):
-            continue
+    counts = _channel_counts(path)
+    run.messages = sum(counts.values())
+    run.mavlink_frames = sum(n for topic, n in counts.items() if topic.endswith("/mavlink"))
+    needed = ("nav", "state", "plan", "obstacles", "events", "currents")
+    for m in read_log(path, lambda topic: not topic.startswith("foxglove/")
+                      and topic.rsplit("/", 1)[-1] in needed):
         try:
             env = decode(m.payload)
         except MessageRejected:
@@ -88,6 +86,17 @@ def load_run(path: str | Path) -> RunLog:
         elif isinstance(msg, CurrentForecast) and run.forecast is None:
             run.forecast = msg
     return run
+
+
+def _channel_counts(path: str | Path) -> dict[str, int]:
+    """Messages per topic from the log's statistics (no need to read them all)."""
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    if summary is None or summary.statistics is None:
+        return {}
+    per = summary.statistics.channel_message_counts
+    return {c.topic: per.get(i, 0) for i, c in summary.channels.items()}
 
 
 def _path_length(track: list[tuple[float, np.ndarray]], t0: float, t1: float) -> float:

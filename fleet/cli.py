@@ -96,6 +96,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.name == "run":
         from fleet.runtime_bench import bench_run
         result = bench_run(args.scenario)
+    elif args.name == "recorder":
+        from fleet.log_bench import bench_recorder
+        result = bench_recorder()
+    elif args.name == "analyze":
+        from fleet.log_bench import bench_analyze
+        result = bench_analyze()
     else:
         from fleet.bench import run_benchmark
         result = run_benchmark(args.name, repeats=args.repeats, reference=args.reference)
@@ -281,9 +287,11 @@ def build_parser() -> argparse.ArgumentParser:
                        "on-line re-planning cycle (100 particles, 10 iterations, 12 control "
                        "points, 1152 samples), key cycle_ms. run: the default fleet (or "
                        "--scenario) launched as processes over Zenoh, keys wall_seconds and "
-                       "sim_seconds, plus loopback state-message latency p50/p99.")
+                       "sim_seconds, plus loopback state-message latency p50/p99. recorder: 50 "
+                       "vehicles x 10 Hz state and MAVLink into a recorder process, drops "
+                       "counted. analyze: fleet analyze on a day of sim time.")
     p.add_argument("name", choices=("planner", "rendezvous", "optimality", "scaling", "replan",
-                                    "run"),
+                                    "run", "recorder", "analyze"),
                    help="which benchmark")
     p.add_argument("--scenario", metavar="FILE", help="run: the scenario (default: the demo's)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

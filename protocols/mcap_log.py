@@ -11,7 +11,7 @@ zstd-compressed and small, and the file is flushed often, so a crash loses littl
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
@@ -129,8 +129,11 @@ class LoggedMessage:
         return decode(self.payload)
 
 
-def read_log(path: str | Path) -> Iterator[LoggedMessage]:
-    """Every message of a log in log-time order."""
+def read_log(path: str | Path, topics: Callable[[str], bool] | None = None,
+             log_time_order: bool = False) -> Iterator[LoggedMessage]:
+    """The messages of a log (those whose topic ``topics`` accepts), in file order: the
+    recorder writes in receive order, which is log-time order, and file order is several times
+    faster to read than the reader's merge by log time."""
     try:
         f = open(path, "rb")
     except OSError as exc:
@@ -138,7 +141,15 @@ def read_log(path: str | Path) -> Iterator[LoggedMessage]:
     with f:
         try:
             reader = make_reader(f)
-            for _, channel, message in reader.iter_messages(log_time_order=True):
+            wanted = None
+            if topics is not None:
+                summary = reader.get_summary()
+                if summary is not None:
+                    wanted = [c.topic for c in summary.channels.values() if topics(c.topic)]
+            for _, channel, message in reader.iter_messages(topics=wanted,
+                                                            log_time_order=log_time_order):
+                if topics is not None and not topics(channel.topic):
+                    continue
                 yield LoggedMessage(channel.topic, message.log_time, message.publish_time,
                                     message.data)
         except LogError:

@@ -101,7 +101,8 @@ def test_a_recorder_killed_mid_run_loses_at_most_its_last_second(tmp_path):
     assert check_log(out) is not None                          # killed: no summary
     fixed = tmp_path / "fixed.mcap"
     result = recover(out, fixed)
-    got = [decode(m.payload).message.plan_seq for m in read_log(fixed)]
+    got = [decode(m.payload).message.plan_seq
+           for m in read_log(fixed, lambda topic: topic.startswith("fleet/"))]
     assert got == list(range(len(got)))
     lost_from = sent[len(got)] if len(got) < len(sent) else killed
     assert killed - lost_from <= 1.0, (len(got), len(sent))
