@@ -13,6 +13,9 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test,baselines]'
+	# MAVProxy, headless, for the ground-station test: its own dependencies pull in GUI and 3D
+	# stacks (vtk, opencv) that a headless GCS does not need, hence --no-deps plus its core.
+	$(BIN)/python -m pip install --quiet --no-deps 'MAVProxy>=1.8' 'pyserial>=3.0' 'defusedxml>=0.7' pynmeagps
 	@touch $(STAMP)
 
 lint: install

@@ -110,3 +110,30 @@ def test_a_mavutil_ground_station_sees_every_vehicle_of_a_live_run(tmp_path):
     for types in seen.values():
         assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "BATTERY_STATUS", "MISSION_ITEM_INT",
                 "NAMED_VALUE_FLOAT"} <= types
+
+
+MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy not installed (make install adds it)")
+def test_mavproxy_headless_detects_every_vehicle(tmp_path):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    gcs = subprocess.Popen([sys.executable, str(MAVPROXY), "--master", f"udpin:127.0.0.1:{port}",
+                            "--daemon", "--non-interactive", "--state-basedir", str(tmp_path)],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                           cwd=tmp_path)
+    try:
+        time.sleep(2.0)
+        run = subprocess.run([sys.executable, "-m", "fleet", "run", str(MINI), "--out",
+                              str(tmp_path / "run"), "--mavlink-udp", f"127.0.0.1:{port}"],
+                             capture_output=True, text=True, timeout=300)
+        time.sleep(1.0)
+    finally:
+        gcs.terminate()
+        out, _ = gcs.communicate(timeout=30)
+    assert run.returncode == 0, run.stderr[-1500:]
+    for sysid in (1, 2, 3):
+        assert f"Detected vehicle {sysid}:1" in out, out[-2000:]
