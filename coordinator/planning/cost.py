@@ -322,7 +322,7 @@ def _per_path(values: np.ndarray | float, n: int) -> np.ndarray:
 
 def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float, world: World,
          t0: float | np.ndarray, bound: "Bound | None" = None,
-         record: bool = False) -> PathCosts:
+         record: bool = False, split: bool = False) -> PathCosts:
     n_paths, n_points, dims = polygons.shape
     if dims != world.dims:
         raise ValueError(f"{dims}D paths in a {world.dims}D world")
@@ -344,8 +344,11 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     goal = polygons[0, -1].copy()
     if bound is not None and not np.all(polygons[:, -1] == goal):
         raise ValueError("a bound needs paths that share their last point")
-    # At most CHUNK paths a chunk, spread evenly so that little padding is computed.
-    n_chunks = -(-n_paths // CHUNK)
+    # At most CHUNK paths a chunk, spread evenly so that little padding is computed. With
+    # ``split`` a swarm of 64 or more is cut in two so both cores work on it: faster on an
+    # idle machine (re-planning cycle 7-8 ms against 11-12 ms), much slower when the cores are
+    # busy with other processes (85-124 ms against 17-25 ms at load 6).
+    n_chunks = max(-(-n_paths // CHUNK), 2 if split and n_paths >= 64 else 1)
     size = -(-n_paths // n_chunks)
     pad = n_chunks * size - n_paths
     columns = [v, limit, base, per_m, top, _per_path(t0, n_paths)]
@@ -390,7 +393,7 @@ class Bound:
 
 def evaluate_polygons(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float,
                       world: World, t0: float | np.ndarray = 0.0, bound: Bound | None = None,
-                      record: bool = False) -> PathCosts:
+                      record: bool = False, split: bool = False) -> PathCosts:
     """Travel time and violation of the B-spline paths of control polygons (P, n, d).
 
     The planner's fast path: the same as :func:`evaluate_paths` on :func:`path_points`,
@@ -398,7 +401,7 @@ def evaluate_polygons(polygons: np.ndarray, band: SubdivisionBand, speeds: np.nd
     path. With a ``bound``, paths whose fitness provably reaches it are abandoned part-way
     (flagged in :attr:`PathCosts.abandoned`; their fitness is inf).
     """
-    return _run(np.asarray(polygons, dtype=float), band, speeds, world, t0, bound, record)
+    return _run(np.asarray(polygons, dtype=float), band, speeds, world, t0, bound, record, split)
 
 
 def evaluate_paths(paths: np.ndarray, speeds: np.ndarray | float, world: World,

@@ -30,6 +30,7 @@ class PathSettings:
     decomposition: str = "ssd"
     per_shell: int = 1
     opening_angle: float = DEFAULT_OPENING_ANGLE
+    split_small_swarms: bool = False   # cut swarms of 64-128 paths in two for both cores
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,7 +109,8 @@ def path_objective(problem: PathProblem, decomposition: Decomposition,
     def objective(particles: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
         costs = evaluate_polygons(decomposition.polygons(particles), band, problem.speed,
                                   problem.world, problem.t0,
-                                  None if bound is None else Bound(bound, problem.length))
+                                  None if bound is None else Bound(bound, problem.length),
+                                  split=settings.split_small_swarms)
         return fitness(costs, problem.length, problem.speed)
     return objective
 

@@ -73,6 +73,7 @@ class ReplanSettings:
     arrival_radius: float = 1.0
     speed_steps: int = 9
     min_shell_fraction: float = MIN_SHELL_FRACTION
+    parallel: bool = True     # a swarm of 64-128 split over both cores (PathSettings.split_small_swarms)
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -91,7 +92,7 @@ class ReplanSettings:
 
     def path_settings(self, control_points: int) -> PathSettings:
         return PathSettings(control_points, self.samples, self.order, "ssd", self.per_shell,
-                            self.opening_angle)
+                            self.opening_angle, self.parallel)
 
 
 @dataclass(frozen=True, eq=False)
