@@ -99,7 +99,9 @@ def sim_service(scenario: Scenario, bus, time_limit: float | None = None,
                            forecast=run.forecast, adcp_range=run.adcp_range,
                            adcp_bins=run.adcp_bins, adcp_period=run.adcp_period,
                            sensor_range=run.sensor_range, obstacle_noise=run.obstacle_noise,
-                           participants=("coordinator",) if run.lockstep else (),
+                           participants=("coordinator", "coordinator-standby")
+                           if run.lockstep else (),
+                           required=("coordinator",) if run.lockstep else (),
                            round_period=run.state_period,
                            start_timeout=30.0 + 2.0 * len(scenario.vehicles),
                            wait_for=wait_for)
@@ -113,7 +115,8 @@ def default_time_limit(scenario: Scenario) -> float:
     return float(3.0 * np.linalg.norm(world_size) / slowest)
 
 
-def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: int = 1):
+def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: int = 1,
+                         standby: bool = False):
     from coordinator.planning.planners import Budget, optimiser
     from coordinator.planning.rendezvous import FleetVehicle
     from coordinator.service.coordinator import CoordinatorSettings, RendezvousSpec
@@ -135,12 +138,13 @@ def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: i
                                  rv.search_radius, rv.waiting_weight, rv.optimise_speed,
                                  rv.separation, rv.approach_radius),
         spec.path, optimiser(spec.algorithm, b), optimiser(spec.algorithm, replan),
-        run.replan_period, run.state_period, name, epoch)
+        run.replan_period, run.state_period, name, epoch, standby=standby)
 
 
-def coordinator_service(scenario: Scenario, bus, name: str = "coordinator", epoch: int = 1):
+def coordinator_service(scenario: Scenario, bus, name: str = "coordinator", epoch: int = 1,
+                        standby: bool = False):
     from coordinator.service.coordinator import Coordinator
-    settings = coordinator_settings(scenario, name, epoch)
+    settings = coordinator_settings(scenario, name, epoch, standby)
     chart = build_world(scenario)
     seed = scenario.seed
     return Coordinator(bus, settings, chart, lambda k: stream(seed, STREAM_PLANNER, k))

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fleet.faults import Drill, FaultSpec
 from fleet.scenario import Scenario
 from protocols import keys
 from protocols.inbox import Inbox, Outbox
@@ -50,16 +51,35 @@ class Child:
     process: subprocess.Popen | None = None
     exit_code: int | None = None
     started: float = 0.0
+    killed: bool = False             # by a fault drill: its death is expected
+    hung: bool = False
+    pids: list[int] = field(default_factory=list)
 
     def start(self, env: dict) -> None:
         if self.name != "coordinator":   # the planner uses every core; the others need one
             env = {**env, "NUMBA_NUM_THREADS": env.get("NUMBA_NUM_THREADS", "1")}
         self.log.parent.mkdir(parents=True, exist_ok=True)
-        out = open(self.log, "wb")
+        out = open(self.log, "ab" if self.pids else "wb")
         self.process = subprocess.Popen(self.argv, stdout=out, stderr=subprocess.STDOUT, env=env,
                                         start_new_session=True)
         out.close()
         self.started = time.monotonic()
+        self.killed = False
+        self.pids.append(self.process.pid)
+
+    def kill(self) -> None:
+        """SIGKILL the component (its whole process group), as a crash would."""
+        if self.alive():
+            self.killed = True
+            os.killpg(self.process.pid, signal.SIGKILL)
+            self.process.wait()
+
+    def hang(self) -> None:
+        """SIGSTOP the component: alive but silent, as a hung process; SIGKILLed at the end."""
+        if self.alive():
+            self.killed = True
+            self.hung = True
+            os.killpg(self.process.pid, signal.SIGSTOP)
 
     @property
     def pid(self) -> int | None:
@@ -98,9 +118,14 @@ class Launcher:
     def __init__(self, scenario: Scenario, scenario_path: Path, out: Path,
                  wall_limit: float = 600.0, time_limit: float | None = None,
                  progress: bool = False, coordinator_on: str | None = None,
-                 mavlink_udp: str | None = None) -> None:
+                 mavlink_udp: str | None = None, faults: tuple[FaultSpec, ...] = (),
+                 standby: bool = False, restart_after: float = 2.0) -> None:
         self.coordinator_on = coordinator_on
         self.mavlink_udp = mavlink_udp
+        self.drills = [Drill(f) for f in faults]
+        self.standby = standby
+        self.restart_after = restart_after
+        self.env: dict = {}
         self.scenario = scenario
         self.scenario_path = scenario_path
         self.out = out
@@ -132,6 +157,10 @@ class Launcher:
                  ]
         if self.coordinator_on is None:
             specs.append(("coordinator", "coordinator", ["coordinator"]))
+        if self.standby:
+            specs.append(("coordinator-standby", "standby coordinator",
+                          ["coordinator", "--name", "coordinator-standby", "--epoch", "2",
+                           "--standby"]))
         if self.mavlink_udp:
             specs.append(("mavlink", "MAVLink bridge", ["mavlink", "--udp", self.mavlink_udp]))
         for v in self.scenario.vehicles:
@@ -151,6 +180,7 @@ class Launcher:
     def start_children(self) -> None:
         env = dict(os.environ)
         env["PYTHONUNBUFFERED"] = "1"
+        self.env = env
         # The simulator listens first: everyone else connects to it.
         order = sorted(self.children, key=lambda c: {"sim": 0, "recorder": 1}.get(c.name, 2))
         for child in order:
@@ -169,6 +199,9 @@ class Launcher:
                 time.sleep(0.05)
 
     def stop_children(self, grace: float = 10.0) -> None:
+        for c in self.children:          # a hung drill target cannot answer SIGTERM
+            if c.hung and c.alive():
+                c.kill()
         # Agents and the coordinator first, the recorder last so it logs their goodbyes.
         for group in (lambda c: c.name not in ("sim", "recorder", "mavlink"),
                       lambda c: c.name in ("sim", "mavlink"),
@@ -222,7 +255,8 @@ class Launcher:
             e = env.message
             self.watch.events.append({"t": env.stamp_ns / NS, "event": e.event,
                                       "subject": e.subject, "detail": e.detail, "value": e.value,
-                                      "sender": env.sender})
+                                      "sender": env.sender, "wall": time.monotonic()})
+            self._drill_event(e, env.sender)
 
     async def _watch(self, hub: str) -> None:
         loop = asyncio.get_running_loop()
@@ -256,7 +290,8 @@ class Launcher:
                 if not self.watch.sim_running:
                     self.stop_reason = "sim time limit reached"
                     break
-                dead = [c for c in self.children if not c.alive()]
+                self._run_drills()
+                dead = [c for c in self.children if not c.alive() and not c.killed]
                 if dead:
                     self.stop_reason = f"{dead[0].name} exited with code {dead[0].process.returncode}"
                     break
@@ -273,6 +308,55 @@ class Launcher:
             for s in subs:
                 s.close()
             bus.close()
+
+    # ---- fault drills ------------------------------------------------------------------------
+    def _mission_s(self) -> float | None:
+        plans = list(self.watch.first_plans.values())
+        return plans[0].rendezvous_time_ns / NS if plans else None
+
+    def _child(self, name: str) -> Child | None:
+        return next((c for c in self.children if c.name == name), None)
+
+    def _run_drills(self) -> None:
+        now = time.monotonic()
+        for d in self.drills:
+            child = self._child(d.spec.target)
+            if d.killed_wall is None and d.spec.due(self.watch.sim_t, self._mission_s()):
+                if child is None or not child.alive():
+                    d.notes.append("target not running at the time of the drill")
+                    d.killed_wall = now
+                    continue
+                child.hang() if d.spec.action == "hang" else child.kill()
+                d.killed_wall, d.killed_sim = time.monotonic(), self.watch.sim_t
+            elif (d.killed_wall is not None and d.restarted_wall is None and child is not None
+                  and d.spec.action == "kill"
+                  and d.spec.target in self.watch.vehicles and self.restart_after >= 0
+                  and now - d.killed_wall >= self.restart_after and not child.alive()):
+                child.start(self.env)
+                d.restarted_wall = time.monotonic()
+
+    def _drill_event(self, e: FleetEvent, sender: str) -> None:
+        now = time.monotonic()
+        for d in self.drills:
+            if d.killed_wall is None:
+                continue
+            target = d.spec.target
+            if e.event == "vehicle-lost" and e.subject == target and d.detected_wall is None:
+                d.detected_wall = now
+            elif e.event == "replanned" and f"{target} lost" in e.detail:
+                d.replanned = True
+            elif e.event == "leader" and target == "coordinator" and d.takeover_wall is None:
+                d.takeover_wall = d.detected_wall = now
+            elif (e.event == "vehicle-joined" and e.subject == target
+                  and d.restarted_wall is not None and d.rejoined_wall is None):
+                d.rejoined_wall = now
+            elif e.event == "replanned" and f"{target} joined" in e.detail:
+                d.replanned_on_rejoin = True
+            if (e.event == "replanned" and target == "coordinator"
+                    and sender == "coordinator-standby" and d.first_plan_wall is None
+                    and not e.detail.startswith("infeasible")):
+                d.first_plan_wall = now
+                d.replanned = True
 
     def _show_progress(self) -> None:
         parts = []
@@ -307,6 +391,11 @@ class Launcher:
             self.stop_children()
         wall = time.monotonic() - wall_start
         summary = self.summary(wall)
+        if any(d.spec.target == "recorder" and d.killed_wall for d in self.drills):
+            from protocols.mcap_log import recover   # the killed recorder left a partial file
+            result = recover(self.out / "run.mcap", self.out / "run-recovered.mcap")
+            summary["log"] = "run-recovered.mcap"
+            summary["log_recovered"] = {"messages": result.messages, "damage": result.damage}
         (self.out / "summary.json").write_text(json.dumps(summary, indent=1))
         return summary
 
@@ -364,6 +453,11 @@ class Launcher:
         first_plan = (coordinator.get("plans") or [{}])[0]
         components = {c.name: {"pid": c.pid, "role": c.role, "exit_code": c.exit_code,
                                "log": str(c.log.relative_to(self.out))} for c in self.children}
+        for c in self.children:
+            if len(c.pids) > 1:
+                components[c.name]["pids"] = c.pids
+            if c.killed or len(c.pids) > 1:
+                components[c.name]["killed_by_drill"] = True
         rejected = {c.name: _rejected(stats[c.name]) for c in self.children if stats.get(c.name)}
         return {
             "scenario": self.scenario.name, "seed": self.scenario.seed,
@@ -379,10 +473,11 @@ class Launcher:
                         "planner_seconds": first_plan.get("planner_seconds")},
             "rendezvous_point": [float(x) for x in next(iter(w.plans.values())).rendezvous_point]
             if w.plans else None,
-            "replans": len(coordinator.get("plans", [])),
+            "replans": len(coordinator.get("plans", []))
+            + len(stats.get("coordinator-standby", {}).get("plans", [])),
             "vehicles": vehicles,
             "components": components,
-            "faults": [],
+            "faults": [d.report() for d in self.drills],
             "events": w.events,
             "rejected_messages": rejected,
             "log": "run.mcap",

@@ -49,7 +49,8 @@ def cmd_coordinator(args: argparse.Namespace) -> int:
     from fleet.components import coordinator_service, serve
     _, scenario = _scenario(args)
     return serve(args.name, _edge(args),
-                 lambda bus: coordinator_service(scenario, bus, args.name, args.epoch))
+                 lambda bus: coordinator_service(scenario, bus, args.name, args.epoch,
+                                                 args.standby))
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
@@ -176,9 +177,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.coordinator_on and args.coordinator_on not in {v.id for v in scenario.vehicles}:
         raise FleetInputError(f"--coordinator-on {args.coordinator_on}: no such vehicle "
                               f"(vehicles: {', '.join(v.id for v in scenario.vehicles)})")
-    if args.fault or args.standby_coordinator:
-        raise FleetInputError("--fault and --standby-coordinator are not available yet "
-                              "(fault drills come with issue 8)")
+    from fleet.faults import parse_fault
+    ids = tuple(v.id for v in scenario.vehicles)
+    faults = tuple(parse_fault(f, ids) for f in args.fault)
+    if args.coordinator_on and any(f.target == "coordinator" for f in faults):
+        raise FleetInputError("kill:coordinator with --coordinator-on: kill the vehicle "
+                              f"{args.coordinator_on} instead (the coordinator rides in it)")
     if args.mavlink_udp:
         from fleet.mavlink_bridge import parse_udp
         try:
@@ -187,7 +191,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise FleetInputError(str(exc)) from None
     launcher = Launcher(scenario, path, out, wall_limit=args.wall_limit,
                         time_limit=args.time_limit, progress=sys.stderr.isatty(),
-                        coordinator_on=args.coordinator_on, mavlink_udp=args.mavlink_udp)
+                        coordinator_on=args.coordinator_on, mavlink_udp=args.mavlink_udp,
+                        faults=faults, standby=args.standby_coordinator,
+                        restart_after=args.restart_after)
     summary = launcher.run()
     if args.json:
         print(json.dumps(summary, indent=1))
@@ -224,6 +230,9 @@ def add_runtime_commands(sub) -> None:
                    help="fault drill kill:TARGET@WHEN (repeatable)")
     p.add_argument("--standby-coordinator", action="store_true",
                    help="start a second coordinator that takes over if the first is lost")
+    p.add_argument("--restart-after", type=float, default=2.0, metavar="S",
+                   help="restart an agent killed by a drill after S wall seconds (default 2; "
+                   "negative: never)")
     p.add_argument("--coordinator-on", metavar="ID",
                    help="run the coordinator inside this vehicle's agent (an ASV, say) instead "
                    "of as its own process")
@@ -246,6 +255,8 @@ def add_runtime_commands(sub) -> None:
     _zenoh_args(p)
     p.add_argument("--name", default="coordinator", help="its id on the bus (default coordinator)")
     p.add_argument("--epoch", type=int, default=1, help="leadership epoch of its plans (default 1)")
+    p.add_argument("--standby", action="store_true",
+                   help="follow until no other coordinator is alive, then take the lead")
     p.set_defaults(func=cmd_coordinator)
 
     p = sub.add_parser("agent", help="run one vehicle's agent alone")

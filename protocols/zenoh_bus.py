@@ -32,7 +32,7 @@ class Endpoints:
     listen: tuple[str, ...] = ()
     connect: tuple[str, ...] = ()
     connect_timeout_s: float = 5.0
-    lease_ms: int = 1000
+    lease_ms: int = 800
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -49,7 +49,8 @@ def zenoh_config(ep: Endpoints) -> zenoh.Config:
     conf.insert_json5("listen/endpoints", json.dumps(list(ep.listen)))
     conf.insert_json5("connect/endpoints", json.dumps(list(ep.connect)))
     conf.insert_json5("scouting/multicast/enabled", "false")
-    # A dead or hung peer is noticed after one lease: liveliness tokens vanish within ~1 s.
+    # A dead peer closes its links at once; a hung one is noticed after one lease (0.8 s):
+    # its liveliness tokens vanish with it. Keep-alives go out four times a lease.
     conf.insert_json5("transport/link/tx/lease", str(int(ep.lease_ms)))
     conf.insert_json5("transport/link/tx/keep_alive", "4")
     if ep.connect:

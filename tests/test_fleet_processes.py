@@ -212,7 +212,7 @@ def test_the_coordinator_can_ride_in_the_asv_agent(tmp_path):
 
 def test_bad_run_flags_exit_2():
     for extra, needle in ((["--coordinator-on", "nobody"], "no such vehicle"),
-                          (["--fault", "kill:auv1@50%"], "not available yet")):
+                          (["--fault", "kill:nobody@50%"], "unknown target 'nobody'")):
         proc = subprocess.run(FLEET + ["run", str(MINI)] + extra, capture_output=True, text=True,
                               timeout=60)
         assert proc.returncode == 2 and needle in proc.stderr
@@ -320,3 +320,61 @@ def test_a_replay_onto_a_bus_where_the_vehicle_is_live_is_refused_unless_forced(
         session.close()
     assert refused.returncode == 2 and "auv1 live on this bus" in refused.stderr
     assert forced.returncode == 0, forced.stderr[-1500:]
+
+
+DEFAULT = Path(__file__).parents[1] / "scenarios" / "default.toml"
+
+
+def _drill(tmp_path, *flags, scenario=MINI):
+    proc = subprocess.run(FLEET + ["run", str(scenario), "--out", str(tmp_path), "--json", *flags],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode in (0, 1), proc.stderr[-2000:]
+    return proc.returncode, json.loads(proc.stdout)
+
+
+@pytest.mark.slow
+def test_a_killed_vehicle_is_detected_replanned_around_and_rejoins(tmp_path):
+    code, s = _drill(tmp_path, "--fault", "kill:auv2@25%", "--restart-after", "0.3",
+                     scenario=DEFAULT)          # hours of mission: time to come back
+    (f,) = s["faults"]
+    assert f["detected_after_s"] is not None and f["detected_after_s"] <= 1.0
+    assert f["replanned"] is True
+    assert f["restarted_after_s"] >= 0.3 and f["rejoined_after_s"] is not None
+    assert f["replanned_on_rejoin"] is True
+    assert code == 0 and s["all_met"] and s["vehicles"]["auv2"]["met"]
+    assert len(s["components"]["auv2"]["pids"]) == 2
+
+
+@pytest.mark.slow
+def test_a_hung_vehicle_is_noticed_through_its_lease(tmp_path):
+    code, s = _drill(tmp_path, "--fault", "hang:auv1@25%")
+    (f,) = s["faults"]
+    assert 0.3 < f["detected_after_s"] <= 1.0 and f["replanned"]
+    assert code == 0 and not s["vehicles"]["auv1"]["met"]
+    assert set(s["vehicles"]) - {"auv1"} <= {v for v, x in s["vehicles"].items() if x["met"]}
+
+
+@pytest.mark.slow
+def test_a_standby_coordinator_takes_over_within_two_seconds(tmp_path):
+    code, s = _drill(tmp_path, "--fault", "kill:coordinator@30%", "--standby-coordinator")
+    (f,) = s["faults"]
+    assert f["takeover_after_s"] <= 2.0 and f["replanned"]
+    assert code == 0 and s["all_met"]
+    leaders = [e for e in s["events"] if e["event"] == "leader"]
+    assert [e["sender"] for e in leaders] == ["coordinator-standby"]
+
+
+@pytest.mark.slow
+def test_the_fleet_carries_on_without_its_recorder_and_the_log_is_recovered(tmp_path):
+    from protocols.mcap_log import check_log
+    code, s = _drill(tmp_path, "--fault", "kill:recorder@30%")
+    assert code == 0 and s["all_met"]
+    assert s["log"] == "run-recovered.mcap" and s["log_recovered"]["messages"] > 100
+    assert check_log(tmp_path / "run.mcap") is not None
+    assert check_log(tmp_path / "run-recovered.mcap") is None
+
+
+def test_unknown_fault_specs_exit_2_listing_the_valid_forms():
+    proc = subprocess.run(FLEET + ["run", str(MINI), "--fault", "explode:auv1"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "kill:VEHICLE_ID@SECONDS" in proc.stderr

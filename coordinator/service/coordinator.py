@@ -70,6 +70,7 @@ class CoordinatorSettings:
     name: str = "coordinator"
     epoch: int = 1
     round_timeout: float = 5.0          # wall s to wait for a state round to complete
+    standby: bool = False               # follow until no other coordinator is alive
 
 
 def forecast_grid(msg: CurrentForecast) -> CurrentGrid:
@@ -115,6 +116,8 @@ class Coordinator:
         self.last_plan: RendezvousPlan | None = None
         self.population: FleetReplanState | None = None
         self.complete = False
+        self.leader = not settings.standby
+        self.others: set[str] = set()          # other coordinators alive
         self.history: list[dict] = []
         self.unknown_vehicles = 0
         self.round_timeouts = 0
@@ -149,6 +152,11 @@ class Coordinator:
 
     def _on_token(self, key: str, alive: bool) -> None:
         name = keys.alive_name(key)
+        if name and name.startswith("coordinator") and name != self.settings.name:
+            (self.others.add if alive else self.others.discard)(name)
+            if not self.leader and not self.others:
+                self._take_lead(name)
+            return
         if name in self.specs:
             before = self.view.members[name].alive
             self.view = with_liveliness(self.view, name, alive)
@@ -158,6 +166,16 @@ class Coordinator:
                                  self.clock_stamp / NS)
                 self.out.send(keys.EVENTS, FleetEvent(event, name), self.clock_stamp)
             self._maybe_round()
+
+    def _take_lead(self, lost: str) -> None:
+        """No other coordinator is alive: lead from now on, with this coordinator's (higher)
+        epoch, so that the vehicles take its plans over any older leader's."""
+        self.leader = True
+        self.log.warning("%s is gone: taking the lead (epoch %d)", lost, self.settings.epoch)
+        self.out.send(keys.EVENTS, FleetEvent("leader", self.settings.name,
+                                              f"after {lost}", float(self.settings.epoch)),
+                      self.clock_stamp)
+        self.view = with_change(self.view, f"{self.settings.name} took the lead")
 
     def _on_forecast(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, CurrentForecast)
@@ -234,6 +252,9 @@ class Coordinator:
                 self._decide(stamp)
 
     def _decide(self, stamp: int) -> None:
+        if not self.leader:            # a standby follows the fleet but never plans
+            self._release_ack()
+            return
         why = plan_reason(self.view, stamp, int(round(self.settings.replan_period * NS)))
         if why is None or self.currents is None:
             self._release_ack()
@@ -248,7 +269,8 @@ class Coordinator:
         optimiser = self.settings.first_plan if self.plans_made == 0 else self.settings.replan
         rng = self.planner_rng(self.plans_made)
         self.log.info("planning at t = %.0f s for %s: %s", stamp / NS, ", ".join(members), why)
-        task = asyncio.ensure_future(self._plan(problem, optimiser, rng, members, stamp, why))
+        task = asyncio.ensure_future(self._plan(problem, optimiser, rng, members, stamp, why,
+                                                len(self.view.changes)))
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
 
@@ -272,7 +294,8 @@ class Coordinator:
                                  r.approach_radius)
 
     async def _plan(self, problem: RendezvousProblem, optimiser: OptimiserSettings,
-                    rng: np.random.Generator, members: list[str], stamp: int, why: str) -> None:
+                    rng: np.random.Generator, members: list[str], stamp: int, why: str,
+                    consumed: int) -> None:
         loop = asyncio.get_running_loop()
         started = time.perf_counter()
         try:
@@ -286,7 +309,7 @@ class Coordinator:
             self.log.exception("planning failed: %s", exc)
         finally:
             self.planning = False
-            self.view = planned(self.view, members, stamp)
+            self.view = planned(self.view, members, stamp, consumed)
             self._release_ack()
             self._maybe_round()
 

@@ -48,7 +48,8 @@ class SimSettings:
     sensor_range: float = 2000.0
     obstacle_period: float = 60.0
     obstacle_noise: float = 0.0
-    participants: tuple[str, ...] = ("coordinator",)
+    participants: tuple[str, ...] = ("coordinator",)   # answer rounds while alive
+    required: tuple[str, ...] = ("coordinator",)       # must be alive before tick 0
     wait_for: tuple[str, ...] = ()        # also alive before tick 0 (the recorder, a launcher)
     round_period: float = 10.0            # participants answer the ticks at multiples of this
     start_timeout: float = 30.0           # wall seconds to wait for everyone before tick 0
@@ -92,6 +93,7 @@ class OceanSimulator:
         self.commands: dict[str, np.ndarray] = {}
         self.answered: set[str] = set()
         self.alive: set[str] = set()
+        self.joined: set[str] = set()
         self.late_ticks = 0
         self.answer_ms: list[float] = []
         self.stale_answers = 0
@@ -139,6 +141,8 @@ class OceanSimulator:
         if name is None:
             return
         if alive:
+            if name not in self.alive:
+                self.joined.add(name)   # it missed this tick's samples: wait from the next
             self.alive.add(name)
         else:
             self.alive.discard(name)
@@ -160,7 +164,7 @@ class OceanSimulator:
         expected = {v for v in self.hulls if v in self.alive}
         if self._round_tick():
             expected |= {p for p in self.settings.participants if p in self.alive}
-        return expected - self.answered
+        return expected - self.answered - self.joined
 
     def _check_answers(self) -> None:
         if not self._waiting_for():
@@ -201,7 +205,7 @@ class OceanSimulator:
     # ---- the loop ----------------------------------------------------------------------------
     async def _wait_for_everyone(self) -> None:
         deadline = time.monotonic() + self.settings.start_timeout
-        everyone = set(self.hulls) | set(self.settings.participants) | set(self.settings.wait_for)
+        everyone = set(self.hulls) | set(self.settings.required) | set(self.settings.wait_for)
         while not everyone <= self.alive and time.monotonic() < deadline:
             if self.stopping.is_set():
                 return
@@ -228,6 +232,7 @@ class OceanSimulator:
             self.wall_started = time.monotonic()
             while not self.stopping.is_set() and self.sea.t < s.time_limit:
                 self.answered = set()
+                self.joined = set()
                 self._progress.clear()
                 began = time.perf_counter()
                 self._publish_tick()
