@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test demo bench reproduce lint clean data
+.PHONY: install test demo bench reproduce lint clean data fuzz
 
 install: $(STAMP)
 
@@ -33,6 +33,11 @@ bench: install
 
 reproduce: install
 	$(BIN)/fleet reproduce --out docs/reproduction.md
+
+# The long fuzz run (CI runs 10,000 malformed messages per receiver in the tests).
+fuzz: install
+	@mkdir -p out
+	$(BIN)/python tests/fuzz_receivers.py --count 100000 --json out/fuzz.json
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis

@@ -174,7 +174,10 @@ class MavlinkReceiver:
             return []
         good = []
         for m in messages:
-            if m.get_type() != "BAD_DATA":
+            kind = m.get_type()
+            if kind.startswith("UNKNOWN_"):     # an id outside the dialect: no CRC to check
+                self.counts["unknown-message"] += 1
+            elif kind != "BAD_DATA":
                 good.append(m)
             elif "signature" in str(getattr(m, "reason", "")):
                 signed = len(data) > 2 and data[0] == 0xFD and data[2] & 0x01
