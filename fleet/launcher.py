@@ -119,7 +119,10 @@ class Launcher:
                  wall_limit: float = 600.0, time_limit: float | None = None,
                  progress: bool = False, coordinator_on: str | None = None,
                  mavlink_udp: str | None = None, faults: tuple[FaultSpec, ...] = (),
-                 standby: bool = False, restart_after: float = 2.0) -> None:
+                 standby: bool = False, restart_after: float = 2.0,
+                 secure: bool = False) -> None:
+        self.secure = secure
+        self.security: dict[str, Path] = {}
         self.coordinator_on = coordinator_on
         self.mavlink_udp = mavlink_udp
         self.drills = [Drill(f) for f in faults]
@@ -138,10 +141,17 @@ class Launcher:
         self.stop_reason = ""
 
     # ---- processes ---------------------------------------------------------------------------
-    def _argv(self, component: list[str], port: int, hub: str | None, stats: Path) -> list[str]:
-        scenario = [] if component[0] == "mavlink" else [str(self.scenario_path)]
-        argv = [sys.executable, "-m", "fleet", *component, *scenario,
-                "--listen", f"tcp/127.0.0.1:{port}", "--stats", str(stats)]
+    def _argv(self, component: list[str], port: int, hub: str | None, stats: Path,
+              identity: str = "") -> list[str]:
+        scenario = [] if component[0] in ("mavlink", "router") else [str(self.scenario_path)]
+        argv = [sys.executable, "-m", "fleet", *component, *scenario, "--stats", str(stats)]
+        if self.secure:   # every component a client of the router, with its own credentials
+            config = self.security["router" if component[0] == "router" else identity]
+            argv += ["--zenoh-config", str(config)]
+            if component[0] == "router":
+                return argv + ["--listen", hub]
+            return argv + ["--mode", "client", "--connect", hub]
+        argv += ["--listen", f"tcp/127.0.0.1:{port}"]
         if hub:
             argv += ["--connect", hub]
         return argv
@@ -169,11 +179,17 @@ class Launcher:
                               ["agent", "--id", v.id, "--coordinator"]))
             else:
                 specs.append((v.id, f"agent ({v.kind})", ["agent", "--id", v.id]))
+        if self.secure:
+            from fleet.security import init
+            self.security = init(self.scenario, self.out / "security", self.coordinator_on)
+            specs.insert(0, ("router", "router", ["router"]))
         for name, role, component in specs:
-            port = sim_port if name == "sim" else free_port()
+            port = sim_port if name == ("router" if self.secure else "sim") else free_port()
             ports[name] = port
             stats = self.out / "components" / f"{name}.json"
-            argv = self._argv(component, port, None if name == "sim" else hub, stats)
+            hub_of = None if (name == "sim" and not self.secure) else hub
+            identity = "coordinator" if name == "coordinator" else name
+            argv = self._argv(component, port, hub_of, stats, identity)
             self.children.append(Child(name, role, argv, self.out / "logs" / f"{name}.log"))
         return hub
 
@@ -181,11 +197,12 @@ class Launcher:
         env = dict(os.environ)
         env["PYTHONUNBUFFERED"] = "1"
         self.env = env
-        # The simulator listens first: everyone else connects to it.
-        order = sorted(self.children, key=lambda c: {"sim": 0, "recorder": 1}.get(c.name, 2))
+        # The hub (the simulator, or the router when secure) listens first; the rest connect.
+        hub = "router" if self.secure else "sim"
+        order = sorted(self.children, key=lambda c: {hub: 0, "sim": 1, "recorder": 2}.get(c.name, 3))
         for child in order:
             child.start(env)
-            if child.name == "sim":
+            if child.name == hub:
                 self._wait_listening(self.sim_port, child)
 
     def _wait_listening(self, port: int, child: Child, timeout: float = 60.0) -> None:
@@ -203,9 +220,9 @@ class Launcher:
             if c.hung and c.alive():
                 c.kill()
         # Agents and the coordinator first, the recorder last so it logs their goodbyes.
-        for group in (lambda c: c.name not in ("sim", "recorder", "mavlink"),
+        for group in (lambda c: c.name not in ("sim", "recorder", "mavlink", "router"),
                       lambda c: c.name in ("sim", "mavlink"),
-                      lambda c: c.name == "recorder"):
+                      lambda c: c.name == "recorder", lambda c: c.name == "router"):
             batch = [c for c in self.children if group(c) and c.alive()]
             for c in batch:
                 c.process.send_signal(signal.SIGTERM)
@@ -260,9 +277,13 @@ class Launcher:
 
     async def _watch(self, hub: str) -> None:
         loop = asyncio.get_running_loop()
-        session = await loop.run_in_executor(
-            None, open_session, Endpoints(listen=(f"tcp/127.0.0.1:{free_port()}",), connect=(hub,),
-                                          connect_timeout_s=30.0))
+        if self.secure:
+            ep = Endpoints("client", (), (hub,), 30.0,
+                           config_file=str(self.security["launcher"]))
+        else:
+            ep = Endpoints(listen=(f"tcp/127.0.0.1:{free_port()}",), connect=(hub,),
+                           connect_timeout_s=30.0)
+        session = await loop.run_in_executor(None, open_session, ep)
         bus = ZenohBus("launcher", session, loop)
         out = Outbox(bus, "launcher")
         interrupted: list[str] = []
@@ -377,6 +398,7 @@ class Launcher:
         hub = self.plan_children()
         wall_start = time.monotonic()
         metadata = self._metadata()
+        metadata["hub"] = hub
         (self.out / "metadata.json").write_text(json.dumps(metadata))
         self.start_children()
         metadata["components_started"] = {c.name: {"pid": c.pid, "role": c.role,

@@ -20,8 +20,11 @@ EXIT_OK, EXIT_FAILURE = 0, 1
 def _endpoints(args: argparse.Namespace):
     from protocols.zenoh_bus import Endpoints
     try:
+        config = getattr(args, "zenoh_config", None)
+        if config and not Path(config).is_file():
+            raise FleetInputError(f"--zenoh-config {config}: no such file")
         return Endpoints(args.mode, tuple(args.listen or ()), tuple(args.connect or ()),
-                         args.connect_timeout)
+                         args.connect_timeout, config_file=config)
     except ValueError as exc:
         raise FleetInputError(str(exc)) from None
 
@@ -157,6 +160,16 @@ def cmd_replay(args: argparse.Namespace) -> int:
                                                              args.force, not args.no_tokens))
 
 
+def cmd_security_init(args: argparse.Namespace) -> int:
+    from fleet.security import init
+    _, scenario = _scenario(args)
+    files = init(scenario, Path(args.out), args.coordinator_on)
+    print(f"wrote {len(files)} configurations and the credentials to {args.out}:")
+    print(f"  router: fleet router --listen EP --zenoh-config {files['router']}")
+    print(f"  each component: --mode client --connect EP --zenoh-config {args.out}/<id>.json5")
+    return EXIT_OK
+
+
 def cmd_router(args: argparse.Namespace) -> int:
     from fleet.components import serve
 
@@ -193,7 +206,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                         time_limit=args.time_limit, progress=sys.stderr.isatty(),
                         coordinator_on=args.coordinator_on, mavlink_udp=args.mavlink_udp,
                         faults=faults, standby=args.standby_coordinator,
-                        restart_after=args.restart_after)
+                        restart_after=args.restart_after, secure=args.secure)
     summary = launcher.run()
     if args.json:
         print(json.dumps(summary, indent=1))
@@ -214,6 +227,9 @@ def _zenoh_args(p: argparse.ArgumentParser, scenario: bool = True) -> None:
                    help="Zenoh session mode (default peer)")
     p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
                    help="give up and exit 1 when no endpoint answers within S seconds (default 5)")
+    p.add_argument("--zenoh-config", metavar="FILE.json5",
+                   help="a Zenoh configuration file (credentials, access control, TLS); the "
+                   "flags above override its mode and endpoints")
     p.add_argument("--stats", metavar="FILE.json", help="write the component's statistics on exit")
     p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
 
@@ -241,6 +257,9 @@ def add_runtime_commands(sub) -> None:
     p.add_argument("--time-limit", type=float, metavar="S", help="sim seconds before giving up")
     p.add_argument("--wall-limit", type=float, default=600.0, metavar="S",
                    help="wall-clock seconds before giving up (default 600)")
+    p.add_argument("--secure", action="store_true",
+                   help="authenticate every component and enforce the access-control list "
+                   "through a router (fleet security init's configuration, in DIR/security)")
     p.add_argument("--json", action="store_true", help="print summary.json instead of the text")
     p.set_defaults(func=cmd_run)
 
@@ -314,6 +333,19 @@ def add_runtime_commands(sub) -> None:
     q.add_argument("input", metavar="IN.mcap")
     q.add_argument("--out", required=True, metavar="OUT.mcap")
     q.set_defaults(func=cmd_log_recover)
+
+    p = sub.add_parser("security", help="credentials and access control for a fleet")
+    sec = p.add_subparsers(dest="security_command", required=True, parser_class=type(p))
+    q = sec.add_parser("init", help="write the router's and every component's Zenoh configuration",
+                       description="Write DIR/credentials.txt (a random password per identity), "
+                       "DIR/router.json5 (user/password authentication and an access-control "
+                       "list: only the coordinators put plans, each vehicle only its own keys) "
+                       "and DIR/<identity>.json5 for each component (see docs/deployment.md).")
+    q.add_argument("scenario", nargs="?", help="scenario TOML file (default: the demo's)")
+    q.add_argument("--out", required=True, metavar="DIR")
+    q.add_argument("--coordinator-on", metavar="ID",
+                   help="the vehicle whose agent also runs the coordinator")
+    q.set_defaults(func=cmd_security_init)
 
     p = sub.add_parser("router", help="run a Zenoh router (for client-mode components)")
     _zenoh_args(p, scenario=False)

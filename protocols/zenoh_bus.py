@@ -33,6 +33,7 @@ class Endpoints:
     connect: tuple[str, ...] = ()
     connect_timeout_s: float = 5.0
     lease_ms: int = 800
+    config_file: str | None = None   # a Zenoh JSON5 file (credentials, TLS); flags override it
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -44,7 +45,7 @@ class Endpoints:
 
 def zenoh_config(ep: Endpoints) -> zenoh.Config:
     """The Zenoh configuration of a fleet component (no multicast scouting)."""
-    conf = zenoh.Config()
+    conf = zenoh.Config.from_file(ep.config_file) if ep.config_file else zenoh.Config()
     conf.insert_json5("mode", json.dumps(ep.mode))
     conf.insert_json5("listen/endpoints", json.dumps(list(ep.listen)))
     conf.insert_json5("connect/endpoints", json.dumps(list(ep.connect)))
@@ -63,7 +64,11 @@ def zenoh_config(ep: Endpoints) -> zenoh.Config:
 
 def open_session(ep: Endpoints) -> zenoh.Session:
     try:
-        return zenoh.open(zenoh_config(ep))
+        conf = zenoh_config(ep)
+    except Exception as exc:
+        raise TransportError(f"bad Zenoh configuration {ep.config_file}: {exc}") from None
+    try:
+        return zenoh.open(conf)
     except Exception as exc:  # zenoh raises ZError with the transport's message
         where = ", ".join(ep.connect or ep.listen) or "no endpoint"
         raise TransportError(f"cannot open a Zenoh session ({ep.mode}, {where}): {exc}") from None
@@ -103,7 +108,12 @@ class ZenohBus:
             return
         pub = self._publishers.get(key)
         if pub is None:
-            pub = self._publishers[key] = self.session.declare_publisher(key)
+            # Telemetry may be dropped under congestion; everything else (the lockstep's
+            # commands and acks, plans, states) waits for room rather than vanish.
+            drop = key.endswith("/mavlink")
+            pub = self._publishers[key] = self.session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.DROP if drop
+                else zenoh.CongestionControl.BLOCK)
         pub.put(payload)
         self.published += 1
 

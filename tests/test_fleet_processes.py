@@ -378,3 +378,51 @@ def test_unknown_fault_specs_exit_2_listing_the_valid_forms():
     proc = subprocess.run(FLEET + ["run", str(MINI), "--fault", "explode:auv1"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "kill:VEHICLE_ID@SECONDS" in proc.stderr
+
+
+def _intruder(security: Path, hub: str, identity: str | None):
+    import zenoh
+    from protocols.zenoh_bus import Endpoints, zenoh_config
+    ep = Endpoints("client", (), (hub,), 3.0,
+                   config_file=str(security / f"{identity}.json5") if identity else None)
+    return zenoh.open(zenoh_config(ep))
+
+
+def _forged_plan() -> bytes:
+    from protocols.messages import Plan, encode
+    pts = np.array([[0.0, 0.0, 0.0], [29000.0, 29000.0, 0.0]])
+    forged = Plan("auv1", "forged", 99, 99, 0, pts, np.array([0, 10**12], np.int64), 1.5,
+                  pts[-1], 10**12, ("auv1",))
+    return encode(forged, "coordinator", 10**16, 0)      # claims to be the coordinator
+
+
+@pytest.mark.slow
+def test_with_authentication_an_unauthorised_peer_cannot_command_a_vehicle(tmp_path):
+    from protocols.mcap_log import read_log
+    from protocols.messages import decode
+    proc = subprocess.Popen(FLEET + ["run", str(DEFAULT), "--out", str(tmp_path), "--secure",
+                                     "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (tmp_path / "logs" / "auv2.log").exists():
+        time.sleep(0.2)
+    time.sleep(4.0)                                           # the mission is under way
+    meta = json.loads((tmp_path / "metadata.json").read_text())
+    hub = meta["hub"]
+    with pytest.raises(Exception):                            # no credentials: no connection
+        _intruder(tmp_path / "security", hub, None)
+    thief = _intruder(tmp_path / "security", hub, "auv2")     # a vehicle's stolen credentials
+    for _ in range(20):
+        thief.put("fleet/auv1/plan", _forged_plan())
+        thief.put("sim/auv1/command", b"\x00")
+        time.sleep(0.05)
+    thief.close()
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 0, err[-2000:]
+    summary = json.loads(out)
+    assert summary["all_met"] and meta["scenario"] == "default-fleet"
+    plans = [decode(m.payload).message for m in read_log(tmp_path / "run.mcap",
+                                                         lambda t: t == "fleet/auv1/plan")]
+    assert plans and all(p.plan_id != "forged" for p in plans)
+    assert summary["rejected_messages"]["auv1"] == 0          # it never even saw the forgery
+

@@ -54,6 +54,7 @@ class SimSettings:
     round_period: float = 10.0            # participants answer the ticks at multiples of this
     start_timeout: float = 30.0           # wall seconds to wait for everyone before tick 0
     answer_timeout: float = 120.0         # wall seconds to wait for a lockstep answer
+    resend_after: float = 2.0             # wall seconds before the tick is published again
 
 
 def forecast_message(currents: CurrentGrid, issued: float) -> CurrentForecast:
@@ -95,6 +96,7 @@ class OceanSimulator:
         self.alive: set[str] = set()
         self.joined: set[str] = set()
         self.late_ticks = 0
+        self.resent_ticks = 0
         self.answer_ms: list[float] = []
         self.stale_answers = 0
         self.unknown_vehicles = 0
@@ -255,12 +257,23 @@ class OceanSimulator:
         s = self.settings
         if s.lockstep:
             self._check_answers()
-            try:
-                await asyncio.wait_for(self._progress.wait(), s.answer_timeout)
-            except asyncio.TimeoutError:
-                self.late_ticks += 1
-                log.warning("tick %d: no answer from %s within %.0f s; going on",
-                            self.sea.tick, ", ".join(sorted(self._waiting_for())), s.answer_timeout)
+            started = time.monotonic()
+            while True:
+                try:
+                    await asyncio.wait_for(self._progress.wait(), s.resend_after)
+                    return
+                except asyncio.TimeoutError:
+                    pass
+                if time.monotonic() - started >= s.answer_timeout:
+                    self.late_ticks += 1
+                    log.warning("tick %d: no answer from %s within %.0f s; going on",
+                                self.sea.tick, ", ".join(sorted(self._waiting_for())),
+                                s.answer_timeout)
+                    return
+                # An answer may have been lost (a link that dropped, a peer that joined late):
+                # publish the tick again; whoever already answered answers again, harmlessly.
+                self.resent_ticks += 1
+                self._publish_tick()
         else:
             due = self.wall_started + (self.sea.tick + 1) * s.dt / s.warp
             await asyncio.sleep(max(0.0, due - time.monotonic()))
@@ -268,7 +281,8 @@ class OceanSimulator:
     def stats(self) -> dict:
         return {"sim_seconds": self.sea.t, "ticks": self.sea.tick,
                 "wall_seconds": time.monotonic() - self.wall_started if self.wall_started else 0.0,
-                "late_ticks": self.late_ticks, "stale_answers": self.stale_answers,
+                "late_ticks": self.late_ticks, "resent_ticks": self.resent_ticks,
+                "stale_answers": self.stale_answers,
                 "answer_ms": _percentiles(self.answer_ms),
                 "unknown_vehicles": self.unknown_vehicles, "inbox": self.inbox.stats(),
                 "sent": self.out.sent,
