@@ -170,3 +170,18 @@ def test_an_implausible_current_measurement_is_rejected_and_the_forecast_kept():
     assert local.rejected == 1 and local.forecast.currents is not before
     u = local.forecast.currents.sample(np.array([[1000.0, 1500.0]]), 60.0)[0, 0]
     assert u == pytest.approx(0.3, abs=0.03)           # the analysis honours the measurement
+
+
+async def test_without_transport_authentication_a_forged_coordinator_plan_would_be_applied():
+    """The negative control of the --secure test: sender ids are only claims; on an open bus
+    a peer that claims to be the coordinator with a higher epoch takes a vehicle over."""
+    async def forge(fleet):
+        rogue = fleet.network.bus("intruder")
+        while fleet.sim.sea.t < 300.0:
+            await asyncio.sleep(0.005)
+        pts = np.array([[0.0, 0.0, 0.0], [7900.0, 7900.0, 0.0]])
+        forged = Plan("auv1", "forged", 99, 99, 0, pts, np.array([0, 10**13], np.int64), 1.5,
+                      pts[-1], 10**13, ("auv1",))
+        rogue.publish(keys.plan("auv1"), encode(forged, "coordinator", 10**16, 0))
+    fleet = await run_memory_fleet(_with_run(time_limit=1500.0), during=forge)
+    assert fleet.agents["auv1"].book.current.plan_id == "forged"
