@@ -9,6 +9,7 @@ a transport thread, so services need no locks.
 from __future__ import annotations
 
 import asyncio
+import random
 from collections.abc import Callable
 from typing import Protocol
 
@@ -68,27 +69,84 @@ class _Closer:
 
 
 class MemoryNetwork:
-    """In-process message routing between :class:`MemoryBus` instances on one event loop."""
+    """In-process message routing between :class:`MemoryBus` instances on one event loop.
 
-    def __init__(self) -> None:
+    It can also misbehave, for fault tests: :meth:`partition` cuts one participant off from the
+    others (its own ``sim/<name>/...`` link, the vehicle's sensors and actuators, stays up) and
+    hides their liveliness from each other until :meth:`heal`; ``loss`` drops that share of the
+    messages to and from a participant, from a seeded generator.
+    """
+
+    def __init__(self, seed: int = 0) -> None:
         self.buses: list[MemoryBus] = []
         self.tokens: dict[str, MemoryBus] = {}
         self.delivered = 0
+        self.dropped = 0
+        self.partitioned: set[str] = set()
+        self.loss: dict[str, float] = {}
+        self._rng = random.Random(seed)
+
+    def _cut(self, a: "MemoryBus", b: "MemoryBus", key: str) -> bool:
+        """True when a message on ``key`` from ``a`` does not reach ``b``."""
+        if a is b:
+            return False
+        for inside, outside in ((a, b), (b, a)):
+            if inside.name in self.partitioned and not (
+                    outside.name == "sim" and (key == "sim/clock" or
+                                               key.startswith(f"sim/{inside.name}/"))):
+                return True
+        for bus in (a, b):
+            p = self.loss.get(bus.name, 0.0)
+            if p and not key.startswith("sim/") and self._rng.random() < p:
+                return True
+        return False
+
+    def _sees(self, watcher: "MemoryBus", owner: "MemoryBus") -> bool:
+        if watcher is owner:
+            return True
+        for inside, outside in ((owner, watcher), (watcher, owner)):
+            if inside.name in self.partitioned and outside.name != "sim":
+                return False
+        return True
+
+    def partition(self, name: str) -> None:
+        """Cut ``name`` off from everyone but its own simulator link."""
+        self._changing(lambda: self.partitioned.add(name))
+
+    def heal(self, name: str) -> None:
+        self._changing(lambda: self.partitioned.discard(name))
+
+    def _changing(self, change: Callable[[], None]) -> None:
+        before = {(id(w), k): self._sees(w, o) for w in self.buses for k, o in self.tokens.items()}
+        change()
+        for w in list(self.buses):
+            for key, owner in list(self.tokens.items()):
+                now = self._sees(w, owner)
+                if now != before.get((id(w), key), now):
+                    for expr, handler in list(w.token_watches):
+                        if intersects(expr, key):
+                            w.loop.call_soon(handler, key, now)
 
     def bus(self, name: str) -> "MemoryBus":
         b = MemoryBus(self, name)
         self.buses.append(b)
         return b
 
-    def _deliver(self, key: str, payload: bytes) -> None:
+    def _deliver(self, sender: "MemoryBus", key: str, payload: bytes) -> None:
         for b in list(self.buses):
             for expr, handler in list(b.subscriptions):
                 if intersects(expr, key):
+                    if self._cut(sender, b, key):
+                        self.dropped += 1
+                        continue
                     self.delivered += 1
                     b.loop.call_soon(handler, key, payload)
 
     def _token_changed(self, key: str, alive: bool) -> None:
+        owner = self.tokens.get(key)
         for b in list(self.buses):
+            if owner is not None and not self._sees(b, owner):
+                continue
             for expr, handler in list(b.token_watches):
                 if intersects(expr, key):
                     b.loop.call_soon(handler, key, alive)
@@ -112,7 +170,7 @@ class MemoryBus:
         if self.closed:
             return
         self.published += 1
-        self.network._deliver(key, bytes(payload))
+        self.network._deliver(self, key, bytes(payload))
 
     def subscribe(self, key_expr: str, handler: Handler) -> Subscription:
         entry = (key_expr, handler)
@@ -125,15 +183,15 @@ class MemoryBus:
 
         def drop() -> None:
             if self.network.tokens.get(key) is self:
-                del self.network.tokens[key]
                 self.network._token_changed(key, False)
+                del self.network.tokens[key]
         return _Closer(drop)
 
     def watch_tokens(self, key_expr: str, handler: TokenHandler) -> Subscription:
         entry = (key_expr, handler)
         self.token_watches.append(entry)
-        for key in list(self.network.tokens):
-            if intersects(key_expr, key):
+        for key, owner in list(self.network.tokens.items()):
+            if intersects(key_expr, key) and self.network._sees(self, owner):
                 self.loop.call_soon(handler, key, True)
         return _Closer(lambda: _discard(self.token_watches, entry))
 
@@ -146,7 +204,7 @@ class MemoryBus:
         out = []
         for b in self.network.buses:
             for served_key, current in b.served.items():
-                if not b.closed and intersects(served_key, key):
+                if not b.closed and intersects(served_key, key) and self.network._sees(self, b):
                     value = current()
                     if value is not None:
                         out.append(value)
@@ -158,8 +216,8 @@ class MemoryBus:
         self.closed = True
         for key, owner in list(self.network.tokens.items()):
             if owner is self:
-                del self.network.tokens[key]
                 self.network._token_changed(key, False)
+                del self.network.tokens[key]
         self.subscriptions.clear()
         self.token_watches.clear()
         self.served.clear()

@@ -185,3 +185,42 @@ async def test_without_transport_authentication_a_forged_coordinator_plan_would_
         rogue.publish(keys.plan("auv1"), encode(forged, "coordinator", 10**16, 0))
     fleet = await run_memory_fleet(_with_run(time_limit=1500.0), during=forge)
     assert fleet.agents["auv1"].book.current.plan_id == "forged"
+
+
+async def test_a_partitioned_vehicle_resyncs_on_heal_and_never_applies_a_stale_plan():
+    from protocols.messages import decode
+    seen_plans = []
+
+    async def partition(fleet):
+        spy = fleet.network.bus("spy")
+        spy.subscribe(keys.plan("auv1"), lambda k, p: seen_plans.append(decode(p).message))
+        while fleet.sim.sea.t < 600.0:
+            await asyncio.sleep(0.002)
+        fleet.network.partition("auv1")
+        while fleet.sim.sea.t < 1200.0:
+            await asyncio.sleep(0.002)
+        fleet.network.heal("auv1")
+        while fleet.sim.sea.t < 1500.0:
+            await asyncio.sleep(0.002)
+        stale = seen_plans[0]                     # the mission-start plan, re-sent late
+        spy.publish(keys.plan("auv1"), encode(stale, "coordinator", 10**16, 0))
+    fleet = await run_memory_fleet(during=partition)
+    reasons = [h["reason"] for h in fleet.coordinator.history]
+    assert any("auv1 lost" in r for r in reasons) and any("auv1 joined" in r for r in reasons)
+    lost = next(h for h in fleet.coordinator.history if "auv1 lost" in h["reason"])
+    assert lost["members"] == ["asv1", "auv2"] and 600.0 <= lost["t"] <= 660.0
+    auv1 = fleet.agents["auv1"]
+    assert auv1.plans_refused == 1 and auv1.inbox.rejected["plan-refused"] == 1
+    assert (auv1.book.current.epoch, auv1.book.current.sequence) > (stale_version := (
+        seen_plans[0].epoch, seen_plans[0].sequence))
+    assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}
+    assert fleet.network.dropped > 0 and stale_version
+
+
+async def test_a_lossy_link_to_one_vehicle_crashes_nothing_and_the_fleet_still_meets():
+    async def lossy(fleet):
+        fleet.network.loss["auv2"] = 0.3
+    fleet = await run_memory_fleet(during=lossy)
+    assert fleet.network.dropped > 10
+    assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}
+    assert all(a.inbox.rejected_total == 0 for a in fleet.agents.values())

@@ -54,7 +54,7 @@ class SimSettings:
     round_period: float = 10.0            # participants answer the ticks at multiples of this
     start_timeout: float = 30.0           # wall seconds to wait for everyone before tick 0
     answer_timeout: float = 120.0         # wall seconds to wait for a lockstep answer
-    resend_after: float = 2.0             # wall seconds before the tick is published again
+    resend_after: float = 0.5             # wall seconds before the tick is published again
 
 
 def forecast_message(currents: CurrentGrid, issued: float) -> CurrentForecast:
