@@ -87,7 +87,7 @@ def _jsonable(value):
 # ---- the services, built from a scenario -----------------------------------------------------
 
 def sim_service(scenario: Scenario, bus, time_limit: float | None = None,
-                wait_for: tuple[str, ...] = ()):
+                wait_for: tuple[str, ...] = (), soak: bool = False):
     from sim_ocean.model.sea import Hull, initial_sea
     from sim_ocean.service.simulator import OceanSimulator, SimSettings
     run = scenario.run
@@ -104,7 +104,7 @@ def sim_service(scenario: Scenario, bus, time_limit: float | None = None,
                            required=("coordinator",) if run.lockstep else (),
                            round_period=run.state_period,
                            start_timeout=30.0 + 2.0 * len(scenario.vehicles),
-                           wait_for=wait_for)
+                           wait_for=wait_for, stop_on_complete=not soak)
     return OceanSimulator(bus, sea, hulls, settings, stream(scenario.seed, STREAM_SIM))
 
 

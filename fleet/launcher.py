@@ -120,8 +120,10 @@ class Launcher:
                  progress: bool = False, coordinator_on: str | None = None,
                  mavlink_udp: str | None = None, faults: tuple[FaultSpec, ...] = (),
                  standby: bool = False, restart_after: float = 2.0,
-                 secure: bool = False) -> None:
+                 secure: bool = False, soak: bool = False) -> None:
         self.secure = secure
+        self.soak = soak                  # run on to the time limit, sampling memory
+        self.memory: dict[str, list[tuple[float, float, int]]] = {}
         self.security: dict[str, Path] = {}
         self.coordinator_on = coordinator_on
         self.mavlink_udp = mavlink_udp
@@ -163,7 +165,8 @@ class Launcher:
         specs = [("recorder", "recorder", ["recorder", "--out", str(self.out / "run.mcap"),
                                            "--metadata", str(self.out / "metadata.json")]),
                  ("sim", "sim", ["sim", "--wait-for", "recorder", "--wait-for", "launcher"]
-                  + (["--time-limit", str(self.time_limit)] if self.time_limit else [])),
+                  + (["--time-limit", str(self.time_limit)] if self.time_limit else [])
+                  + (["--soak"] if self.soak else [])),
                  ]
         if self.coordinator_on is None:
             specs.append(("coordinator", "coordinator", ["coordinator"]))
@@ -296,13 +299,17 @@ class Launcher:
         token = bus.declare_token(keys.alive("launcher"))   # the simulator starts once we listen
         started = time.monotonic()
         last_shown = 0.0
+        last_sampled = 0.0
         try:
             while True:
                 await asyncio.sleep(0.05)
                 if interrupted:
                     self.stop_reason = f"interrupted ({interrupted[0]})"
                     break
-                if self.watch.all_met():
+                if time.monotonic() - last_sampled > 2.0:
+                    last_sampled = time.monotonic()
+                    self._sample_memory()
+                if self.watch.all_met() and not self.soak:
                     self.stop_reason = "all vehicles met"
                     out.send(keys.EVENTS, FleetEvent("mission-complete", "fleet"),
                              int(self.watch.sim_t * NS))
@@ -329,6 +336,31 @@ class Launcher:
             for s in subs:
                 s.close()
             bus.close()
+
+    def _sample_memory(self) -> None:
+        """Resident set size (kB) of every live component, with sim and wall time."""
+        for c in self.children:
+            if not c.alive():
+                continue
+            try:
+                status = Path(f"/proc/{c.pid}/status").read_text()
+                rss = int(next(l for l in status.splitlines() if l.startswith("VmRSS:")).split()[1])
+            except (OSError, StopIteration, ValueError):
+                continue
+            self.memory.setdefault(c.name, []).append((self.watch.sim_t, time.monotonic(), rss))
+
+    def memory_report(self) -> dict:
+        """Per component: first and last RSS after the first tenth of the run, and the growth."""
+        out = {}
+        for name, samples in self.memory.items():
+            if len(samples) < 3:
+                continue
+            settled = samples[max(1, len(samples) // 10):]
+            first, last = settled[0][2], settled[-1][2]
+            out[name] = {"samples": len(samples), "rss_kb_first": first, "rss_kb_last": last,
+                         "rss_kb_max": max(s[2] for s in settled),
+                         "growth": (last - first) / first if first else None}
+        return out
 
     # ---- fault drills ------------------------------------------------------------------------
     def _mission_s(self) -> float | None:
@@ -500,6 +532,7 @@ class Launcher:
             "vehicles": vehicles,
             "components": components,
             "faults": [d.report() for d in self.drills],
+            "memory": self.memory_report(),
             "events": w.events,
             "rejected_messages": rejected,
             "log": "run.mcap",

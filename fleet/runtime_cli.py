@@ -45,7 +45,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from fleet.components import serve, sim_service
     _, scenario = _scenario(args)
     return serve("sim", _edge(args), lambda bus: sim_service(scenario, bus, args.time_limit,
-                                                             tuple(args.wait_for)))
+                                                             tuple(args.wait_for), args.soak))
 
 
 def cmd_coordinator(args: argparse.Namespace) -> int:
@@ -206,13 +206,16 @@ def cmd_run(args: argparse.Namespace) -> int:
                         time_limit=args.time_limit, progress=sys.stderr.isatty(),
                         coordinator_on=args.coordinator_on, mavlink_udp=args.mavlink_udp,
                         faults=faults, standby=args.standby_coordinator,
-                        restart_after=args.restart_after, secure=args.secure)
+                        restart_after=args.restart_after, secure=args.secure, soak=args.soak)
     summary = launcher.run()
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
         print(summary_text(summary))
         print(f"  wrote {out / 'summary.json'} and {out / 'run.mcap'}")
+    if args.soak:
+        return EXIT_OK if summary["all_met"] and summary["stop_reason"] == "sim time limit reached" \
+            else EXIT_FAILURE
     return EXIT_OK if summary["all_met"] else EXIT_FAILURE
 
 
@@ -257,6 +260,9 @@ def add_runtime_commands(sub) -> None:
     p.add_argument("--time-limit", type=float, metavar="S", help="sim seconds before giving up")
     p.add_argument("--wall-limit", type=float, default=600.0, metavar="S",
                    help="wall-clock seconds before giving up (default 600)")
+    p.add_argument("--soak", action="store_true",
+                   help="keep the fleet running to the sim time limit after the rendezvous "
+                   "(vehicles keep station), sampling every component's memory")
     p.add_argument("--secure", action="store_true",
                    help="authenticate every component and enforce the access-control list "
                    "through a router (fleet security init's configuration, in DIR/security)")
@@ -266,6 +272,8 @@ def add_runtime_commands(sub) -> None:
     p = sub.add_parser("sim", help="run the simulated ocean alone (owns the sim clock)")
     _zenoh_args(p)
     p.add_argument("--time-limit", type=float, metavar="S", help="sim seconds to run at most")
+    p.add_argument("--soak", action="store_true",
+                   help="run to the time limit even after the mission is complete")
     p.add_argument("--wait-for", action="append", default=[], metavar="NAME",
                    help="also wait for this component's liveliness before tick 0 (repeatable)")
     p.set_defaults(func=cmd_sim)

@@ -55,6 +55,7 @@ class SimSettings:
     start_timeout: float = 30.0           # wall seconds to wait for everyone before tick 0
     answer_timeout: float = 120.0         # wall seconds to wait for a lockstep answer
     resend_after: float = 0.5             # wall seconds before the tick is published again
+    stop_on_complete: bool = True         # stop when the fleet reports mission complete
 
 
 def forecast_message(currents: CurrentGrid, issued: float) -> CurrentForecast:
@@ -153,7 +154,8 @@ class OceanSimulator:
 
     def _on_event(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, FleetEvent)
-        if env is not None and env.message.event == "mission-complete":
+        if env is not None and env.message.event == "mission-complete" \
+                and self.settings.stop_on_complete:
             log.info("mission complete at t = %.0f s", self.sea.t)
             self.stopping.set()
 
