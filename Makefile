@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test demo bench reproduce lint clean data fuzz
+.PHONY: install test demo bench reproduce lint clean data fuzz soak
 
 install: $(STAMP)
 
@@ -38,6 +38,10 @@ reproduce: install
 fuzz: install
 	@mkdir -p out
 	$(BIN)/python tests/fuzz_receivers.py --count 100000 --json out/fuzz.json
+
+# Three days of sim time with every component's memory sampled (docs/reliability.md).
+soak: install
+	$(BIN)/fleet run --soak --time-limit 259200 --out out/soak --json > out/soak.json
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis
