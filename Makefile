@@ -41,6 +41,7 @@ fuzz: install
 
 # Three days of sim time with every component's memory sampled (docs/reliability.md).
 soak: install
+	@mkdir -p out
 	$(BIN)/fleet run --soak --time-limit 259200 --out out/soak --json > out/soak.json
 
 clean:
