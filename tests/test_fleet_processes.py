@@ -426,3 +426,105 @@ def test_with_authentication_an_unauthorised_peer_cannot_command_a_vehicle(tmp_p
     assert plans and all(p.plan_id != "forged" for p in plans)
     assert summary["rejected_messages"]["auv1"] == 0          # it never even saw the forgery
 
+
+
+class _PartitionProxy:
+    """A TCP relay between one component and the router that can stop passing bytes (a
+    partition: the sessions' leases lapse) and resume (heal), in its own thread."""
+
+    def __init__(self, target_port: int) -> None:
+        import asyncio
+        import threading
+        self.port = _port()
+        self.target = target_port
+        self.blocked = False
+        self.loop = asyncio.new_event_loop()
+        self.ready = threading.Event()
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+        self.ready.wait(10)
+
+    def _serve(self) -> None:
+        import asyncio
+        asyncio.set_event_loop(self.loop)
+
+        async def pipe(r, w):
+            try:
+                while data := await r.read(65536):
+                    while self.blocked:
+                        await asyncio.sleep(0.01)
+                    w.write(data)
+                    await w.drain()
+            except (OSError, asyncio.CancelledError):
+                pass
+            finally:
+                w.close()
+
+        async def handle(r, w):
+            try:
+                tr, tw = await asyncio.open_connection("127.0.0.1", self.target)
+            except OSError:
+                w.close()
+                return
+            await asyncio.gather(pipe(r, tw), pipe(tr, w), return_exceptions=True)
+
+        async def main():
+            await asyncio.start_server(handle, "127.0.0.1", self.port)
+            self.ready.set()
+            while True:
+                await asyncio.sleep(3600)
+        try:
+            self.loop.run_until_complete(main())
+        except RuntimeError:
+            pass
+
+
+@pytest.mark.slow
+def test_a_partition_between_a_vehicle_and_the_fleet_heals_and_the_vehicle_resyncs(tmp_path):
+    router_port = _port()
+    router_ep = f"tcp/127.0.0.1:{router_port}"
+    proxy = _PartitionProxy(router_port)
+    common = [str(DEFAULT), "--mode", "client"]
+    procs = [_start(FLEET + ["router", "--listen", router_ep], tmp_path / "router.log")]
+    time.sleep(1.0)
+    for name, extra in (("sim", []), ("coord", [])):
+        cmd = "sim" if name == "sim" else "coordinator"
+        procs.append(_start(FLEET + [cmd] + common + ["--connect", router_ep, "--stats",
+                                                      str(tmp_path / f"{name}.json")],
+                            tmp_path / f"{name}.log"))
+    for vid in ("asv1", "auv1", "auv2"):
+        ep = f"tcp/127.0.0.1:{proxy.port}" if vid == "auv1" else router_ep
+        procs.append(_start(FLEET + ["agent", "--id", vid] + common + ["--connect", ep, "--stats",
+                            str(tmp_path / f"{vid}.json")], tmp_path / f"{vid}.log"))
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and "plan coordinator-1-1" not in (
+                (tmp_path / "coord.log").read_text() if (tmp_path / "coord.log").exists() else ""):
+            time.sleep(0.1)
+        time.sleep(2.0)                          # under way on the first plan
+        proxy.blocked = True                     # auv1 cut off from everyone
+        time.sleep(2.5)
+        proxy.blocked = False                    # healed: its session comes back
+        procs[1].wait(timeout=240)               # the simulator stops at mission complete
+    finally:
+        for p in procs[2:] + [procs[0]]:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        proxy.loop.call_soon_threadsafe(proxy.loop.stop)
+    coord = json.loads((tmp_path / "coord.json").read_text())
+    reasons = [h["reason"] for h in coord["plans"]]
+    assert any("auv1 lost" in r for r in reasons), reasons
+    lost = next(h for h in coord["plans"] if "auv1 lost" in h["reason"])
+    assert lost["members"] == ["asv1", "auv2"]
+    back = [h for h in coord["plans"] if h["t"] > lost["t"] and "auv1" in h["members"]]
+    assert back, reasons                         # re-planned in after the heal
+    auv1 = json.loads((tmp_path / "auv1.json").read_text())
+    assert auv1["mode"] == "arrived" and auv1["plans_applied"] >= 2
+    sim = json.loads((tmp_path / "sim.json").read_text())
+    point = np.asarray(coord["plans"][-1]["rendezvous_point"])
+    for vid in ("asv1", "auv1", "auv2"):
+        assert np.linalg.norm(np.asarray(sim["vehicles"][vid]["position"]) - point) < 150.0
