@@ -15,6 +15,7 @@ import os
 import signal
 import socket
 import sys
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,6 +74,13 @@ def serve(name: str, edge: Edge, build: Callable[[ZenohBus], object]) -> int:
         edge.stats.parent.mkdir(parents=True, exist_ok=True)
         edge.stats.write_text(json.dumps(stats, indent=1, default=_jsonable))
     log.info("stopped")
+    busy = [t for t in threading.enumerate()
+            if t is not threading.main_thread() and t.is_alive() and not t.daemon]
+    if busy:   # a plan still computing in an executor: its result is moot, do not wait for it
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
     return 0
 
 
