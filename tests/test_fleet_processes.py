@@ -114,21 +114,26 @@ def _start(argv, log: Path, prefix=()):
     return subprocess.Popen(list(prefix) + argv, stdout=open(log, "wb"), stderr=subprocess.STDOUT)
 
 
-def _deploy(tmp: Path, router_ep: str, hub_prefix=(), edge_prefix=()) -> dict:
+def _deploy(tmp: Path, router_ep: str, hub_prefix=(), edge_prefix=(), scenario: Path = MINI,
+            connect: dict[str, str] | None = None, during=None) -> dict:
     """Router, simulator and coordinator on one 'host', agents on another, all in client mode
-    through the router; the coordinator ends the mission when everyone has met."""
-    common = [str(MINI), "--mode", "client", "--connect", router_ep]
+    through the router (a vehicle may connect elsewhere, ``connect``); the coordinator ends the
+    mission when everyone has met; ``during(tmp)`` runs meanwhile."""
+    common = [str(scenario), "--mode", "client"]
     procs = [_start(FLEET + ["router", "--listen", router_ep], tmp / "router.log", hub_prefix)]
     time.sleep(1.0)
-    procs.append(_start(FLEET + ["sim"] + common + ["--stats", str(tmp / "sim.json")],
-                        tmp / "sim.log", hub_prefix))
-    procs.append(_start(FLEET + ["coordinator"] + common + ["--stats", str(tmp / "coord.json")],
-                        tmp / "coord.log", hub_prefix))
+    for name, cmd in (("sim", "sim"), ("coord", "coordinator")):
+        procs.append(_start(FLEET + [cmd] + common + ["--connect", router_ep, "--stats",
+                                                      str(tmp / f"{name}.json")],
+                            tmp / f"{name}.log", hub_prefix))
     for vid in ("asv1", "auv1", "auv2"):
+        ep = (connect or {}).get(vid, router_ep)
         procs.append(_start(FLEET + ["agent", "--id", vid] + common
-                            + ["--stats", str(tmp / f"{vid}.json")], tmp / f"{vid}.log",
-                            edge_prefix))
+                            + ["--connect", ep, "--stats", str(tmp / f"{vid}.json")],
+                            tmp / f"{vid}.log", edge_prefix))
     try:
+        if during is not None:
+            during(tmp)
         procs[1].wait(timeout=240)            # the simulator stops at mission complete
     finally:
         for p in procs[2:] + [procs[0]]:
@@ -482,49 +487,30 @@ class _PartitionProxy:
 @pytest.mark.slow
 def test_a_partition_between_a_vehicle_and_the_fleet_heals_and_the_vehicle_resyncs(tmp_path):
     router_port = _port()
-    router_ep = f"tcp/127.0.0.1:{router_port}"
     proxy = _PartitionProxy(router_port)
-    common = [str(DEFAULT), "--mode", "client"]
-    procs = [_start(FLEET + ["router", "--listen", router_ep], tmp_path / "router.log")]
-    time.sleep(1.0)
-    for name, extra in (("sim", []), ("coord", [])):
-        cmd = "sim" if name == "sim" else "coordinator"
-        procs.append(_start(FLEET + [cmd] + common + ["--connect", router_ep, "--stats",
-                                                      str(tmp_path / f"{name}.json")],
-                            tmp_path / f"{name}.log"))
-    for vid in ("asv1", "auv1", "auv2"):
-        ep = f"tcp/127.0.0.1:{proxy.port}" if vid == "auv1" else router_ep
-        procs.append(_start(FLEET + ["agent", "--id", vid] + common + ["--connect", ep, "--stats",
-                            str(tmp_path / f"{vid}.json")], tmp_path / f"{vid}.log"))
-    try:
+
+    def partition(tmp: Path) -> None:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and "plan coordinator-1-1" not in (
-                (tmp_path / "coord.log").read_text() if (tmp_path / "coord.log").exists() else ""):
+                (tmp / "coord.log").read_text() if (tmp / "coord.log").exists() else ""):
             time.sleep(0.1)
         time.sleep(2.0)                          # under way on the first plan
         proxy.blocked = True                     # auv1 cut off from everyone
         time.sleep(2.5)
         proxy.blocked = False                    # healed: its session comes back
-        procs[1].wait(timeout=240)               # the simulator stops at mission complete
+    try:
+        stats = _deploy(tmp_path, f"tcp/127.0.0.1:{router_port}", scenario=DEFAULT,
+                        connect={"auv1": f"tcp/127.0.0.1:{proxy.port}"}, during=partition)
     finally:
-        for p in procs[2:] + [procs[0]]:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
         proxy.loop.call_soon_threadsafe(proxy.loop.stop)
-    coord = json.loads((tmp_path / "coord.json").read_text())
+    coord, auv1, sim = stats["coord"], stats["auv1"], stats["sim"]
     reasons = [h["reason"] for h in coord["plans"]]
     assert any("auv1 lost" in r for r in reasons), reasons
     lost = next(h for h in coord["plans"] if "auv1 lost" in h["reason"])
     assert lost["members"] == ["asv1", "auv2"]
     back = [h for h in coord["plans"] if h["t"] > lost["t"] and "auv1" in h["members"]]
     assert back, reasons                         # re-planned in after the heal
-    auv1 = json.loads((tmp_path / "auv1.json").read_text())
     assert auv1["mode"] == "arrived" and auv1["plans_applied"] >= 2
-    sim = json.loads((tmp_path / "sim.json").read_text())
     point = np.asarray(coord["plans"][-1]["rendezvous_point"])
     for vid in ("asv1", "auv1", "auv2"):
         assert np.linalg.norm(np.asarray(sim["vehicles"][vid]["position"]) - point) < 150.0
