@@ -28,6 +28,22 @@ from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, open_sessio
 
 STREAM_SIM = 4
 MAVLINK_KEY_ENV = "FLEET_MAVLINK_KEY"   # passphrase of the fleet's MAVLink signing key
+LAUNCHER_PID_ENV = "FLEET_LAUNCHER_PID"
+
+
+def follow_launcher() -> None:
+    """Started by ``fleet run``: have the kernel SIGTERM this process when the launcher dies
+    (Linux PR_SET_PDEATHSIG), so that a launcher killed outright leaves no component behind."""
+    parent = os.environ.get(LAUNCHER_PID_ENV)
+    if not parent or not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != int(parent):    # it died before the request took effect
+        os.kill(os.getpid(), signal.SIGTERM)
 
 
 @dataclass(frozen=True)
@@ -48,6 +64,7 @@ def serve(name: str, edge: Edge, build: Callable[[ZenohBus], object]) -> int:
     """Run ``build(bus).run(stop)`` on a fresh Zenoh session until stopped; exit code."""
     setup_logging(name, edge.log_level)
     log = logging.getLogger(name)
+    follow_launcher()
 
     async def main() -> dict:
         loop = asyncio.get_running_loop()

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fleet.components import LAUNCHER_PID_ENV
 from fleet.faults import Drill, FaultSpec
 from fleet.scenario import Scenario
 from protocols import keys
@@ -199,6 +200,7 @@ class Launcher:
     def start_children(self) -> None:
         env = dict(os.environ)
         env["PYTHONUNBUFFERED"] = "1"
+        env[LAUNCHER_PID_ENV] = str(os.getpid())   # the children stop if the launcher dies
         self.env = env
         # The hub (the simulator, or the router when secure) listens first; the rest connect.
         hub = "router" if self.secure else "sim"

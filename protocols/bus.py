@@ -74,7 +74,7 @@ class MemoryNetwork:
     It can also misbehave, for fault tests: :meth:`partition` cuts one participant off from the
     others (its own ``sim/<name>/...`` link, the vehicle's sensors and actuators, stays up) and
     hides their liveliness from each other until :meth:`heal`; ``loss`` drops that share of the
-    messages to and from a participant, from a seeded generator.
+    messages to and from a participant, from a seeded generator; ``delay`` holds them back.
     """
 
     def __init__(self, seed: int = 0) -> None:
@@ -84,6 +84,7 @@ class MemoryNetwork:
         self.dropped = 0
         self.partitioned: set[str] = set()
         self.loss: dict[str, float] = {}
+        self.delay: dict[str, float] = {}   # wall seconds added to a participant's messages
         self._rng = random.Random(seed)
 
     def _cut(self, a: "MemoryBus", b: "MemoryBus", key: str) -> bool:
@@ -140,7 +141,11 @@ class MemoryNetwork:
                         self.dropped += 1
                         continue
                     self.delivered += 1
-                    b.loop.call_soon(handler, key, payload)
+                    lag = max(self.delay.get(sender.name, 0.0), self.delay.get(b.name, 0.0))
+                    if lag > 0 and not key.startswith("sim/"):
+                        b.loop.call_later(lag, handler, key, payload)
+                    else:
+                        b.loop.call_soon(handler, key, payload)
 
     def _token_changed(self, key: str, alive: bool) -> None:
         owner = self.tokens.get(key)

@@ -224,3 +224,14 @@ async def test_a_lossy_link_to_one_vehicle_crashes_nothing_and_the_fleet_still_m
     assert fleet.network.dropped > 10
     assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}
     assert all(a.inbox.rejected_total == 0 for a in fleet.agents.values())
+
+
+async def test_a_delayed_link_to_one_vehicle_still_meets_and_applies_plans_in_order():
+    async def slow(fleet):
+        fleet.network.delay["auv1"] = 0.05          # 50 ms each way on its fleet traffic
+    fleet = await run_memory_fleet(during=slow)
+    assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}
+    auv1 = fleet.agents["auv1"]
+    assert auv1.plans_applied >= 2 and auv1.plans_refused == 0
+    M, S = _figures(fleet.arrived())
+    assert S <= 0.01 * M

@@ -203,6 +203,10 @@ class DSSDEncoding:
             phi = q[:, 2]
             out += np.stack([rho * np.cos(theta) * np.sin(phi), rho * np.sin(theta) * np.sin(phi),
                              rho * np.cos(phi)], axis=1)
+            # The search ball (5-8) reaches far above the surface and below the seabed when R
+            # exceeds the depth: keep the point in the water column, as the control points are.
+            world = self.problem.world
+            np.clip(out[:, 2], world.lower[2], world.upper[2], out=out[:, 2])
         else:
             out[:, 0] += rho * np.cos(theta)
             out[:, 1] += rho * np.sin(theta)
