@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fleet import lifecycle
 from fleet.errors import FleetInputError
 from fleet.scenario import STREAM_PLANNER, Scenario, build_world, stream
 from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, open_session
@@ -71,6 +72,8 @@ def serve(name: str, edge: Edge, build: Callable[[ZenohBus], object]) -> int:
         stop = asyncio.Event()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
+        if lifecycle.requested:          # asked to stop while still starting up
+            stop.set()
         session = await loop.run_in_executor(None, open_session, edge.endpoints)
         bus = ZenohBus(name, session, loop)
         try:

@@ -260,7 +260,7 @@ class OceanSimulator:
         if s.lockstep:
             self._check_answers()
             started = time.monotonic()
-            while True:
+            while not self.stopping.is_set():
                 try:
                     await asyncio.wait_for(self._progress.wait(), s.resend_after)
                     return
