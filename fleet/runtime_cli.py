@@ -184,7 +184,8 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from fleet.launcher import Launcher, summary_text
+    from fleet.launcher import Launcher
+    from fleet.run_summary import summary_text
     path, scenario = _scenario(args)
     out = Path(args.out) if args.out else Path("out") / f"run-{scenario.name}"
     if args.coordinator_on and args.coordinator_on not in {v.id for v in scenario.vehicles}:

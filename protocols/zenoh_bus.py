@@ -9,7 +9,9 @@ process talks only to the peers it was told about.
 from __future__ import annotations
 
 import asyncio
+import collections
 import json
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -98,6 +100,9 @@ class ZenohBus:
         self._publishers: dict[str, zenoh.Publisher] = {}
         self.published = 0
         self.closed = False
+        self._pending: collections.deque = collections.deque()
+        self._lock = threading.Lock()
+        self._scheduled = False
 
     @classmethod
     def open(cls, name: str, ep: Endpoints) -> "ZenohBus":
@@ -118,10 +123,36 @@ class ZenohBus:
         self.published += 1
 
     def _handoff(self, handler: Callable, *args) -> None:
+        """Queue a callback for the event loop; wake the loop once per batch, not per sample.
+
+        One ``call_soon_threadsafe`` per sample writes one byte per sample into the loop's
+        self-pipe; thousands a second fill it, and then a signal's wake-up byte (SIGTERM) is
+        lost with "BlockingIOError" and the process never hears it.
+        """
+        with self._lock:
+            self._pending.append((handler, args))
+            if self._scheduled:
+                return
+            self._scheduled = True
         try:
-            self.loop.call_soon_threadsafe(handler, *args)
+            self.loop.call_soon_threadsafe(self._drain)
         except RuntimeError:  # the loop is closed: the process is shutting down
             pass
+
+    def _drain(self) -> None:
+        while True:
+            with self._lock:
+                if not self._pending:
+                    self._scheduled = False
+                    return
+                batch = list(self._pending)
+                self._pending.clear()
+            for handler, args in batch:
+                try:
+                    handler(*args)
+                except Exception as exc:  # one bad handler must not starve the others
+                    self.loop.call_exception_handler({"message": "bus handler failed",
+                                                      "exception": exc})
 
     def subscribe(self, key_expr: str, handler: Handler) -> Subscription:
         def on_sample(sample: zenoh.Sample) -> None:

@@ -238,7 +238,7 @@ def test_sigterm_stops_every_child_and_still_writes_the_summary(tmp_path):
     assert summary["stop_reason"] == "interrupted (SIGTERM)" and not summary["all_met"]
     assert proc.returncode == 1
     for c in summary["components"].values():
-        assert c["exit_code"] == 0                   # each stopped cleanly on its SIGTERM
+        assert c["exit_code"] == 0, (c, summary["components"])   # each stopped cleanly
         with pytest.raises(ProcessLookupError):
             os.kill(c["pid"], 0)
     with open(tmp_path / "run.mcap", "rb") as f:     # the recorder finished its file
