@@ -11,7 +11,6 @@ from __future__ import annotations
 import asyncio
 import collections
 import json
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -101,7 +100,6 @@ class ZenohBus:
         self.published = 0
         self.closed = False
         self._pending: collections.deque = collections.deque()
-        self._lock = threading.Lock()
         self._scheduled = False
 
     @classmethod
@@ -127,32 +125,28 @@ class ZenohBus:
 
         One ``call_soon_threadsafe`` per sample writes one byte per sample into the loop's
         self-pipe; thousands a second fill it, and then a signal's wake-up byte (SIGTERM) is
-        lost with "BlockingIOError" and the process never hears it.
+        lost with "BlockingIOError" and the process never hears it. The queue is a deque
+        (atomic appends); a drain clears the flag before it empties the queue, so a sample
+        queued meanwhile is either drained now or schedules the next drain.
         """
-        with self._lock:
-            self._pending.append((handler, args))
-            if self._scheduled:
-                return
+        self._pending.append((handler, args))
+        if not self._scheduled:
             self._scheduled = True
-        try:
-            self.loop.call_soon_threadsafe(self._drain)
-        except RuntimeError:  # the loop is closed: the process is shutting down
-            pass
+            try:
+                self.loop.call_soon_threadsafe(self._drain)
+            except RuntimeError:  # the loop is closed: the process is shutting down
+                pass
 
     def _drain(self) -> None:
-        while True:
-            with self._lock:
-                if not self._pending:
-                    self._scheduled = False
-                    return
-                batch = list(self._pending)
-                self._pending.clear()
-            for handler, args in batch:
-                try:
-                    handler(*args)
-                except Exception as exc:  # one bad handler must not starve the others
-                    self.loop.call_exception_handler({"message": "bus handler failed",
-                                                      "exception": exc})
+        self._scheduled = False
+        pending = self._pending
+        while pending:
+            handler, args = pending.popleft()
+            try:
+                handler(*args)
+            except Exception as exc:  # one bad handler must not starve the others
+                self.loop.call_exception_handler({"message": "bus handler failed",
+                                                  "exception": exc})
 
     def subscribe(self, key_expr: str, handler: Handler) -> Subscription:
         def on_sample(sample: zenoh.Sample) -> None:
