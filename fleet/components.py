@@ -146,8 +146,8 @@ def default_time_limit(scenario: Scenario) -> float:
 def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: int = 1,
                          standby: bool = False):
     from coordinator.planning.planners import Budget, optimiser
-    from coordinator.planning.rendezvous import FleetVehicle
     from coordinator.service.coordinator import CoordinatorSettings, RendezvousSpec
+    from fleet.offline import fleet_vehicles
     rv = scenario.rendezvous
     spec = scenario.planner
     if spec.algorithm not in ("qpso", "pso", "ga"):
@@ -158,9 +158,7 @@ def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: i
     b = spec.budget
     replan = Budget(run.replan_population or b.population, run.replan_iterations or b.iterations,
                     b.stop_tolerance, b.beta, b.rrt_iterations)
-    vehicles = tuple(FleetVehicle(v.id, np.asarray(v.start, float), v.speed, v.kind,
-                                  v.speed_window, v.drag_constant, v.departure_window)
-                     for v in scenario.vehicles)
+    vehicles = fleet_vehicles(scenario)
     return CoordinatorSettings(
         vehicles, RendezvousSpec(rv.scheme, None if rv.point is None else np.asarray(rv.point, float),
                                  rv.search_radius, rv.waiting_weight, rv.optimise_speed,

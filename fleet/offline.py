@@ -59,6 +59,12 @@ class FleetPlan(FleetFigures):
         return None
 
 
+def fleet_vehicles(scenario: Scenario) -> tuple[FleetVehicle, ...]:
+    """The scenario's vehicles as the rendezvous planner takes them."""
+    return tuple(FleetVehicle(v.id, np.asarray(v.start, float), v.speed, v.kind, v.speed_window,
+                              v.drag_constant, v.departure_window) for v in scenario.vehicles)
+
+
 def plan_scenario(scenario: Scenario, progress: Progress | None = None,
                   world: World | None = None) -> FleetPlan:
     """Plan all vehicles of ``scenario`` with its planner settings."""
@@ -67,9 +73,7 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
     rv = scenario.rendezvous
     joint = spec.algorithm in POPULATION and (len(scenario.vehicles) > 1 or rv.scheme != "fixed")
     problem = RendezvousProblem(
-        world, tuple(FleetVehicle(v.id, np.asarray(v.start, float), v.speed, v.kind,
-                                  v.speed_window, v.drag_constant, v.departure_window)
-                     for v in scenario.vehicles),
+        world, fleet_vehicles(scenario),
         rv.scheme, None if rv.point is None else np.asarray(rv.point, float), rv.search_radius,
         rv.waiting_weight, rv.optimise_speed, separation=rv.separation,
         approach_radius=rv.approach_radius)

@@ -19,6 +19,7 @@ from protocols.bus import Bus
 from protocols.geodesy import GeodeticOrigin
 from protocols.mcap_log import LogWriter
 from protocols.messages import MessageRejected, ObstacleReport, Plan, VehicleState, decode
+from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS
 
 log = logging.getLogger("recorder")
 
@@ -68,7 +69,7 @@ class Recorder:
                                    foxglove.plan_poses(msg, stamp))
         elif isinstance(msg, ObstacleReport) and key == keys.OBSTACLES:
             topic, schema, data = ("foxglove/obstacles", "foxglove.SceneUpdate",
-                                   foxglove.obstacle_scene(msg, stamp))
+                                   foxglove.obstacle_scene(msg, stamp, KEEP_OUT_SIGMAS))
         else:
             return
         self.writer.write_json(topic, schema, foxglove.schema_bytes(schema), data, now_ns, stamp)

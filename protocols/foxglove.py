@@ -3,7 +3,7 @@
 The recorder writes, beside the raw channels: ``foxglove/<id>/location`` (foxglove.LocationFix
 from each vehicle's state and the scenario's geodetic origin), ``foxglove/<id>/plan``
 (foxglove.PosesInFrame: the planned path in the local frame ``map``, x east, y north) and
-``foxglove/obstacles`` (foxglove.SceneUpdate: a sphere per obstacle, 2 sigma(t) in radius).
+``foxglove/obstacles`` (foxglove.SceneUpdate: a sphere per obstacle, its keep-out radius).
 The schemas below are the subsets of Foxglove's published schemas these messages use; Foxglove
 Studio matches channels by schema name and reads the JSON.
 """
@@ -18,7 +18,6 @@ from protocols.geodesy import GeodeticOrigin
 from protocols.messages import ObstacleReport, Plan, VehicleState
 
 MAX_POSES = 200
-KEEP_OUT_SIGMAS = 2.0   # as sim_ocean.model.obstacles: the keep-out radius is 2 sigma(t)
 
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
 _VEC3 = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
@@ -82,10 +81,11 @@ def plan_poses(plan: Plan, stamp_ns: int) -> bytes:
                        "poses": [_pose(p) for p in path]}).encode()
 
 
-def obstacle_scene(report: ObstacleReport, stamp_ns: int) -> bytes:
+def obstacle_scene(report: ObstacleReport, stamp_ns: int, keep_out_sigmas: float) -> bytes:
+    """Spheres of radius ``keep_out_sigmas`` sigma (the world model's keep-out rule)."""
     entities = []
     for oid, p, s in zip(report.ids, report.positions, report.sigmas):
-        d = 2.0 * KEEP_OUT_SIGMAS * float(s)
+        d = 2.0 * keep_out_sigmas * float(s)
         entities.append({"timestamp": _time(stamp_ns), "frame_id": "map", "id": oid,
                          "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False,
                          "spheres": [{"pose": _pose(p), "size": {"x": d, "y": d, "z": d},
