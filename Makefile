@@ -37,7 +37,7 @@ reproduce: install
 # The long fuzz run (CI runs 10,000 malformed messages per receiver in the tests).
 fuzz: install
 	@mkdir -p out
-	$(BIN)/python tests/fuzz_receivers.py --count 100000 --json out/fuzz.json
+	$(BIN)/python tests/services/fuzz_receivers.py --count 100000 --json out/fuzz.json
 
 # Three days of sim time with every component's memory sampled (docs/reliability.md).
 soak: install

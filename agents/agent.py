@@ -26,8 +26,8 @@ from protocols.inbox import Inbox, Outbox
 from agents.local_planner import LocalPlanner
 from protocols.messages import (Command, CurrentForecast, CurrentProfile, FleetEvent, NavSample,
                                 MessageRejected, ObstacleReport, Plan, VehicleState, decode)
+from protocols.units import NS
 
-NS = 1_000_000_000
 POLICIES = ("continue", "hold", "surface")
 
 

@@ -17,15 +17,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from agents.guidance import Track
-from coordinator.planning.replanning import follow
-from coordinator.planning.replanning import Replan, ReplanProblem, Replanner, ReplanSettings, ReplanState
+from coordinator.planning.replanning import (Replan, Replanner, ReplanProblem, ReplanSettings,
+                                             ReplanState, follow)
 from protocols.messages import CurrentForecast, CurrentProfile, ObstacleReport
 from sim_ocean.model.measurement import CurrentProfile as Measurement
 from sim_ocean.model.measurement import Forecast, assimilate, refresh_forecast
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.world import World
-
-NS = 1_000_000_000
 
 
 @dataclass(frozen=True)

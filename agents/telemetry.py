@@ -13,8 +13,7 @@ import numpy as np
 from protocols import keys
 from protocols.mavlink_codec import MavlinkSender, Telemetry
 from protocols.messages import NavSample
-
-NS = 1_000_000_000
+from protocols.units import NS
 
 
 class MavlinkTelemetry:

@@ -23,9 +23,9 @@ from protocols import keys
 from protocols.mcap_log import LogError, read_log, read_metadata
 from protocols.messages import (CurrentForecast, FleetEvent, MessageRejected, NavSample,
                                 ObstacleReport, Plan, VehicleState, decode)
+from protocols.units import NS
 from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS
 
-NS = 1_000_000_000
 WANTED = {"nav", "state", "plan", "obstacles", "event", "forecast"}
 
 

@@ -12,8 +12,8 @@ import sys
 from pathlib import Path
 
 from fleet import __version__
-from fleet.errors import FleetInputError
 from fleet.runtime_cli import add_runtime_commands
+from protocols.errors import BadInput
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -92,114 +92,24 @@ def cmd_field(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def cmd_bench(args: argparse.Namespace) -> int:
-    if args.name == "run":
-        from fleet.runtime_bench import bench_run
-        result = bench_run(args.scenario)
-    elif args.name == "recorder":
-        from fleet.log_bench import bench_recorder
-        result = bench_recorder()
-    elif args.name == "analyze":
-        from fleet.log_bench import bench_analyze
-        result = bench_analyze()
-    else:
-        from fleet.bench import run_benchmark
-        result = run_benchmark(args.name, repeats=args.repeats, reference=args.reference)
-    if args.json:
-        json.dump(result, sys.stdout)
-        sys.stdout.write("\n")
-    else:
-        for k, v in result.items():
-            print(f"{k}: {v}")
-    return EXIT_OK
+PLUGIN_GROUP = "fleet.commands"
 
 
-def _names(text: str, valid: tuple[str, ...], what: str, aliases: dict | None = None) -> list[str]:
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    if not names:
-        raise FleetInputError(f"--{what} needs at least one name; valid: {', '.join(valid)}")
-    out = []
-    for n in names:
-        n = (aliases or {}).get(n, n)
-        if n not in valid:
-            raise FleetInputError(f"unknown {what[:-1]} {n!r}; valid: {', '.join(valid)}")
-        if n not in out:
-            out.append(n)
-    return out
+def add_plugin_commands(sub) -> None:
+    """Subcommands owned by the layers above the front door (studies, benchmarks).
 
-
-def cmd_montecarlo(args: argparse.Namespace) -> int:
-    import time as _time
-
-    from coordinator.planning.decomposition import KINDS
-    from coordinator.planning.planners import ALGORITHMS, PLANAR
-    from fleet.montecarlo import (SPEED_ALIASES, SPEED_MODES, fleet_cells, markdown_table,
-                                  overrides, plot_summary, progress_bar, run_montecarlo,
-                                  summarise, vary_options)
-    from fleet.scenario import DECOMPOSITION_ALIASES, SCHEMES, load_scenario
-    if args.runs < 1:
-        raise FleetInputError(f"--runs must be >= 1, got {args.runs}")
-    if args.jobs is not None and args.jobs < 1:
-        raise FleetInputError(f"--jobs must be >= 1, got {args.jobs}")
-    algorithms = _names(args.algorithms, ALGORITHMS, "algorithms")
-    decompositions = _names(args.decompositions, KINDS, "decompositions", DECOMPOSITION_ALIASES)
-    schemes = _names(args.schemes, SCHEMES, "schemes") if args.schemes is not None else None
-    speeds = _names(args.speed, SPEED_MODES, "speeds", SPEED_ALIASES) if args.speed is not None else None
-    variation = vary_options(args.vary_speeds, args.vary_starts)
-    scenario = load_scenario(args.scenario)
-    planar = [a for a in algorithms if a in PLANAR]
-    if scenario.dims == 3 and planar:
-        raise FleetInputError(f"{', '.join(planar)} plan 2D scenarios only; {args.scenario} is 3D")
-    scenario = overrides(scenario, args.vehicles, args.population)
-    cells = fleet_cells(scenario, algorithms, decompositions, schemes, speeds)
-    if variation is not None and len(scenario.vehicles) < 2:
-        raise FleetInputError("--vary-speeds and --vary-starts need a fleet scenario (two or "
-                              "more [[vehicles]], or --vehicles N)")
-    started = _time.perf_counter()
-    records = run_montecarlo(scenario, args.runs, cells, args.jobs, progress_bar(),
-                             variation=variation)
-    summary = summarise(scenario, records, cells, args.runs, _time.perf_counter() - started)
-    table = markdown_table(summary)
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n")
-        (out / "results.md").write_text(table)
-        plot_summary(records, cells, out / "fitness.png", out / "convergence.png")
-    if args.json:
-        json.dump(summary, sys.stdout)
-        sys.stdout.write("\n")
-    else:
-        sys.stdout.write(table)
-        if args.out:
-            print(f"wrote {args.out}/results.json, results.md, fitness.png, convergence.png")
-    return EXIT_OK
-
-
-def cmd_reproduce(args: argparse.Namespace) -> int:
-    from fleet.reproduction import RunCounts, reproduce
-    for name in ("runs", "population", "iterations", "samples", "jobs"):
-        v = getattr(args, name)
-        if v is not None and v < 1:
-            raise FleetInputError(f"--{name} must be >= 1, got {v}")
-
-    def say(msg: str) -> None:
-        print(f"reproduce: {msg}", file=sys.stderr, flush=True)
-    r = args.runs
-    sweep = {} if args.population is None else dict(
-        populations=(max(2, args.population // 2), args.population))
-    budget = RunCounts(**({} if r is None else dict(runs_2_4=r, runs_3_2=r, runs_3_3_2d=r,
-                                                   runs_3_3_3d=r, runs_5_schemes=r, runs_5_3d=r,
-                                                   runs_5_speed=r, runs_5_7=r, runs_5_sweep=r)),
-                    population=args.population, iterations=args.iterations,
-                    samples=args.samples, jobs=args.jobs, classes=args.classes, **sweep)
-    out = Path(args.out)
-    previous = out.read_text() if args.only and out.exists() else None
-    text = reproduce(budget, say, only=args.only, previous=previous)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
-    print(f"wrote {out}")
-    return EXIT_OK
+    Each entry point of the ``fleet.commands`` group names a ``register(sub)`` function; the
+    front door loads them by name, so it never imports a higher layer. A plugin that cannot be
+    loaded is named on stderr and left out; the core commands keep working.
+    """
+    from importlib.metadata import entry_points
+    for point in sorted(entry_points(group=PLUGIN_GROUP), key=lambda p: p.name):
+        try:
+            register = point.load()
+        except ImportError as exc:
+            print(f"fleet: command {point.name!r} unavailable ({exc})", file=sys.stderr)
+            continue
+        register(sub)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -224,81 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="FILE.npz", help="output file")
     p.set_defaults(func=cmd_field)
 
-    p = sub.add_parser("montecarlo", help="compare planners over many runs",
-                       description="Monte Carlo comparison of planners (Tables 2.4, 3.2, 3.3): "
-                       "RUNS runs per (algorithm, decomposition) on the scenario, re-drawing what "
-                       "its [montecarlo] vary list says for every run, in parallel.")
-    p.add_argument("scenario", help="scenario TOML file")
-    p.add_argument("--runs", type=int, required=True, help="runs per cell")
-    p.add_argument("--algorithms", default="qpso",
-                   help="comma-separated: qpso, pso, ga, pyswarms, cmaes, rrt, rrtstar, astar, "
-                   "grid8, reference (default qpso)")
-    p.add_argument("--decompositions", default="ssd",
-                   help="comma-separated: ssd, cc, fs (aliases asd, cs) for the population "
-                   "optimisers (default ssd)")
-    p.add_argument("--schemes", metavar="A,B",
-                   help="fleets: comma-separated rendezvous schemes, one cell each: centroid, "
-                   "mass-centre, optimized-full-scale, optimized-mass-centre, fixed (default: "
-                   "the scenario's)")
-    p.add_argument("--speed", metavar="A,B",
-                   help="fleets: comma-separated speed modes, one cell each: deterministic (full "
-                   "speed), optimised (chosen in each vehicle's speed_window; alias optimized) "
-                   "(default: the scenario's optimise_speed)")
-    p.add_argument("--vary-speeds", metavar="LO,HI",
-                   help="fleets: draw every vehicle's full speed uniformly in [LO, HI] m/s per "
-                   "run (thesis 5.7.1: 1,3)")
-    p.add_argument("--vary-starts", type=float, metavar="SIGMA",
-                   help="fleets: displace every start uniformly with standard deviation SIGMA "
-                   "metres per run (thesis 5.7.1: 10000)")
-    p.add_argument("--vehicles", type=int, metavar="N",
-                   help="fleets: N vehicles evenly on the circle through the first start about "
-                   "the centroid of the starts (thesis 5.7.3)")
-    p.add_argument("--population", type=int, help="override the scenario's population (5.7.2)")
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
-    p.add_argument("--out", metavar="DIR", help="write results.json, results.md and PNG plots")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.set_defaults(func=cmd_montecarlo)
-
-    p = sub.add_parser("reproduce", help="re-run the thesis comparisons, write the report",
-                       description="Re-run the comparisons of Tables 2.4, 3.2, 3.3 and 5.4-5.7 "
-                       "(with the studies of 5.7) on the scenarios in scenarios/thesis and write a "
-                       "markdown report with the thesis's numbers beside ours and a verdict per "
-                       "claim.")
-    p.add_argument("--out", default="docs/reproduction.md", help="report file (default %(default)s)")
-    p.add_argument("--runs", type=int, help="runs per cell for every table (default: 20/20/10/4)")
-    p.add_argument("--population", type=int, help="override every scenario's population")
-    p.add_argument("--iterations", type=int, help="override every scenario's iterations")
-    p.add_argument("--samples", type=int, help="override every scenario's B-spline samples")
-    p.add_argument("--classes", type=int, default=10, choices=range(1, 11), metavar="1-10",
-                   help="how many of the ten Table 3.3 classes to run (default 10)")
-    p.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
-    p.add_argument("--only", choices=("chapter5",),
-                   help="run one section alone and replace it in the existing --out report, "
-                   "keeping the rest (chapter5: Tables 5.4-5.7 and the studies of 5.7)")
-    p.set_defaults(func=cmd_reproduce)
-
-    p = sub.add_parser("bench", help="run a benchmark",
-                       description="Benchmarks of speed and quality. planner: the Table 3.2 2D "
-                       "workload (50 vortices, 100 x 100 grid at 1 km, 1000 particles, 100 "
-                       "iterations, 6 control points, 1152 samples). rendezvous: three vehicles "
-                       "planned together with DSSD at the same budget. optimality: QPSO-ASD "
-                       "against the near-optimal reference on 12 seeded fields x 2 seeds. scaling: "
-                       "rendezvous planning time for fleets of 2 to 20 vehicles. replan: one "
-                       "on-line re-planning cycle (100 particles, 10 iterations, 12 control "
-                       "points, 1152 samples), key cycle_ms. run: the default fleet (or "
-                       "--scenario) launched as processes over Zenoh, keys wall_seconds and "
-                       "sim_seconds, plus loopback state-message latency p50/p99. recorder: 50 "
-                       "vehicles x 10 Hz state and MAVLink into a recorder process, drops "
-                       "counted. analyze: fleet analyze on a day of sim time.")
-    p.add_argument("name", choices=("planner", "rendezvous", "optimality", "scaling", "replan",
-                                    "run", "recorder", "analyze"),
-                   help="which benchmark")
-    p.add_argument("--scenario", metavar="FILE", help="run: the scenario (default: the demo's)")
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--repeats", type=int, default=5, help="timed runs after the warm-up (default 5)")
-    p.add_argument("--reference", action="store_true",
-                   help="also run the near-optimal reference planner and the 8-connected grid")
-    p.set_defaults(func=cmd_bench)
+    add_plugin_commands(sub)
     return parser
 
 
@@ -307,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except FleetInputError as err:
+    except BadInput as err:
         reason = " ".join(str(err).split())  # one line, whatever the library said
         print(f"fleet {args.command}: {reason}", file=sys.stderr)
         return EXIT_BAD_INPUT

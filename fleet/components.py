@@ -24,10 +24,10 @@ import numpy as np
 
 from fleet import lifecycle
 from fleet.errors import FleetInputError
-from fleet.scenario import STREAM_PLANNER, Scenario, build_world, stream
+from fleet.random_streams import Stream, stream
+from fleet.scenario import Scenario, build_world
 from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, open_session
 
-STREAM_SIM = 4
 MAVLINK_KEY_ENV = "FLEET_MAVLINK_KEY"   # passphrase of the fleet's MAVLink signing key
 LAUNCHER_PID_ENV = "FLEET_LAUNCHER_PID"
 
@@ -133,7 +133,7 @@ def sim_service(scenario: Scenario, bus, time_limit: float | None = None,
                            round_period=run.state_period,
                            start_timeout=30.0 + 2.0 * len(scenario.vehicles),
                            wait_for=wait_for, stop_on_complete=not soak)
-    return OceanSimulator(bus, sea, hulls, settings, stream(scenario.seed, STREAM_SIM))
+    return OceanSimulator(bus, sea, hulls, settings, stream(scenario.seed, Stream.SIM))
 
 
 def default_time_limit(scenario: Scenario) -> float:
@@ -173,7 +173,7 @@ def coordinator_service(scenario: Scenario, bus, name: str = "coordinator", epoc
     settings = coordinator_settings(scenario, name, epoch, standby)
     chart = build_world(scenario)
     seed = scenario.seed
-    return Coordinator(bus, settings, chart, lambda k: stream(seed, STREAM_PLANNER, k))
+    return Coordinator(bus, settings, chart, lambda k: stream(seed, Stream.PLANNER, k))
 
 
 def agent_settings(scenario: Scenario, vid: str):
@@ -189,7 +189,6 @@ def agent_settings(scenario: Scenario, vid: str):
                          run.lost_link, run.lost_link_after, recovery_at=vehicle.recovery_at)
 
 
-STREAM_AGENT = 5
 
 
 def agent_service(scenario: Scenario, bus, vid: str):
@@ -202,7 +201,7 @@ def agent_service(scenario: Scenario, bus, vid: str):
         seed = scenario.seed
         local = LocalPlanner(build_world(scenario), settings.full_speed,
                              LocalPlanning(scenario.run.agent_replan_period),
-                             lambda k: stream(seed, STREAM_AGENT, index, k))
+                             lambda k: stream(seed, Stream.AGENT, index, k))
     telemetry = None
     if scenario.run.mavlink_period > 0:
         from agents.telemetry import MavlinkTelemetry

@@ -1,9 +1,11 @@
-"""The front door's one exception root: bad input exits 2 with a one-line reason."""
+"""The front door's bad-input errors (under ``protocols.errors``): exit 2 with a one-line reason."""
 
 from __future__ import annotations
 
+from protocols.errors import BadInput
 
-class FleetInputError(Exception):
+
+class FleetInputError(BadInput):
     """Bad input from the user (a scenario, a flag, a data file): exit code 2."""
 
 

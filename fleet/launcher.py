@@ -31,9 +31,9 @@ from fleet.scenario import Scenario
 from protocols import keys
 from protocols.inbox import Inbox, Outbox
 from protocols.messages import Clock, FleetEvent, Plan, VehicleState
+from protocols.units import NS
 from protocols.zenoh_bus import Endpoints, ZenohBus, open_session
 
-NS = 1_000_000_000
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "default.toml"
 
 
@@ -448,7 +448,7 @@ class Launcher:
         wall = time.monotonic() - wall_start
         summary = self.summary(wall)
         if any(d.spec.target == "recorder" and d.killed_wall for d in self.drills):
-            from protocols.mcap_log import recover   # the killed recorder left a partial file
+            from protocols.mcap_log import recover  # the killed recorder left a partial file
             result = recover(self.out / "run.mcap", self.out / "run-recovered.mcap")
             summary["log"] = "run-recovered.mcap"
             summary["log_recovered"] = {"messages": result.messages, "damage": result.damage}
@@ -457,8 +457,9 @@ class Launcher:
 
     def _metadata(self) -> dict:
         import platform
-        import zenoh  # noqa: F401  (version below)
         from importlib.metadata import version
+
+        import zenoh  # noqa: F401  (version below)
         return {"scenario": self.scenario.name, "scenario_file": str(self.scenario_path),
                 "seed": self.scenario.seed, "python": platform.python_version(),
                 "fleet": version("fleet-rendezvous"), "eclipse-zenoh": version("eclipse-zenoh"),

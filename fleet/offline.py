@@ -22,7 +22,8 @@ from coordinator.planning.planners import POPULATION, optimiser, plan
 from coordinator.planning.rendezvous import (FleetFigures, FleetVehicle, RendezvousProblem,
                                              base_point, plan_rendezvous)
 from fleet.errors import ScenarioError
-from fleet.scenario import STREAM_PLANNER, Scenario, build_world, stream
+from fleet.random_streams import Stream, stream
+from fleet.scenario import Scenario, build_world
 from sim_ocean.model.world import World
 
 Progress = Callable[[str, int, int, float], None]
@@ -89,7 +90,7 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
                 progress("fleet", it, spec.budget.iterations, best)
         started = time.perf_counter()
         result = plan_rendezvous(problem, spec.path, optimiser(spec.algorithm, spec.budget),
-                                 stream(scenario.seed, STREAM_PLANNER, 0), report)
+                                 stream(scenario.seed, Stream.PLANNER, 0), report)
         return FleetPlan(scenario, world, result.plans, result.point,
                          time.perf_counter() - started, result.fitness, result.history,
                          result.search_radius, result.departures)
@@ -104,7 +105,7 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
             def report(it: int, best: float, vid: str = vehicle.id) -> None:
                 progress(vid, it, spec.budget.iterations, best)
         plans[vehicle.id] = plan(spec.algorithm, problem, spec.path, spec.budget,
-                                 stream(scenario.seed, STREAM_PLANNER, index), report)
+                                 stream(scenario.seed, Stream.PLANNER, index), report)
     return FleetPlan(scenario, world, plans, point, time.perf_counter() - started)
 
 

@@ -12,7 +12,7 @@ import json
 import math
 from typing import TYPE_CHECKING
 
-NS = 1_000_000_000
+from protocols.units import NS
 
 if TYPE_CHECKING:
     from fleet.launcher import Launcher

@@ -69,7 +69,7 @@ def cmd_agent(args: argparse.Namespace) -> int:
 
 def cmd_recorder(args: argparse.Namespace) -> int:
     from fleet.components import serve
-    from fleet.recorder import Recorder
+    from ground.recorder import Recorder
     metadata = {}
     if args.metadata:
         try:
@@ -88,7 +88,7 @@ def cmd_recorder(args: argparse.Namespace) -> int:
 
 def cmd_mavlink(args: argparse.Namespace) -> int:
     from fleet.components import serve
-    from fleet.mavlink_bridge import MavlinkBridge, parse_udp
+    from ground.mavlink_bridge import MavlinkBridge, parse_udp
     try:
         target = parse_udp(args.udp)
     except ValueError as exc:
@@ -146,7 +146,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     from fleet.components import serve
-    from fleet.replay import Replayer
+    from ground.replay import Replayer
     from protocols.mcap_log import check_log
     if not Path(args.log).is_file():
         raise FleetInputError(f"{args.log}: no such log file")
@@ -198,7 +198,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise FleetInputError("kill:coordinator with --coordinator-on: kill the vehicle "
                               f"{args.coordinator_on} instead (the coordinator rides in it)")
     if args.mavlink_udp:
-        from fleet.mavlink_bridge import parse_udp
+        from ground.mavlink_bridge import parse_udp
         try:
             parse_udp(args.mavlink_udp)
         except ValueError as exc:

@@ -21,6 +21,7 @@ from coordinator.planning.decomposition import KINDS as DECOMPOSITIONS
 from coordinator.planning.path import PathSettings
 from coordinator.planning.planners import ALGORITHMS, PLANAR, Budget
 from fleet.errors import _MISSING, FleetInputError, ScenarioError
+from fleet.random_streams import Stream, stream
 from protocols.geodesy import GeodeticOrigin
 from sim_ocean.model.grid import CurrentGrid, uniform_grid
 from sim_ocean.model.obstacles import Obstacles
@@ -34,17 +35,6 @@ SCHEMES = ("fixed", "centroid", "mass-centre", "optimized-full-scale", "optimize
 DECOMPOSITION_ALIASES = {"asd": "ssd", "cs": "cc"}
 VEHICLE_KINDS = ("auv", "asv")
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$")
-
-# Random streams: every draw derives from the scenario seed through its own stream.
-STREAM_OCEAN = 1
-STREAM_TERRAIN = 2
-STREAM_PLANNER = 3
-
-
-def stream(seed: int, *path: int) -> np.random.Generator:
-    """The generator of one named stream of the scenario seed."""
-    return np.random.default_rng([seed, *path])
-
 
 class _Table:
     """A TOML table read key by key; what is left unread at :meth:`done` is an unknown key."""
@@ -328,7 +318,7 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
     terrain = _parse_terrain(terrain_table) if terrain_table is not None else None
     vehicles = _parse_vehicles(top, dims)
     rendezvous = _parse_rendezvous(top.table("rendezvous", required=True), dims)
-    parse_replanning(top.table("replanning"))   # validated here, read by fleet.replanning_study
+    parse_replanning(top.table("replanning"))   # validated here, read by studies.replanning
     planner = _parse_planner(top.table("planner"), dims)
     mc_table = top.table("montecarlo")
     montecarlo = _parse_montecarlo(mc_table, dims) if mc_table is not None else MonteCarloSpec()
@@ -589,7 +579,7 @@ def build_currents(scenario: Scenario) -> CurrentGrid:
     if o.uniform is not None:
         return uniform_grid(o.size, o.uniform, (o.grid[0], o.grid[1]))
     assert o.vortices is not None
-    return vortex_ocean(o.vortices, stream(scenario.seed, STREAM_OCEAN))
+    return vortex_ocean(o.vortices, stream(scenario.seed, Stream.OCEAN))
 
 
 def _load_netcdf(path: Path, scenario: Scenario) -> tuple[CurrentGrid, Terrain | None]:
@@ -617,7 +607,7 @@ def build_terrain(scenario: Scenario, currents: CurrentGrid) -> Terrain | None:
         return None
     if spec.kind == "flat":
         return flat_seabed(currents.x, currents.y, spec.depth)
-    return fbm_terrain(currents.x, currents.y, stream(scenario.seed, STREAM_TERRAIN), spec.hurst,
+    return fbm_terrain(currents.x, currents.y, stream(scenario.seed, Stream.TERRAIN), spec.hurst,
                        spec.land_fraction, spec.max_depth, spec.max_height)
 
 
@@ -655,7 +645,7 @@ def _check_inside(scenario: Scenario, world: World) -> None:
                                 f"{world.upper.tolist()}")
 
 
-# -- [replanning]: the on-line re-planning missions of chapter 4 (fleet.replanning_study) ------
+# -- [replanning]: the on-line re-planning missions of chapter 4 (studies.replanning) ------
 
 
 @dataclass(frozen=True)

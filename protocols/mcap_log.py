@@ -21,16 +21,13 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+from protocols.errors import LogError
 from protocols.messages import MESSAGE_TYPES, SCHEMA_VERSION, Envelope, MessageRejected, decode
 
 MESSAGE_ENCODING = "msgpack"
 MAVLINK_ENCODING = "mavlink"
 SCHEMA_ENCODING = "fleet-msgpack/v1"
 PROFILE = "fleet-rendezvous"
-
-
-class LogError(Exception):
-    """A log that cannot be read (missing, truncated, corrupt)."""
 
 
 def schema_text(kind: str) -> bytes:

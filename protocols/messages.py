@@ -22,24 +22,14 @@ from typing import Any, ClassVar
 import msgpack
 import numpy as np
 
+from protocols.errors import MessageRejected, ProtocolError  # noqa: F401  (re-exported)
+
 SCHEMA_VERSION = 1
 MAX_PAYLOAD = 64 * 1024 * 1024          # bytes: a forecast of 4 M float32 values fits
 MAX_ARRAY = 8 * 1024 * 1024             # elements of one array
 MAX_TEXT = 256                          # characters of an id, a mode or an event detail
 MAX_NS = 2 ** 62                        # about 146 years of sim time
 _DTYPES = {"<f8": np.float64, "<f4": np.float32, "<i8": np.int64}
-
-
-class ProtocolError(Exception):
-    """Root of every error raised by ``protocols``."""
-
-
-class MessageRejected(ProtocolError):
-    """A payload that is not a valid message; ``reason`` says what was wrong."""
-
-    def __init__(self, reason: str) -> None:
-        super().__init__(reason)
-        self.reason = reason
 
 
 # ---- field specifications --------------------------------------------------------------------
@@ -140,7 +130,7 @@ def _pack_array(a: np.ndarray, dtype: str) -> dict:
 
 ID = Spec("text")
 VEC3 = Spec("array", -1e9, 1e9, (3,))
-NS = Spec("int", 0, MAX_NS)
+STAMP_NS = Spec("int", 0, MAX_NS)
 MODES = ("idle", "surveying", "waiting-plan", "following", "holding", "surfacing", "arrived",
          "lost-link")
 KINDS = ("auv", "asv")
@@ -244,11 +234,11 @@ class Plan(Message):
     KIND: ClassVar[str] = "plan"
     SPECS: ClassVar[dict[str, Spec]] = {
         "vehicle": ID, "plan_id": ID, "epoch": Spec("int", 0, MAX_NS),
-        "sequence": Spec("int", 0, MAX_NS), "valid_from_ns": NS,
+        "sequence": Spec("int", 0, MAX_NS), "valid_from_ns": STAMP_NS,
         "path": Spec("array", -1e9, 1e9, (None, 3), 100_000),
         "times_ns": Spec("array", 0, MAX_NS, (None,), 100_000, dtype="<i8"),
         "speed_mps": Spec("float", 0.0, 100.0), "rendezvous_point": VEC3,
-        "rendezvous_time_ns": NS, "fleet": Spec("texts", max_len=1000)}
+        "rendezvous_time_ns": STAMP_NS, "fleet": Spec("texts", max_len=1000)}
     vehicle: str
     plan_id: str
     epoch: int
@@ -271,7 +261,7 @@ class CurrentForecast(Message):
     _axis = Spec("array", -1e12, 1e12, (None,), 100_000)
     _field = Spec("array", -50.0, 50.0, (None, None, None, None), dtype="<f4")
     SPECS: ClassVar[dict[str, Spec]] = {
-        "issued_ns": NS, "x": _axis, "y": _axis, "z": _axis, "t": _axis,
+        "issued_ns": STAMP_NS, "x": _axis, "y": _axis, "z": _axis, "t": _axis,
         "u": _field, "v": _field, "w": _field}
     issued_ns: int
     x: np.ndarray
@@ -410,7 +400,7 @@ def decode(payload: bytes, expect: type[Message] | None = None) -> Envelope:
         raise MessageRejected(f"a {kind!r} message where {expect.KIND!r} was expected")
     sender = _check_text("sender", raw["sender"], ID)
     seq = _check_number("seq", raw["seq"], Spec("int", 0, MAX_NS))
-    stamp = _check_number("stamp_ns", raw["stamp_ns"], NS)
+    stamp = _check_number("stamp_ns", raw["stamp_ns"], STAMP_NS)
     body = raw["body"]
     if not isinstance(body, dict):
         raise MessageRejected("body is not a map")

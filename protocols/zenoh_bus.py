@@ -17,12 +17,9 @@ from dataclasses import dataclass
 import zenoh
 
 from protocols.bus import Handler, Subscription, TokenHandler
+from protocols.errors import TransportError
 
 MODES = ("peer", "client", "router")
-
-
-class TransportError(Exception):
-    """The Zenoh session could not be opened (a bad endpoint, nobody listening)."""
 
 
 @dataclass(frozen=True)

@@ -38,11 +38,11 @@ from protocols.bus import Bus
 from protocols.inbox import Inbox, Outbox
 from protocols.messages import (Ack, Clock, CurrentForecast, FleetEvent, ObstacleReport, Plan,
                                 VehicleState, decode, MessageRejected)
+from protocols.units import NS
 from sim_ocean.model.grid import CurrentGrid
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.world import World
 
-NS = 1_000_000_000
 
 
 @dataclass(frozen=True)

@@ -25,13 +25,13 @@ from protocols.bus import Bus
 from protocols.inbox import Inbox, Outbox
 from protocols.messages import (Ack, Clock, Command, CurrentForecast, CurrentProfile, FleetEvent,
                                 NavSample, ObstacleReport, encode)
+from protocols.units import NS
 from sim_ocean.model.grid import CurrentGrid
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.sea import Hull, SeaState, advance
 from sim_ocean.model.sensors import current_profile, visible_obstacles
 from sim_ocean.model.vessel import ground_velocity, current_at
 
-NS = 1_000_000_000
 log = logging.getLogger("sim")
 
 

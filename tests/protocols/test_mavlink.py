@@ -15,11 +15,10 @@ import pytest
 from pymavlink import mavutil
 
 from protocols.geodesy import GeodeticOrigin
-from protocols.mavlink_codec import (MavlinkReceiver, MavlinkSender, Telemetry, fleet_key,
-                                     system_id)
+from protocols.mavlink_codec import MavlinkReceiver, MavlinkSender, Telemetry, fleet_key, system_id
 from protocols.messages import MODES
 
-MINI = Path(__file__).parent / "data" / "mini-fleet.toml"
+MINI = Path(__file__).parents[1] / "data" / "mini-fleet.toml"
 SAMPLE = Telemetry(100.0, "auv", "following", np.array([1000.0, 2000.0, -30.0]),
                    np.array([1.0, 0.5, 0.0]), math.radians(30.0), 1.4, 5000.0, 2)
 

@@ -17,7 +17,7 @@ from mcap.reader import make_reader
 
 from protocols.messages import decode
 
-MINI = Path(__file__).parent / "data" / "mini-fleet.toml"
+MINI = Path(__file__).parents[1] / "data" / "mini-fleet.toml"
 FLEET = [sys.executable, "-m", "fleet"]
 
 
@@ -225,7 +225,7 @@ def test_bad_run_flags_exit_2():
 
 @pytest.mark.slow
 def test_sigterm_stops_every_child_and_still_writes_the_summary(tmp_path):
-    default = Path(__file__).parents[1] / "scenarios" / "default.toml"   # hours of sim time
+    default = Path(__file__).parents[2] / "scenarios" / "default.toml"   # hours of sim time
     proc = subprocess.Popen(FLEET + ["run", str(default), "--out", str(tmp_path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
@@ -278,6 +278,7 @@ def test_fleet_analyze_names_a_damaged_log_and_suggests_recover(tmp_path):
 
 def _listening_session(port: int):
     import zenoh
+
     from protocols.zenoh_bus import Endpoints, zenoh_config
     return zenoh.open(zenoh_config(Endpoints(listen=(f"tcp/127.0.0.1:{port}",))))
 
@@ -327,7 +328,7 @@ def test_a_replay_onto_a_bus_where_the_vehicle_is_live_is_refused_unless_forced(
     assert forced.returncode == 0, forced.stderr[-1500:]
 
 
-DEFAULT = Path(__file__).parents[1] / "scenarios" / "default.toml"
+DEFAULT = Path(__file__).parents[2] / "scenarios" / "default.toml"
 
 
 def _drill(tmp_path, *flags, scenario=MINI):
@@ -387,6 +388,7 @@ def test_unknown_fault_specs_exit_2_listing_the_valid_forms():
 
 def _intruder(security: Path, hub: str, identity: str | None):
     import zenoh
+
     from protocols.zenoh_bus import Endpoints, zenoh_config
     ep = Endpoints("client", (), (hub,), 3.0,
                    config_file=str(security / f"{identity}.json5") if identity else None)

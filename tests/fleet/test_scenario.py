@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from fleet.errors import FleetInputError, ScenarioError
 from fleet.scenario import build_currents, build_world, load_scenario, parse_scenario
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 # --------------------------------------------------------------------------- helpers

@@ -13,11 +13,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from benchmarks.planning import optimality_problem as seeded_problem
 from coordinator.planning.graph import grid8_plan, reference_plan
 from coordinator.planning.path import PathSettings, plan_path
 from coordinator.planning.qpso import QPSOSettings
-from fleet.bench import optimality_problem as seeded_problem
-
 
 SEEDS = range(6)
 

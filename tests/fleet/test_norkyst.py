@@ -10,7 +10,7 @@ import pytest
 from fleet.offline import plan_scenario
 from fleet.scenario import build_world, load_scenario
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / ".cache" / "norkyst" / "NorKyst-800m_ZDEPTHS_his_00_3Dsubset.nc"
 SCENARIO = ROOT / "scenarios" / "norkyst-rendezvous.toml"
 

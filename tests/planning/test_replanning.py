@@ -147,7 +147,7 @@ def test_replan_beats_reactive_at_equal_iterations_over_a_mission(eddies):
 # -- simulated against executed (Figures 4.6-4.10) ----------------------------------------------
 
 def test_executed_time_equals_simulated_time_when_the_field_does_not_change():
-    from fleet.replanning_study import load_case, run_mission
+    from studies.replanning import load_case, run_mission
     scenario, spec = load_case("4-1")
     vo = scenario.ocean.vortices
     static = replace(scenario, ocean=replace(scenario.ocean, vortices=replace(

@@ -37,10 +37,10 @@ import numpy as np
 
 from coordinator.planning.planners import PLANAR, POPULATION
 from fleet.errors import FleetInputError
-from fleet.scenario import STREAM_PLANNER, Scenario, Vehicle, build_world, stream
+from fleet.random_streams import Stream, stream
+from fleet.scenario import Scenario, Vehicle, build_world
 from sim_ocean.model.obstacles import Obstacles
 
-STREAM_INSTANCE = 4
 #: Sub-streams of a run's instance stream for what only fleets re-draw.
 _FLEET_STARTS, _FLEET_SPEEDS = 1, 2
 SPEED_MODES = ("deterministic", "optimised")
@@ -112,7 +112,7 @@ def instance(scenario: Scenario, run: int, variation: FleetVariation | None = No
     fleet = is_fleet(scenario)
     if not spec.vary and (not fleet or variation == FleetVariation()):
         return scenario
-    rng = stream(scenario.seed, STREAM_INSTANCE, run)
+    rng = stream(scenario.seed, Stream.INSTANCE, run)
     out = scenario
     lo, hi = _extent(scenario)
     if "currents" in spec.vary:
@@ -151,7 +151,7 @@ def _vary_fleet(scenario: Scenario, run: int, sigma: float | None,
     the extent inside the area) and draw every full speed uniformly in ``speeds``."""
     vehicles = list(scenario.vehicles)
     if sigma is not None:
-        rng = stream(scenario.seed, STREAM_INSTANCE, run, _FLEET_STARTS)
+        rng = stream(scenario.seed, Stream.INSTANCE, run, _FLEET_STARTS)
         half = math.sqrt(3.0) * sigma          # uniform on [-a, a] has std a / sqrt(3)
         margin = 0.005 * (hi[:2] - lo[:2])
         for i, v in enumerate(vehicles):
@@ -160,7 +160,7 @@ def _vary_fleet(scenario: Scenario, run: int, sigma: float | None,
                                 hi[:2] - margin)
             vehicles[i] = replace(v, start=tuple(float(c) for c in start))
     if speeds is not None:
-        rng = stream(scenario.seed, STREAM_INSTANCE, run, _FLEET_SPEEDS)
+        rng = stream(scenario.seed, Stream.INSTANCE, run, _FLEET_SPEEDS)
         drawn = rng.uniform(speeds[0], speeds[1], len(vehicles))
         vehicles = [replace(v, speed=float(u)) for v, u in zip(vehicles, drawn)]
     return replace(scenario, vehicles=tuple(vehicles))
@@ -260,7 +260,7 @@ def run_one(scenario: Scenario, cell: Cell, run: int,
                              or case.montecarlo.stop_tolerance)
     started = time.process_time()
     result = plan(cell.algorithm, problem, path, budget,
-                  stream(scenario.seed, STREAM_PLANNER, run))
+                  stream(scenario.seed, Stream.PLANNER, run))
     cpu = time.process_time() - started
     return RunRecord(cell, run, bool(result.feasible), float(result.fitness),
                      float(result.travel_time), int(result.iterations), cpu,
@@ -293,7 +293,7 @@ def _run_fleet(seed: int, case: Scenario, cell: Cell, run: int) -> RunRecord:
         world = build_world(case)
         # The search seed of run r: the planner stream of r (the world is built already, so
         # the scenario seed handed to the planner only seeds the search).
-        search = int(stream(seed, STREAM_PLANNER, run).integers(2 ** 31))
+        search = int(stream(seed, Stream.PLANNER, run).integers(2 ** 31))
         fleet = plan_scenario(replace(case, seed=search), world=world)
     except FleetInputError as err:   # e.g. a displaced start inside an obstacle
         return RunRecord(cell, run, False, math.inf, math.inf, 0,

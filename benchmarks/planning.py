@@ -22,7 +22,8 @@ from coordinator.planning.cost import evaluate_points
 from coordinator.planning.path import PathProblem, plan_path
 from coordinator.planning.planners import optimiser
 from fleet.errors import FleetInputError
-from fleet.scenario import STREAM_PLANNER, build_world, parse_scenario, stream
+from fleet.random_streams import Stream, stream
+from fleet.scenario import build_world, parse_scenario
 
 #: Seven static obstacles around the straight line (km): x, y, sigma.
 _TABLE_3_2_OBSTACLES = [(12.0, 18.0, 1.5), (20.0, 24.0, 1.0), (27.0, 38.0, 2.0), (36.0, 44.0, 1.2),
@@ -67,7 +68,7 @@ def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
     spec = scenario.planner
 
     timing = _time_runs(lambda k: plan_path(problem, spec.path, optimiser("qpso", spec.budget),
-                                            stream(scenario.seed, STREAM_PLANNER, k)), repeats)
+                                            stream(scenario.seed, Stream.PLANNER, k)), repeats)
     timed = list(zip(timing["runs_seconds"], timing.pop("results")))
     seconds = timing["seconds"]
     best = min((p for _, p in timed), key=lambda p: p.fitness)
@@ -252,7 +253,7 @@ def bench_replan(repeats: int = 5) -> dict:
     world = build_world(scenario)
     goal = np.array(scenario.rendezvous.point)
     settings = ReplanSettings()
-    rng = stream(scenario.seed, STREAM_PLANNER)
+    rng = stream(scenario.seed, Stream.PLANNER)
     offline = replan(ReplanProblem(world, np.array([1.0, 1.0]), 0.0, goal, 3.0), None, settings, rng)
     section, times = committed_section(offline, 64.0)
     problem = ReplanProblem(world, section[-1], float(times[-1]), goal, 3.0)

@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fleet.bench import TABLE_3_2_2D
-from fleet.montecarlo import instance
+from benchmarks.planning import TABLE_3_2_2D
 from fleet.scenario import build_world, load_scenario, parse_scenario
+from studies.montecarlo import instance
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 THESIS = REPO / "scenarios" / "thesis"
 FILES = sorted(THESIS.glob("*.toml"))
 IDS = [f.stem for f in FILES]
@@ -25,7 +25,7 @@ CLASS_NUMBERS = range(1, 11)
 EXPECTED = ({"table-2.4-free", "table-2.4-obstacles", "table-3.2-2d", "quasi-static-2d",
              "moving-2d", "table-3.2-3d", "quasi-static-3d", "moving-3d"}
             | {f"class-{k:02d}-{d}d" for k in CLASS_NUMBERS for d in (2, 3)}
-            | {f"case-4-{k}" for k in range(1, 6)})   # chapter 4 re-planning (fleet.replanning_study)
+            | {f"case-4-{k}" for k in range(1, 6)})   # chapter 4 re-planning (studies.replanning)
 
 #: Table 3.3: scenario -> what varies from run to run (start/destination, current field,
 #: obstacles), and whether the class has the fixed obstacles of the Table 3.2 setup.

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from fleet.cli import main
-from fleet.montecarlo import Cell, RunRecord
-from fleet.reproduction import BEGIN_5, END_5, _beats, _combine, _magnitude, merge_chapter5
+from studies.montecarlo import Cell, RunRecord
+from studies.reproduction import BEGIN_5, END_5, _beats, _combine, _magnitude, merge_chapter5
 
 
 def test_reproduce_writes_every_table_at_tiny_counts(tmp_path, capsys):

@@ -32,8 +32,8 @@ from protocols.mcap_log import LogWriter, read_log
 from protocols.messages import (Clock, Command, CurrentProfile, NavSample, ObstacleReport, Plan,
                                 VehicleState, decode, encode)
 from protocols.zenoh_bus import Endpoints, zenoh_config
+from protocols.units import NS
 
-NS = 1_000_000_000
 
 
 def _cpu_seconds(pid: int) -> float:

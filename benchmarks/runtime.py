@@ -62,7 +62,7 @@ def state_latency(count: int = PROBE_MESSAGES, rate: float = PROBE_RATE) -> dict
             if len(got) >= count:
                 done.set()
         sub = bus.subscribe(keys.state("probe"), on_state)
-        pub = subprocess.Popen([sys.executable, "-m", "fleet.runtime_bench", ep, str(count),
+        pub = subprocess.Popen([sys.executable, "-m", "benchmarks.runtime", ep, str(count),
                                 str(rate)])
         try:
             await asyncio.wait_for(done.wait(), timeout=30 + count / rate)

@@ -14,8 +14,8 @@ import asyncio
 import logging
 import time
 
-from fleet.errors import FleetInputError
 from protocols import keys
+from protocols.errors import BadInput
 from protocols.mcap_log import read_log
 
 log = logging.getLogger("replay")
@@ -25,7 +25,7 @@ class Replayer:
     def __init__(self, bus, path: str, speed: float = 1.0, force: bool = False,
                  tokens: bool = True, settle: float = 1.0) -> None:
         if not speed > 0:
-            raise FleetInputError(f"--speed must be > 0, got {speed}")
+            raise BadInput(f"--speed must be > 0, got {speed}")
         self.bus = bus
         self.path = path
         self.speed = speed
@@ -53,7 +53,7 @@ class Replayer:
                            and m.key.startswith("fleet/")})
         clash = sorted(set(vehicles) & await self._live_names())
         if clash and not self.force:
-            raise FleetInputError(f"refusing to replay {self.path}: {', '.join(clash)} "
+            raise BadInput(f"refusing to replay {self.path}: {', '.join(clash)} "
                                   "live on this bus (use --force to replay anyway)")
         tokens = [self.bus.declare_token(keys.alive(v)) for v in vehicles] if self.tokens else []
         await asyncio.sleep(0.3)   # let subscribers see the tokens before the first message

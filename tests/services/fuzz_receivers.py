@@ -12,7 +12,7 @@ key it listens to, straight into its handler (the in-memory bus, no transport in
 
 Every one of these must be rejected and counted by the receiver's inbox (the recorder records
 whatever comes, the MAVLink parser counts what does not parse); any exception fails the run.
-``python tests/fuzz_receivers.py --count 100000`` (``make fuzz``) is the long run; CI runs
+``python tests/services/fuzz_receivers.py --count 100000`` (``make fuzz``) is the long run; CI runs
 10,000 per receiver.
 """
 
@@ -31,13 +31,13 @@ from pathlib import Path
 import msgpack
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from protocols.messages import (SCHEMA_VERSION, Ack, Clock, Command, CurrentForecast,  # noqa: E402
                                 CurrentProfile, FleetEvent, Message, NavSample, ObstacleReport,
                                 Plan, VehicleState, encode)
 
-MINI = Path(__file__).parent / "data" / "mini-fleet.toml"
+MINI = Path(__file__).parents[1] / "data" / "mini-fleet.toml"
 V3 = np.array([100.0, 200.0, 0.0])
 
 
@@ -226,7 +226,7 @@ def fuzz(count: int, seed: int = 0) -> dict:
 
 
 def _fuzz_recorder(count: int, rng: np.random.Generator) -> dict:
-    from fleet.recorder import Recorder
+    from ground.recorder import Recorder
     from protocols.mcap_log import LogWriter, check_log
     path = Path(tempfile.mkdtemp()) / "fuzz.mcap"
     rec = Recorder(None, path, {})

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from fleet.cli import main
-from fleet.montecarlo import (Cell, FleetVariation, fleet_cells, instance, resize_fleet,
+from studies.montecarlo import (Cell, FleetVariation, fleet_cells, instance, resize_fleet,
                               run_montecarlo, run_one, summarise)
 from fleet.scenario import build_world, load_scenario, parse_scenario
 
-CHAPTER5 = Path(__file__).resolve().parents[1] / "scenarios" / "thesis" / "chapter5"
+CHAPTER5 = Path(__file__).resolve().parents[2] / "scenarios" / "thesis" / "chapter5"
 FOUR = ["centroid", "mass-centre", "optimized-full-scale", "optimized-mass-centre"]
 
 TINY = """

@@ -14,7 +14,7 @@ from fleet.scenario import Scenario, load_scenario
 from protocols.bus import MemoryNetwork
 from sim_ocean.service.simulator import OceanSimulator
 
-MINI = Path(__file__).parent / "data" / "mini-fleet.toml"
+MINI = Path(__file__).parents[1] / "data" / "mini-fleet.toml"
 
 
 @dataclass

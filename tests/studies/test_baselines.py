@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import json
-import tomllib
 import math
+import tomllib
 
 import numpy as np
 import pytest
@@ -12,14 +12,14 @@ import pytest
 from coordinator.planning.external import baseline_available
 from coordinator.planning.ga import GASettings, heuristic_crossover, roulette, uniform_mutation
 from coordinator.planning.graph import astar_plan, grid8_plan
-from coordinator.planning.path import PathProblem, PathSettings, plan_path
+from coordinator.planning.path import PathProblem, PathSettings
 from coordinator.planning.planners import ALGORITHMS, Budget, plan
 from coordinator.planning.pso import PSOSettings
 from fleet.cli import main
-from fleet.montecarlo import Cell, RunRecord, cells_for, run_montecarlo, summarise, wins_losses
 from fleet.scenario import parse_scenario
 from sim_ocean.model.grid import uniform_grid
 from sim_ocean.model.world import World
+from studies.montecarlo import Cell, RunRecord, cells_for, run_montecarlo, summarise, wins_losses
 
 
 def sphere(x, bound=None):

@@ -1,0 +1,1 @@
+"""Benchmarks of speed and quality (``fleet bench``): the planner, the runtime and the logs."""
