@@ -55,7 +55,8 @@ def register(sub) -> None:
                    help="which benchmark")
     p.add_argument("--scenario", metavar="FILE", help="run: the scenario (default: the demo's)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--repeats", type=int, default=5, help="timed runs after the warm-up (default 5)")
+    p.add_argument("--repeats", type=int, default=5,
+                   help="timed runs after the warm-up (default 5)")
     p.add_argument("--reference", action="store_true",
                    help="also run the near-optimal reference planner and the 8-connected grid")
     p.set_defaults(func=cmd_bench)

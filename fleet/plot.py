@@ -7,11 +7,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle, Rectangle, Wedge  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Circle, Rectangle, Wedge
 
-from sim_ocean.model.grid import CurrentGrid  # noqa: E402
+from sim_ocean.model.grid import CurrentGrid
 
 
 def draw_currents(ax, currents: CurrentGrid, t: float = 0.0, layer: int = -1):
@@ -30,8 +30,8 @@ def draw_currents(ax, currents: CurrentGrid, t: float = 0.0, layer: int = -1):
 def draw_obstacles(ax, world, times: tuple[float, ...]):
     obs = world.obstacles
     colours = plt.cm.autumn(np.linspace(0, 0.8, max(len(times), 1)))
-    for t, colour in zip(times, colours):
-        for c, r in zip(obs.centres(t), obs.keep_out_radius(t)):
+    for t, colour in zip(times, colours, strict=False):
+        for c, r in zip(obs.centres(t), obs.keep_out_radius(t), strict=False):
             ax.add_patch(Circle((c[0] / 1e3, c[1] / 1e3), r / 1e3, fill=False, lw=1.0,
                                 ec=colour, ls="-" if t == times[0] else "--"))
     if world.terrain is not None and world.dims == 2:
@@ -86,7 +86,7 @@ def draw_search_region(ax, fleet) -> None:
 def draw_timeline(ax, fleet, colours) -> None:
     """Arrival timeline: one bar per vehicle from departure to arrival, the last arrival marked."""
     times = [(vid, p.travel_time) for vid, p in fleet.plans.items()]
-    for k, ((vid, t), colour) in enumerate(zip(times, colours)):
+    for k, ((_vid, t), colour) in enumerate(zip(times, colours, strict=False)):
         if np.isfinite(t):
             ax.barh(k, t / 3600.0, color=colour, alpha=0.8)
             ax.text(t / 3600.0, k, f" {t / 3600.0:.2f} h", va="center", fontsize=8)
@@ -104,8 +104,8 @@ def plot_fleet(fleet, out: Path) -> Path:
     for a fleet also the rendezvous search region and an arrival timeline; in 3D the depth."""
     world = fleet.world
     joint = fleet.joint_fitness is not None
-    extra = [name for name, wanted in (("timeline", len(fleet.plans) > 1), ("depth", world.dims == 3))
-             if wanted]
+    wanted = (("timeline", len(fleet.plans) > 1), ("depth", world.dims == 3))
+    extra = [name for name, shown in wanted if shown]
     fig = plt.figure(figsize=(13, 6 if not extra else 3.6 * (len(extra) + 1)))
     grid = fig.add_gridspec(len(extra) + 1, 2, width_ratios=[1.35, 1])
     ax = fig.add_subplot(grid[:, 0])
@@ -116,8 +116,9 @@ def plot_fleet(fleet, out: Path) -> Path:
         if name == "timeline":
             draw_timeline(panel, fleet, colours)
         else:
-            for (vid, plan), colour in zip(fleet.plans.items(), colours):
-                along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(plan.path, axis=0), axis=1))])
+            for (vid, plan), colour in zip(fleet.plans.items(), colours, strict=False):
+                steps = np.linalg.norm(np.diff(plan.path, axis=0), axis=1)
+                along = np.concatenate([[0.0], np.cumsum(steps)])
                 panel.plot(along / 1e3, -plan.path[:, 2], color=colour, label=vid)
             panel.invert_yaxis()
             panel.set_xlabel("distance along path (km)")
@@ -134,7 +135,7 @@ def plot_fleet(fleet, out: Path) -> Path:
         draw_search_region(ax, fleet)
         if fleet.history is not None and fleet.history.size:
             cx.plot(np.arange(fleet.history.size), fleet.history, color="k", label="fleet F")
-    for (vid, plan), colour in zip(fleet.plans.items(), colours):
+    for (vid, plan), colour in zip(fleet.plans.items(), colours, strict=False):
         if not joint:
             draw_shells(ax, plan.decomposition)
         p = plan.path / 1e3

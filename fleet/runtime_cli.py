@@ -75,7 +75,8 @@ def cmd_recorder(args: argparse.Namespace) -> int:
         try:
             metadata = json.loads(Path(args.metadata).read_text())
         except (OSError, ValueError) as exc:
-            raise FleetInputError(f"{args.metadata}: cannot read the metadata JSON ({exc})") from None
+            raise FleetInputError(f"{args.metadata}: cannot read the metadata JSON ({exc})") \
+                from None
     origin = None
     if args.scenario:
         metadata.setdefault("scenario_file", args.scenario)
@@ -215,8 +216,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(summary_text(summary))
         print(f"  wrote {out / 'summary.json'} and {out / 'run.mcap'}")
     if args.soak:
-        return EXIT_OK if summary["all_met"] and summary["stop_reason"] == "sim time limit reached" \
-            else EXIT_FAILURE
+        to_the_end = summary["stop_reason"] == "sim time limit reached"
+        return EXIT_OK if summary["all_met"] and to_the_end else EXIT_FAILURE
     return EXIT_OK if summary["all_met"] else EXIT_FAILURE
 
 
@@ -244,7 +245,8 @@ def add_runtime_commands(sub) -> None:
                        "agent per vehicle as separate OS processes (Zenoh peers on loopback, "
                        "multicast scouting off), run to rendezvous, record DIR/run.mcap, write "
                        "DIR/summary.json and print the summary. Exit 0 when every vehicle met.")
-    p.add_argument("scenario", nargs="?", help="scenario TOML file (default: scenarios/default.toml)")
+    p.add_argument("scenario", nargs="?",
+                   help="scenario TOML file (default: scenarios/default.toml)")
     p.add_argument("--out", metavar="DIR", help="output directory (default out/run-NAME)")
     p.add_argument("--fault", action="append", default=[], metavar="F",
                    help="fault drill kill:TARGET@WHEN (repeatable)")
@@ -334,7 +336,8 @@ def add_runtime_commands(sub) -> None:
 
     p = sub.add_parser("log", help="work on run logs (MCAP)")
     logs = p.add_subparsers(dest="log_command", required=True, parser_class=type(p))
-    q = logs.add_parser("recover", help="rewrite the readable part of a damaged log as a valid file",
+    q = logs.add_parser("recover",
+                        help="rewrite the readable part of a damaged log as a valid file",
                         description="Stream-read every record of IN that is readable (a log cut "
                         "short by a crash ends in a partial chunk) and write them to OUT as a "
                         "valid, indexed MCAP file. Exit 0 when messages were recovered, 1 when "

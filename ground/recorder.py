@@ -52,7 +52,8 @@ class Recorder:
             self.writer.flush()
 
     def _mirror(self, key: str, payload: bytes, now_ns: int) -> None:
-        """Foxglove-viewable JSON beside the raw channel (LocationFix, PosesInFrame, SceneUpdate)."""
+        """Foxglove-viewable JSON beside the raw channel (LocationFix, PosesInFrame,
+        SceneUpdate)."""
         kind = key.rsplit("/", 1)[-1]
         if kind not in ("state", "plan", "obstacles") or key.startswith("sim/"):
             return
@@ -97,7 +98,7 @@ class Recorder:
             while not stop.is_set():
                 try:
                     await asyncio.wait_for(stop.wait(), self.flush_period)
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     self.writer.flush()
         finally:
             sub.close()

@@ -46,7 +46,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     algorithms = _names(args.algorithms, ALGORITHMS, "algorithms")
     decompositions = _names(args.decompositions, KINDS, "decompositions", DECOMPOSITION_ALIASES)
     schemes = _names(args.schemes, SCHEMES, "schemes") if args.schemes is not None else None
-    speeds = _names(args.speed, SPEED_MODES, "speeds", SPEED_ALIASES) if args.speed is not None else None
+    speeds = (_names(args.speed, SPEED_MODES, "speeds", SPEED_ALIASES)
+              if args.speed is not None else None)
     variation = vary_options(args.vary_speeds, args.vary_starts)
     scenario = load_scenario(args.scenario)
     planar = [a for a in algorithms if a in PLANAR]
@@ -88,11 +89,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         print(f"reproduce: {msg}", file=sys.stderr, flush=True)
     r = args.runs
-    sweep = {} if args.population is None else dict(
-        populations=(max(2, args.population // 2), args.population))
-    budget = RunCounts(**({} if r is None else dict(runs_2_4=r, runs_3_2=r, runs_3_3_2d=r,
-                                                   runs_3_3_3d=r, runs_5_schemes=r, runs_5_3d=r,
-                                                   runs_5_speed=r, runs_5_7=r, runs_5_sweep=r)),
+    sweep = {} if args.population is None else {
+        "populations": (max(2, args.population // 2), args.population)}
+    tables = ("runs_2_4", "runs_3_2", "runs_3_3_2d", "runs_3_3_3d", "runs_5_schemes", "runs_5_3d",
+              "runs_5_speed", "runs_5_7", "runs_5_sweep")
+    budget = RunCounts(**({} if r is None else dict.fromkeys(tables, r)),
                     population=args.population, iterations=args.iterations,
                     samples=args.samples, jobs=args.jobs, classes=args.classes, **sweep)
     out = Path(args.out)
@@ -149,7 +150,8 @@ def register_reproduce(sub) -> None:
                        "(with the studies of 5.7) on the scenarios in scenarios/thesis and write a "
                        "markdown report with the thesis's numbers beside ours and a verdict per "
                        "claim.")
-    p.add_argument("--out", default="docs/reproduction.md", help="report file (default %(default)s)")
+    p.add_argument("--out", default="docs/reproduction.md",
+                   help="report file (default %(default)s)")
     p.add_argument("--runs", type=int, help="runs per cell for every table (default: 20/20/10/4)")
     p.add_argument("--population", type=int, help="override every scenario's population")
     p.add_argument("--iterations", type=int, help="override every scenario's iterations")
