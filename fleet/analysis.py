@@ -5,8 +5,9 @@ arrival (its first ``arrived`` state), the executed travel time, the energy used
 (5-9), the waiting for the last arrival and the waiting energy e (5-11, with the drag constants
 recorded in the log's metadata), the path length sailed (from its navigation samples), its
 minimum clearance to the obstacles' keep-out regions and to the other vehicles, and planned
-against executed arrival. M, S and E follow (5-3), (5-4), (5-10) as in ``summary.json``, with
-the same rules, so the two agree.
+against executed arrival. Departure, arrival, wait, energy and M, S, E, e (5-3), (5-4),
+(5-10), (5-11) come from :func:`fleet.mission_figures.mission_figures`, the function
+``summary.json`` uses, so the two follow the same rules.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fleet.mission_figures import MissionRecord, VehicleRecord, mission_figures, newest_plan
 from protocols import keys
 from protocols.mcap_log import LogError, read_log, read_metadata
 from protocols.messages import (CurrentForecast, FleetEvent, MessageRejected, NavSample,
@@ -35,8 +37,10 @@ class RunLog:
 
     path: str
     metadata: dict
-    nav: dict[str, list[tuple[float, np.ndarray]]] = field(default_factory=lambda: defaultdict(list))
-    states: dict[str, list[tuple[int, VehicleState]]] = field(default_factory=lambda: defaultdict(list))
+    nav: dict[str, list[tuple[float, np.ndarray]]] = field(
+        default_factory=lambda: defaultdict(list))
+    states: dict[str, list[tuple[int, VehicleState]]] = field(
+        default_factory=lambda: defaultdict(list))
     first_plans: dict[str, Plan] = field(default_factory=dict)
     last_plans: dict[str, Plan] = field(default_factory=dict)
     obstacles: list[tuple[float, ObstacleReport]] = field(default_factory=list)
@@ -140,63 +144,65 @@ def _vehicle_separation(run: RunLog, vid: str, t1: float) -> float | None:
     return None if math.isinf(best) else best
 
 
-def analyze(run: RunLog) -> dict:
-    """The figures of one run (the keys of ``summary.json`` where they overlap)."""
-    try:
-        drag = {k: float(v) for k, v in json.loads(run.metadata.get("drag_constants", "{}")).items()}
-    except ValueError:
-        drag = {}
-    vehicles = sorted(set(run.nav) | set(run.states))
-    arrivals: dict[str, float] = {}
-    energy_used: dict[str, float] = {}
-    departures = {vid: p.valid_from_ns / NS for vid, p in run.first_plans.items()}
-    for vid in vehicles:
+def mission_record(run: RunLog) -> MissionRecord:
+    """What the log says happened, for :func:`mission_figures`: a vehicle's energy at departure
+    is that of its last state stamped at or before its first plan's valid-from time."""
+    drag = _drag_constants(run.metadata)
+    vehicles = {}
+    for vid in sorted(set(run.nav) | set(run.states)):
         states = run.states.get(vid, [])
         arrived = next((s for _, s in states if s.mode == "arrived" and s.arrived_ns >= 0), None)
-        if arrived is not None:
-            arrivals[vid] = arrived.arrived_ns / NS
-            dep_ns = run.first_plans[vid].valid_from_ns if vid in run.first_plans else 0
-            before = [s for stamp, s in states if stamp <= dep_ns]
-            energy_used[vid] = arrived.energy - (before[-1].energy if before else 0.0)
-    fleet = set(run.last_plans[max(run.last_plans, key=lambda v: (run.last_plans[v].epoch,
-                                                                  run.last_plans[v].sequence))]
-                .fleet) if run.last_plans else set()
-    fleet |= set(arrivals)
-    met = bool(fleet) and fleet <= set(arrivals)
-    last = max(arrivals.values()) if arrivals else math.nan
+        first = run.first_plans.get(vid)
+        dep_ns = first.valid_from_ns if first is not None else 0
+        before = [s for stamp, s in states if stamp <= dep_ns]
+        vehicles[vid] = VehicleRecord.from_plans(
+            first, run.last_plans.get(vid),
+            arrived.arrived_ns / NS if arrived is not None else None,
+            before[-1].energy if before else 0.0,
+            arrived.energy if arrived is not None else None,
+            drag.get(vid, 1.0))
+    newest = newest_plan(run.last_plans.values())
+    return MissionRecord(vehicles, frozenset(newest.fleet) if newest is not None else frozenset())
+
+
+def _drag_constants(metadata: dict) -> dict[str, float]:
+    """The vehicles' drag constants K of (5-9), as the launcher recorded them."""
+    try:
+        return {k: float(v) for k, v in json.loads(metadata.get("drag_constants", "{}")).items()}
+    except ValueError:
+        return {}
+
+
+def analyze(run: RunLog) -> dict:
+    """The figures of one run (the keys of ``summary.json`` where they overlap)."""
+    record = mission_record(run)
+    figures = mission_figures(record)
     out_vehicles = {}
-    for vid in vehicles:
-        first, latest = run.first_plans.get(vid), run.last_plans.get(vid)
-        t1 = arrivals.get(vid, run.end_t)
-        t0 = departures.get(vid, 0.0)
-        speed = float(latest.speed_mps) if latest is not None else None
-        wait = (last - arrivals[vid]) if vid in arrivals and met else None
+    for vid, v in record.vehicles.items():
+        f = figures.vehicles[vid]
+        t1 = f.arrival_s if f.arrival_s is not None else run.end_t
+        t0 = f.departure_s if f.departure_s is not None else 0.0
         out_vehicles[vid] = {
-            "departure_s": departures.get(vid),
-            "planned_arrival_s": float(first.times_ns[-1] / NS) if first is not None else None,
-            "arrival_s": arrivals.get(vid),
-            "met": vid in arrivals,
-            "travel_time_s": (arrivals[vid] - t0) if vid in arrivals else None,
-            "waiting_s": wait,
-            "energy": energy_used.get(vid),
-            "waiting_energy": (speed ** 3 * drag.get(vid, 1.0) * wait)
-            if wait is not None and speed is not None else None,
-            "speed_mps": speed,
+            "departure_s": f.departure_s,
+            "planned_arrival_s": v.planned_arrival_s,
+            "arrival_s": f.arrival_s,
+            "met": f.met,
+            "travel_time_s": f.travel_time_s,
+            "waiting_s": f.waiting_s,
+            "energy": f.energy,
+            "waiting_energy": f.waiting_energy,
+            "speed_mps": v.speed_mps,
             "path_length_m": _path_length(run.nav.get(vid, []), t0, t1),
             "min_obstacle_clearance_m": _obstacle_clearance(run, vid, t1),
             "min_vehicle_separation_m": _vehicle_separation(run, vid, t1),
         }
-    figures = [v for v in out_vehicles.values() if v["met"]]
-    M = float(sum(v["travel_time_s"] for v in figures)) if met else None
-    S = float(sum(v["waiting_s"] for v in figures)) if met else None
-    E = float(sum(v["energy"] for v in figures)) if met else None
-    e = float(sum(v["waiting_energy"] or 0.0 for v in figures)) if met else None
     point = None
     if run.last_plans:
         point = [float(x) for x in next(iter(run.last_plans.values())).rendezvous_point]
     return {"log": run.path, "scenario": run.metadata.get("scenario"),
-            "seed": _int(run.metadata.get("seed")), "all_met": met, "sim_seconds": run.end_t,
-            "M": M, "S": S, "E": E, "e": e, "S_over_M": (S / M) if met and M else None,
+            "seed": _int(run.metadata.get("seed")), "all_met": figures.all_met,
+            "sim_seconds": run.end_t, "M": figures.M, "S": figures.S, "E": figures.E,
+            "e": figures.e, "S_over_M": figures.S_over_M,
             "rendezvous_point": point, "plans": len({p.plan_id for p in run.last_plans.values()}),
             "vehicles": out_vehicles, "events": run.events,
             "messages": run.messages, "invalid_messages": run.invalid,
@@ -212,7 +218,8 @@ def _int(text):
 
 def side_by_side(a: dict, b: dict) -> str:
     """Two runs' figures as a readable table."""
-    rows = [("all met", a["all_met"], b["all_met"]), ("sim seconds", a["sim_seconds"], b["sim_seconds"]),
+    rows = [("all met", a["all_met"], b["all_met"]),
+            ("sim seconds", a["sim_seconds"], b["sim_seconds"]),
             ("M s", a["M"], b["M"]), ("S s", a["S"], b["S"]), ("E", a["E"], b["E"]),
             ("e", a["e"], b["e"])]
     for vid in sorted(set(a["vehicles"]) | set(b["vehicles"])):

@@ -26,7 +26,8 @@ import numpy as np
 
 from fleet.components import LAUNCHER_PID_ENV
 from fleet.faults import Drill, FaultSpec
-from fleet.run_summary import summarise
+from fleet.mission_figures import newest_plan
+from fleet.run_summary import BusObservations, ChildRecord, RunRecord, summarise
 from fleet.scenario import Scenario
 from protocols import keys
 from protocols.inbox import Inbox, Outbox
@@ -60,10 +61,9 @@ class Child:
         if self.name != "coordinator":   # the planner uses every core; the others need one
             env = {**env, "NUMBA_NUM_THREADS": env.get("NUMBA_NUM_THREADS", "1")}
         self.log.parent.mkdir(parents=True, exist_ok=True)
-        out = open(self.log, "ab" if self.pids else "wb")
-        self.process = subprocess.Popen(self.argv, stdout=out, stderr=subprocess.STDOUT, env=env,
-                                        start_new_session=True)
-        out.close()
+        with open(self.log, "ab" if self.pids else "wb") as out:
+            self.process = subprocess.Popen(self.argv, stdout=out, stderr=subprocess.STDOUT,
+                                            env=env, start_new_session=True)
         self.started = time.monotonic()
         self.killed = False
         self.pids.append(self.process.pid)
@@ -89,6 +89,11 @@ class Child:
     def alive(self) -> bool:
         return self.process is not None and self.process.poll() is None
 
+    def record(self) -> ChildRecord:
+        """The child as the summary reports it."""
+        return ChildRecord(self.name, self.role, self.pid, tuple(self.pids), self.exit_code,
+                           self.log, self.killed)
+
 
 @dataclass
 class Watch:
@@ -108,11 +113,18 @@ class Watch:
 
     def fleet(self) -> set[str]:
         """The vehicles the latest plan expects at the rendezvous."""
-        newest = max(self.plans.values(), key=lambda p: (p.epoch, p.sequence), default=None)
+        newest = newest_plan(self.plans.values())
         return set(newest.fleet) if newest is not None else set(self.vehicles)
 
     def all_met(self) -> bool:
         return bool(self.plans) and self.fleet() <= set(self.arrivals)
+
+    def observations(self) -> BusObservations:
+        """A frozen copy of what has been seen so far."""
+        return BusObservations(
+            self.vehicles, self.sim_t, frozenset(self.fleet()), dict(self.first_plans),
+            dict(self.plans), dict(self.states), dict(self.arrivals),
+            dict(self.energy_at_departure), dict(self.energy_at_arrival), tuple(self.events))
 
 
 class Launcher:
@@ -204,7 +216,8 @@ class Launcher:
         self.env = env
         # The hub (the simulator, or the router when secure) listens first; the rest connect.
         hub = "router" if self.secure else "sim"
-        order = sorted(self.children, key=lambda c: {hub: 0, "sim": 1, "recorder": 2}.get(c.name, 3))
+        rank = {hub: 0, "sim": 1, "recorder": 2}
+        order = sorted(self.children, key=lambda c: rank.get(c.name, 3))
         for child in order:
             child.start(env)
             if child.name == hub:
@@ -280,15 +293,17 @@ class Launcher:
                                       "sender": env.sender, "wall": time.monotonic()})
             self._drill_event(e, env.sender)
 
+    def _endpoints(self, hub: str) -> Endpoints:
+        """The launcher's own Zenoh endpoints: a peer of the hub, or a client when secure."""
+        if self.secure:
+            return Endpoints("client", (), (hub,), 30.0,
+                             config_file=str(self.security["launcher"]))
+        return Endpoints(listen=(f"tcp/127.0.0.1:{free_port()}",), connect=(hub,),
+                         connect_timeout_s=30.0)
+
     async def _watch(self, hub: str) -> None:
         loop = asyncio.get_running_loop()
-        if self.secure:
-            ep = Endpoints("client", (), (hub,), 30.0,
-                           config_file=str(self.security["launcher"]))
-        else:
-            ep = Endpoints(listen=(f"tcp/127.0.0.1:{free_port()}",), connect=(hub,),
-                           connect_timeout_s=30.0)
-        session = await loop.run_in_executor(None, open_session, ep)
+        session = await loop.run_in_executor(None, open_session, self._endpoints(hub))
         bus = ZenohBus("launcher", session, loop)
         out = Outbox(bus, "launcher")
         interrupted: list[str] = []
@@ -299,38 +314,8 @@ class Launcher:
                 bus.subscribe("fleet/*/state", self._on_state),
                 bus.subscribe(keys.EVENTS, self._on_event)]
         token = bus.declare_token(keys.alive("launcher"))   # the simulator starts once we listen
-        started = time.monotonic()
-        last_shown = 0.0
-        last_sampled = 0.0
         try:
-            while True:
-                await asyncio.sleep(0.05)
-                if interrupted:
-                    self.stop_reason = f"interrupted ({interrupted[0]})"
-                    break
-                if time.monotonic() - last_sampled > 2.0:
-                    last_sampled = time.monotonic()
-                    self._sample_memory()
-                if self.watch.all_met() and not self.soak:
-                    self.stop_reason = "all vehicles met"
-                    out.send(keys.EVENTS, FleetEvent("mission-complete", "fleet"),
-                             int(self.watch.sim_t * NS))
-                    await asyncio.sleep(0.3)
-                    break
-                if not self.watch.sim_running:
-                    self.stop_reason = "sim time limit reached"
-                    break
-                self._run_drills()
-                dead = [c for c in self.children if not c.alive() and not c.killed]
-                if dead:
-                    self.stop_reason = f"{dead[0].name} exited with code {dead[0].process.returncode}"
-                    break
-                if time.monotonic() - started > self.wall_limit:
-                    self.stop_reason = f"wall-clock limit of {self.wall_limit:.0f} s reached"
-                    break
-                if self.progress and time.monotonic() - last_shown > 0.5:
-                    last_shown = time.monotonic()
-                    self._show_progress()
+            await self._watch_until_done(out, interrupted)
         finally:
             if self.progress:
                 sys.stderr.write("\n")
@@ -339,6 +324,46 @@ class Launcher:
                 s.close()
             bus.close()
 
+    async def _watch_until_done(self, out: Outbox, interrupted: list[str]) -> None:
+        """Poll the watch until the run is over; ``self.stop_reason`` says why."""
+        started = time.monotonic()
+        last_shown = 0.0
+        last_sampled = 0.0
+        while True:
+            await asyncio.sleep(0.05)
+            if interrupted:
+                self.stop_reason = f"interrupted ({interrupted[0]})"
+                return
+            if time.monotonic() - last_sampled > 2.0:
+                last_sampled = time.monotonic()
+                self._sample_memory()
+            if self.watch.all_met() and not self.soak:
+                self.stop_reason = "all vehicles met"
+                out.send(keys.EVENTS, FleetEvent("mission-complete", "fleet"),
+                         int(self.watch.sim_t * NS))
+                await asyncio.sleep(0.3)
+                return
+            reason = self._stop_reason(started)
+            if reason is not None:
+                self.stop_reason = reason
+                return
+            if self.progress and time.monotonic() - last_shown > 0.5:
+                last_shown = time.monotonic()
+                self._show_progress()
+
+    def _stop_reason(self, started: float) -> str | None:
+        """Why the run must stop short of the rendezvous now, if it must (after this poll's
+        fault drills): the sim time limit, a component that died unbidden, the wall clock."""
+        if not self.watch.sim_running:
+            return "sim time limit reached"
+        self._run_drills()
+        dead = [c for c in self.children if not c.alive() and not c.killed]
+        if dead:
+            return f"{dead[0].name} exited with code {dead[0].process.returncode}"
+        if time.monotonic() - started > self.wall_limit:
+            return f"wall-clock limit of {self.wall_limit:.0f} s reached"
+        return None
+
     def _sample_memory(self) -> None:
         """Resident set size (kB) of every live component, with sim and wall time."""
         for c in self.children:
@@ -346,7 +371,8 @@ class Launcher:
                 continue
             try:
                 status = Path(f"/proc/{c.pid}/status").read_text()
-                rss = int(next(l for l in status.splitlines() if l.startswith("VmRSS:")).split()[1])
+                rss = int(next(line for line in status.splitlines()
+                               if line.startswith("VmRSS:")).split()[1])
             except (OSError, StopIteration, ValueError):
                 continue
             self.memory.setdefault(c.name, []).append((self.watch.sim_t, time.monotonic(), rss))
@@ -464,10 +490,29 @@ class Launcher:
                 "seed": self.scenario.seed, "python": platform.python_version(),
                 "fleet": version("fleet-rendezvous"), "eclipse-zenoh": version("eclipse-zenoh"),
                 "host": socket.gethostname(),
-                "drag_constants": json.dumps({v.id: v.drag_constant for v in self.scenario.vehicles}),
+                "drag_constants": json.dumps({v.id: v.drag_constant
+                                              for v in self.scenario.vehicles}),
                 "components": ", ".join(c.name for c in self.children)}
 
+    def record(self) -> RunRecord:
+        """The plain record of the finished run that the summary reads."""
+        return RunRecord(self.scenario.name, self.scenario.seed, self.stop_reason, self.out,
+                         self.watch.observations(), tuple(c.record() for c in self.children),
+                         self._component_stats(), self.coordinator_on,
+                         tuple(d.report() for d in self.drills), self.memory_report())
+
+    def _component_stats(self) -> dict[str, dict]:
+        """The statistics file every child wrote ({} when missing or unreadable)."""
+        stats = {}
+        for c in self.children:
+            path = self.out / "components" / f"{c.name}.json"
+            try:
+                stats[c.name] = json.loads(path.read_text())
+            except (OSError, ValueError):
+                stats[c.name] = {}
+        return stats
+
     def summary(self, wall: float) -> dict:
-        return summarise(self, wall)
+        return summarise(self.record(), wall)
 
 
