@@ -8,14 +8,14 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Circle
 
-from fleet.analysis import RunLog  # noqa: E402
-from fleet.plot import draw_currents  # noqa: E402
-from sim_ocean.model.grid import CurrentGrid  # noqa: E402
-from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS  # noqa: E402
+from fleet.analysis import RunLog
+from fleet.plot import draw_currents
+from sim_ocean.model.grid import CurrentGrid
+from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS
 
 
 def _draw_run(ax_map, ax_time, run: RunLog, figures: dict) -> None:
@@ -27,8 +27,8 @@ def _draw_run(ax_map, ax_time, run: RunLog, figures: dict) -> None:
     if run.obstacles:
         picks = sorted({0, len(run.obstacles) // 2, len(run.obstacles) - 1})
         for j, k in enumerate(picks):
-            t, rep = run.obstacles[k]
-            for c, s in zip(rep.positions, rep.sigmas):
+            _, rep = run.obstacles[k]
+            for c, s in zip(rep.positions, rep.sigmas, strict=False):
                 ax_map.add_patch(Circle((c[0] / 1e3, c[1] / 1e3), KEEP_OUT_SIGMAS * s / 1e3,
                                         fill=False, ec="tab:red", lw=1.0,
                                         ls="-" if j == 0 else "--", alpha=1.0 - 0.25 * j))
