@@ -1,12 +1,13 @@
 """A vehicle's agent process: follows its plan, reports its state, obeys the lost-link policy.
 
-The shell around :mod:`agents.guidance` and :mod:`agents.plan_book`. Inputs: the vehicle's own
+The shell around the pure mode machine :mod:`agents.modes`. Inputs: the vehicle's own
 navigation samples (``sim/<id>/nav``; on a real vehicle, its navigation filter), its plans
 (``fleet/<id>/plan``, from a coordinator only) and the coordinators' liveliness. Outputs: a
 command per navigation sample (``sim/<id>/command``, answering the lockstep tick), its fleet
-state at a fixed rate (``fleet/<id>/state``), events (arrival), and MAVLink telemetry through
-an optional sink. Every handler runs on the event loop and only does arithmetic; nothing here
-blocks.
+state at a fixed rate (``fleet/<id>/state``), events (arrival, recovery request), and MAVLink
+telemetry through an optional sink. Every handler runs on the event loop, decodes, asks
+:func:`agents.modes.decide` (or a smaller transition) and publishes what it answers; nothing
+here blocks.
 """
 
 from __future__ import annotations
@@ -16,14 +17,15 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import numpy as np
-
-from agents.guidance import GuidanceSettings, Steer, Track, keep_station, steer
-from agents.plan_book import PlanBook, due, offer
+from agents.guidance import GuidanceSettings, Steer, Track
+from agents.local_planner import LocalPlanner
+from agents.modes import (Action, Arrived, LinkLost, PlanApplied, RecoveryRequested,
+                            ReportState, SendCommand, Tick, VehicleMode, adopt_local, decide,
+                            initial_state, link_changed, offer_plan)
+from agents.plan_book import PlanBook
 from protocols import keys
 from protocols.bus import Bus
 from protocols.inbox import Inbox, Outbox
-from agents.local_planner import LocalPlanner
 from protocols.messages import (Command, CurrentForecast, CurrentProfile, FleetEvent, NavSample,
                                 MessageRejected, ObstacleReport, Plan, VehicleState, decode)
 from protocols.units import NS
@@ -48,29 +50,15 @@ class AgentSettings:
             raise ValueError(f"lost-link policy {self.lost_link!r}: expected {', '.join(POLICIES)}")
 
 
-def track_of(plan: Plan) -> Track:
-    """The plan as a track whose clock ends at the fleet's rendezvous time.
-
-    A vehicle that the plan brings in early (its own arrival before the meeting time, the
-    plan's waiting S) stretches its schedule to arrive with the last, and starts from the
-    water speed that stretch needs; the guidance's schedule keeping does the rest. Waiting on
-    the way costs less than waiting at the point: energy goes as V^3 (5-9).
-    """
-    times = plan.times_ns / NS
-    t0, own, meet = float(times[0]), float(times[-1]), plan.rendezvous_time_ns / NS
-    speed = plan.speed_mps
-    if own > t0 and meet > own:
-        ratio = (own - t0) / (meet - t0)
-        times = t0 + (times - t0) / ratio
-        speed = plan.speed_mps * ratio
-    return Track(plan.path, times, speed, plan.rendezvous_point, meet)
-
-
 class VehicleAgent:
-    """One vehicle's agent on a bus; ``run(stop)`` serves until ``stop`` is set."""
+    """One vehicle's agent on a bus; ``run(stop)`` serves until ``stop`` is set.
+
+    It decodes what arrives, hands it to the pure mode machine (:mod:`agents.modes`) and
+    carries out the actions it answers with: the command, the events, the state reports.
+    """
 
     def __init__(self, bus: Bus, settings: AgentSettings,
-                 telemetry: Callable[["VehicleAgent", NavSample, int], None] | None = None,
+                 telemetry: Callable[[VehicleAgent, NavSample, int], None] | None = None,
                  local: LocalPlanner | None = None) -> None:
         self.bus = bus
         self.settings = settings
@@ -78,25 +66,45 @@ class VehicleAgent:
         self.log = logging.getLogger(f"agent.{self.vid}")
         self.inbox = Inbox(self.vid, self.log)
         self.out = Outbox(bus, self.vid)
-        self.book = PlanBook(self.vid)
-        self.track: Track | None = None
-        self.hint = 0
-        self.mode = "waiting-plan" if settings.recovery_at is None else "surveying"
-        self.arrived_ns = -1
-        self.last_steer: Steer | None = None
+        self.state = initial_state(settings)
         self.coordinators: set[str] = set()
-        self.coordinator_lost_at: float | None = 0.0
-        self.last_state_t = -np.inf
         self.last_nav: NavSample | None = None
-        self.hold_point: np.ndarray | None = None
         self._t = 0.0
         self._stamp = 0
-        self.plans_applied = 0
         self.plans_refused = 0
-        self.lost_link_events = 0
         self.telemetry = telemetry
         self.local = local
         self._planning = False
+        self._replanning: asyncio.Future | None = None
+
+    # ---- what the mode machine holds, as the tests, telemetry and stats read it -------------
+    @property
+    def mode(self) -> VehicleMode:
+        return self.state.mode
+
+    @property
+    def book(self) -> PlanBook:
+        return self.state.book
+
+    @property
+    def track(self) -> Track | None:
+        return self.state.track
+
+    @property
+    def last_steer(self) -> Steer | None:
+        return self.state.last_steer
+
+    @property
+    def arrived_ns(self) -> int:
+        return self.state.arrived_ns
+
+    @property
+    def plans_applied(self) -> int:
+        return self.state.plans_applied
+
+    @property
+    def lost_link_events(self) -> int:
+        return self.state.lost_link_events
 
     # ---- intake ------------------------------------------------------------------------------
     def _on_plan(self, key: str, payload: bytes) -> None:
@@ -106,7 +114,7 @@ class VehicleAgent:
         if not env.sender.startswith("coordinator"):
             self.inbox.reject("unauthorised", key, f"plan from {env.sender!r}, not a coordinator")
             return
-        self.book, why = offer(self.book, env.message)
+        self.state, why = offer_plan(self.state, env.message)
         if why is not None:
             self.plans_refused += 1
             self.inbox.reject("plan-refused", key, why)
@@ -119,60 +127,7 @@ class VehicleAgent:
             self.coordinators.add(name)
         else:
             self.coordinators.discard(name)
-        if self.coordinators:
-            self.coordinator_lost_at = None
-        elif self.coordinator_lost_at is None:
-            self.coordinator_lost_at = self._t
-
-    def _on_nav(self, key: str, payload: bytes) -> None:
-        env = self.inbox.accept(key, payload, NavSample, sender="sim")
-        if env is None:
-            return
-        nav = env.message
-        if nav.vehicle != self.vid:
-            self.inbox.reject("wrong-vehicle", key, f"navigation of {nav.vehicle}")
-            return
-        if self.last_nav is not None and env.stamp_ns < self._stamp:
-            self.inbox.reject("clock-backwards", key,
-                              f"t = {env.stamp_ns / NS:.3f} s after {self._stamp / NS:.3f} s")
-            return
-        self.last_nav = nav
-        self._stamp = env.stamp_ns
-        self._t = env.stamp_ns / NS
-        if (self.local is not None and self.track is not None and self.mode == "following"
-                and not self._planning and self.book.pending is None and self.local.due(self._t)):
-            self._planning = True
-            asyncio.ensure_future(self._replan_then_answer(nav, env.stamp_ns))
-            return
-        self._answer(nav, env.stamp_ns)
-
-    async def _replan_then_answer(self, nav: NavSample, stamp_ns: int) -> None:
-        """A local cycle off the loop; in lockstep the simulator waits for this answer."""
-        t = stamp_ns / NS
-        try:
-            problem = self.local.problem(self.track, nav.position, t)
-            result = await asyncio.get_running_loop().run_in_executor(None, self.local.plan,
-                                                                      problem)
-            track = self.local.adopt(result, problem, self.track, self.hint)
-            if track is not None and self.book.pending is None:
-                self.track, self.hint = track, 0
-        except Exception as exc:  # a planner failure must not stop the vehicle
-            self.log.exception("local re-planning failed: %s", exc)
-        finally:
-            self._planning = False
-        self._answer(nav, stamp_ns)
-
-    def _answer(self, nav: NavSample, stamp_ns: int) -> None:
-        was = self.mode
-        command = self.decide(nav, self._t)
-        self.out.send(keys.command(self.vid), Command(self.vid, nav.tick, command), stamp_ns)
-        period_ns = int(round(self.settings.state_period * NS))
-        if (stamp_ns % period_ns == 0 or self.mode != was
-                or self._t - self.last_state_t >= self.settings.state_period - 1e-9):
-            self.last_state_t = self._t
-            self.publish_state(nav, stamp_ns)
-        if self.telemetry is not None:
-            self.telemetry(self, nav, stamp_ns)
+        self.state = link_changed(self.state, bool(self.coordinators), self._t)
 
     def _on_forecast(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, CurrentForecast, sender="sim")
@@ -189,86 +144,79 @@ class VehicleAgent:
         if env is not None:
             self.local.take_detections(env.message, env.stamp_ns / NS)
 
-    # ---- decisions ---------------------------------------------------------------------------
-    def _lost_link(self, t: float) -> bool:
-        return (self.coordinator_lost_at is not None and self.track is not None
-                and t - self.coordinator_lost_at >= self.settings.lost_link_after)
+    def _on_nav(self, key: str, payload: bytes) -> None:
+        env = self.inbox.accept(key, payload, NavSample, sender="sim")
+        if env is None:
+            return
+        nav = env.message
+        if nav.vehicle != self.vid:
+            self.inbox.reject("wrong-vehicle", key, f"navigation of {nav.vehicle}")
+            return
+        if self.last_nav is not None and env.stamp_ns < self._stamp:
+            self.inbox.reject("clock-backwards", key,
+                              f"t = {env.stamp_ns / NS:.3f} s after {self._stamp / NS:.3f} s")
+            return
+        self.last_nav = nav
+        self._stamp = env.stamp_ns
+        self._t = env.stamp_ns / NS
+        if (self.local is not None and self.track is not None
+                and self.mode == VehicleMode.FOLLOWING and not self._planning
+                and self.book.pending is None and self.local.due(self._t)):
+            self._planning = True
+            self._replanning = asyncio.ensure_future(self._replan_then_answer(nav, env.stamp_ns))
+            return
+        self._answer(nav, env.stamp_ns)
 
-    def decide(self, nav: NavSample, t: float) -> np.ndarray:
-        """The water velocity to command at time t (s) from navigation sample ``nav``."""
-        s = self.settings
-        self.book, applied = due(self.book, int(round(t * NS)))
-        if applied:
-            self.track = track_of(self.book.current)
-            self.hint = 0
-            self.plans_applied += 1
-            if self.local is not None:
-                self.local.reset()
-                self.local.last_t = t
-            if self.mode != "arrived":
-                self.mode = "following"
-        position = np.asarray(nav.position, float)
-        current = np.asarray(nav.current, float)
-        if self.mode in ("surveying", "surfacing"):
-            return self._survey(position, current, t)
-        if self.track is None:
-            self.mode = "waiting-plan"
-            return self._hold(position, current)
-        if self.mode == "arrived":
-            return keep_station(self.track.rendezvous_point, position, current, s.full_speed,
-                                s.guidance.station_gain)
-        if self._lost_link(t) and s.lost_link != "continue":
-            if self.mode != "lost-link":
-                self.lost_link_events += 1
-                self.log.warning("no coordinator for %.0f s: %s", t - self.coordinator_lost_at,
-                                 s.lost_link)
-                self.hold_point = position.copy()
-            self.mode = "lost-link"
-            cmd = self._hold(position, current)
-            if s.lost_link == "surface" and s.kind == "auv":
-                cmd[2] = s.surface_speed if position[2] < -0.5 else 0.0
-            return cmd
-        if self.mode == "lost-link":
-            self.mode = "following"
-            self.hold_point = None
-        result = steer(self.track, position, t, current, s.full_speed, self.hint, s.guidance)
-        self.hint = result.segment
-        self.last_steer = result
-        if result.arrived:
-            self.mode = "arrived"
-            self.arrived_ns = int(round(t * NS))
-            self.log.info("arrived at t = %.0f s", t)
-            self.out.send(keys.EVENTS, FleetEvent("arrived", self.vid, "", t), self.arrived_ns)
-        return result.water_velocity
+    async def _replan_then_answer(self, nav: NavSample, stamp_ns: int) -> None:
+        """A local cycle off the loop; in lockstep the simulator waits for this answer."""
+        t = stamp_ns / NS
+        try:
+            problem = self.local.problem(self.track, nav.position, t)
+            result = await asyncio.get_running_loop().run_in_executor(None, self.local.plan,
+                                                                      problem)
+            track = self.local.adopt(result, problem, self.track, self.state.hint)
+            self.state = adopt_local(self.state, track)
+        except Exception as exc:  # a planner failure must not stop the vehicle
+            self.log.exception("local re-planning failed: %s", exc)
+        finally:
+            self._planning = False
+        self._answer(nav, stamp_ns)
 
-    def _survey(self, position: np.ndarray, current: np.ndarray, t: float) -> np.ndarray:
-        """On its own mission (kept on station here) until ``recovery_at``; then surface
-        (an AUV climbs to z = 0) and ask the coordinator for recovery (Case 5.6.2-1)."""
-        cmd = self._hold(position, current)
-        if t < self.settings.recovery_at:
-            return cmd
-        if self.settings.kind == "auv" and position[2] < -0.5:
-            self.mode = "surfacing"
-            cmd[2] = self.settings.surface_speed
-            return cmd
-        self.mode = "waiting-plan"
-        self.hold_point = None
-        self.log.info("surfaced at t = %.0f s: asking for recovery", t)
-        self.out.send(keys.EVENTS, FleetEvent("recovery-request", self.vid, "surfaced", t),
-                      int(round(t * NS)))
-        return cmd
+    def _answer(self, nav: NavSample, stamp_ns: int) -> None:
+        self.state, actions = decide(self.settings, self.state,
+                                     Tick(self._t, stamp_ns, nav.position, nav.current))
+        for action in actions:
+            self._carry_out(action, nav, stamp_ns)
+        if self.telemetry is not None:
+            self.telemetry(self, nav, stamp_ns)
 
-    def _hold(self, position: np.ndarray, current: np.ndarray) -> np.ndarray:
-        if self.hold_point is None:
-            self.hold_point = position.copy()
-        return keep_station(self.hold_point, position, current, self.settings.full_speed,
-                            self.settings.guidance.station_gain)
+    def _carry_out(self, action: Action, nav: NavSample, stamp_ns: int) -> None:
+        match action:
+            case SendCommand(water_velocity=velocity):
+                self.out.send(keys.command(self.vid), Command(self.vid, nav.tick, velocity),
+                              stamp_ns)
+            case ReportState():
+                self.publish_state(nav, stamp_ns)
+            case PlanApplied(t=t):
+                if self.local is not None:
+                    self.local.reset()
+                    self.local.last_t = t
+            case LinkLost(silent_for=silent_for, policy=policy):
+                self.log.warning("no coordinator for %.0f s: %s", silent_for, policy)
+            case Arrived(t=t, stamp_ns=stamp):
+                self.log.info("arrived at t = %.0f s", t)
+                self.out.send(keys.EVENTS, FleetEvent("arrived", self.vid, "", t), stamp)
+            case RecoveryRequested(t=t, stamp_ns=stamp):
+                self.log.info("surfaced at t = %.0f s: asking for recovery", t)
+                self.out.send(keys.EVENTS, FleetEvent("recovery-request", self.vid, "surfaced",
+                                                      t), stamp)
 
     def state_message(self, nav: NavSample) -> VehicleState:
         epoch, seq = (self.book.current.epoch, self.book.current.sequence) \
             if self.book.current is not None else (0, 0)
         return VehicleState(self.vid, self.settings.kind, nav.position, nav.velocity, nav.heading,
-                            nav.speed_water, nav.energy, self.mode, epoch, seq, self.arrived_ns)
+                            nav.speed_water, nav.energy, self.mode.value, epoch, seq,
+                            self.arrived_ns)
 
     def publish_state(self, nav: NavSample, stamp_ns: int) -> None:
         self.out.send(keys.state(self.vid), self.state_message(nav), stamp_ns)
@@ -299,7 +247,7 @@ class VehicleAgent:
         return self.stats()
 
     def stats(self) -> dict:
-        return {"vehicle": self.vid, "mode": self.mode, "arrived_s": self.arrived_ns / NS
+        return {"vehicle": self.vid, "mode": self.mode.value, "arrived_s": self.arrived_ns / NS
                 if self.arrived_ns >= 0 else None, "plans_applied": self.plans_applied,
                 "local_planning": self.local.stats() if self.local is not None else None,
                 "plans_refused": self.plans_refused, "lost_link_events": self.lost_link_events,

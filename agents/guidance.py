@@ -1,4 +1,4 @@
-"""Line-of-sight path following with time keeping: the agent's pure decision core.
+"""Line-of-sight path following with time keeping, pure (called by :mod:`agents.modes`).
 
 The plan is a polyline with the time at which the vehicle should pass each point. Every tick:
 
@@ -74,7 +74,8 @@ class Steer:
     arrived: bool
 
 
-def project(track: Track, position: np.ndarray, hint: int, window: int = 64) -> tuple[int, float, float]:
+def project(track: Track, position: np.ndarray, hint: int,
+            window: int = 64) -> tuple[int, float, float]:
     """(segment, arc length, distance) of the closest point of segments hint-2 .. hint+window."""
     lo = max(0, hint - 2)
     hi = min(len(track.points) - 1, hint + window)

@@ -1,0 +1,345 @@
+"""A vehicle's modes and how they change: the agent's pure decision core.
+
+The modes (the ``mode`` of ``fleet/<id>/state``):
+
+- ``surveying``: on its own mission (kept on station here) until ``recovery_at``; then an AUV
+  is ``surfacing`` (climbs to z = 0 at ``surface_speed``) and, at the surface, asks the
+  coordinator for recovery (Case 5.6.2-1) and is ``waiting-plan``;
+- ``waiting-plan``: no plan yet; it keeps station where it is;
+- ``following``: on its plan's track, on schedule (:func:`agents.guidance.steer`);
+- ``lost-link``: no coordinator alive for ``lost_link_after`` seconds, under the policy
+  ``hold`` (keep station where the link was lost) or ``surface`` (the same, and an AUV climbs);
+  under ``continue`` it keeps following. A newer plan, or a coordinator back, ends it;
+- ``arrived``: within the acceptance radius of the rendezvous point; it keeps station there.
+
+:func:`decide` takes one navigation sample (a :class:`Tick`) and answers the new
+:class:`AgentState` and the :data:`Action` list the shell (:class:`agents.agent.VehicleAgent`)
+carries out in order: events to publish, the water velocity to command, a state report due.
+The smaller transitions (a plan offered, a coordinator's liveliness, a track from the agent's
+own re-planning) are pure functions too. Nothing here touches the bus, the clock or a logger.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from enum import StrEnum
+from typing import Protocol
+
+import numpy as np
+
+from agents.guidance import GuidanceSettings, Steer, Track, keep_station, steer
+from agents.plan_book import PlanBook, due, offer
+from protocols.messages import Plan
+from protocols.units import NS
+
+
+class VehicleMode(StrEnum):
+    """The agent's mode, spelled as on the wire (``VehicleState.mode``)."""
+
+    SURVEYING = "surveying"
+    SURFACING = "surfacing"
+    WAITING_PLAN = "waiting-plan"
+    FOLLOWING = "following"
+    LOST_LINK = "lost-link"
+    ARRIVED = "arrived"
+
+
+class MissionSettings(Protocol):
+    """What the mode machine reads of the agent's settings (:class:`agents.agent.AgentSettings`)."""
+
+    @property
+    def vehicle(self) -> str: ...
+    @property
+    def kind(self) -> str: ...
+    @property
+    def full_speed(self) -> float: ...
+    @property
+    def guidance(self) -> GuidanceSettings: ...
+    @property
+    def state_period(self) -> float: ...
+    @property
+    def lost_link(self) -> str: ...
+    @property
+    def lost_link_after(self) -> float: ...
+    @property
+    def surface_speed(self) -> float: ...
+    @property
+    def recovery_at(self) -> float | None: ...
+
+
+@dataclass(frozen=True, eq=False)
+class AgentState:
+    """Everything the mode machine remembers between ticks.
+
+    ``book`` holds the plans (current and pending), ``track`` the one followed (from the
+    current plan or the agent's own re-planning) with ``hint``, the segment guidance searches
+    from; ``hold_point`` is where station is kept (set when holding starts); ``arrived_ns`` the
+    arrival stamp (-1 before); ``link_lost_at`` the sim time (s) since which no coordinator has
+    been alive (None while one is; 0 at the start, before any was seen); ``last_state_t`` the
+    time of the last state report; the counters count plans applied and lost-link spells.
+    """
+
+    mode: VehicleMode
+    book: PlanBook
+    track: Track | None = None
+    hint: int = 0
+    hold_point: np.ndarray | None = None
+    arrived_ns: int = -1
+    link_lost_at: float | None = 0.0
+    last_steer: Steer | None = None
+    last_state_t: float = -np.inf
+    plans_applied: int = 0
+    lost_link_events: int = 0
+
+
+@dataclass(frozen=True, eq=False)
+class Tick:
+    """One navigation sample as the mode machine sees it: sim time t (s), the sample's stamp
+    (ns), the vehicle's position (3,) and the current at the vehicle (3,), m/s."""
+
+    t: float
+    stamp_ns: int
+    position: np.ndarray
+    current: np.ndarray
+
+
+# ---- actions, carried out by the shell in the order given ------------------------------------
+@dataclass(frozen=True)
+class PlanApplied:
+    """A coordinator's plan came into force at time t (s): the local re-planning starts afresh."""
+
+    t: float
+
+
+@dataclass(frozen=True)
+class LinkLost:
+    """A lost-link spell begins: no coordinator for ``silent_for`` seconds, acting on ``policy``."""
+
+    silent_for: float
+    policy: str
+
+
+@dataclass(frozen=True)
+class Arrived:
+    """Publish the arrival event (time t, s; stamp, ns)."""
+
+    t: float
+    stamp_ns: int
+
+
+@dataclass(frozen=True)
+class RecoveryRequested:
+    """Publish the recovery request of a surfaced vehicle (time t, s; stamp, ns)."""
+
+    t: float
+    stamp_ns: int
+
+
+@dataclass(frozen=True, eq=False)
+class SendCommand:
+    """Answer the tick with this water velocity (3,), m/s."""
+
+    water_velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class ReportState:
+    """A fleet state report is due (built from the new state and the navigation sample)."""
+
+
+Action = PlanApplied | LinkLost | Arrived | RecoveryRequested | SendCommand | ReportState
+
+
+@dataclass(frozen=True, eq=False)
+class _Step:
+    """One tick's working result: the state so far, the command and the events before it."""
+
+    state: AgentState
+    command: np.ndarray
+    events: tuple[Action, ...] = field(default=())
+
+
+# ---- the smaller transitions -----------------------------------------------------------------
+def initial_state(settings: MissionSettings) -> AgentState:
+    """The state at start: surveying when a recovery time is set, else waiting for a plan."""
+    mode = VehicleMode.WAITING_PLAN if settings.recovery_at is None else VehicleMode.SURVEYING
+    return AgentState(mode, PlanBook(settings.vehicle))
+
+
+def offer_plan(state: AgentState, plan: Plan) -> tuple[AgentState, str | None]:
+    """The state after a coordinator's ``plan`` is offered, and why it was refused (None when
+    taken as pending; it comes into force at its ``valid_from`` in :func:`decide`)."""
+    book, why = offer(state.book, plan)
+    return replace(state, book=book), why
+
+
+def link_changed(state: AgentState, alive: bool, t: float) -> AgentState:
+    """The state after the set of live coordinators changed at time t (s): ``alive`` when at
+    least one is; the lost-link clock starts when the last one goes."""
+    if alive:
+        return replace(state, link_lost_at=None)
+    if state.link_lost_at is None:
+        return replace(state, link_lost_at=t)
+    return state
+
+
+def adopt_local(state: AgentState, track: Track | None) -> AgentState:
+    """Follow ``track`` from the agent's own re-planning, unless there is none or a
+    coordinator's plan is pending (the coordinator's word comes first)."""
+    if track is None or state.book.pending is not None:
+        return state
+    return replace(state, track=track, hint=0)
+
+
+def track_of(plan: Plan) -> Track:
+    """The plan as a track whose clock ends at the fleet's rendezvous time.
+
+    A vehicle that the plan brings in early (its own arrival before the meeting time, the
+    plan's waiting S) stretches its schedule to arrive with the last, and starts from the
+    water speed that stretch needs; the guidance's schedule keeping does the rest. Waiting on
+    the way costs less than waiting at the point: energy goes as V^3 (5-9).
+    """
+    times = plan.times_ns / NS
+    t0, own, meet = float(times[0]), float(times[-1]), plan.rendezvous_time_ns / NS
+    speed = plan.speed_mps
+    if own > t0 and meet > own:
+        ratio = (own - t0) / (meet - t0)
+        times = t0 + (times - t0) / ratio
+        speed = plan.speed_mps * ratio
+    return Track(plan.path, times, speed, plan.rendezvous_point, meet)
+
+
+# ---- one tick --------------------------------------------------------------------------------
+def decide(settings: MissionSettings, state: AgentState,
+           tick: Tick) -> tuple[AgentState, tuple[Action, ...]]:
+    """The state after navigation sample ``tick`` and the actions it calls for.
+
+    Parameters
+    ----------
+    settings : MissionSettings
+        The agent's settings (speed, guidance, lost-link policy, recovery time, ...).
+    state : AgentState
+        The state before the tick; not modified.
+    tick : Tick
+        The navigation sample: time, stamp, position and current.
+
+    Returns
+    -------
+    state : AgentState
+        The state after the tick.
+    actions : tuple of Action
+        In order: a plan applied, a lost-link spell begun, an arrival or recovery request
+        (each when it happens), the command answering the tick (always), a state report (every
+        ``state_period`` seconds and on every change of mode).
+    """
+    was = state.mode
+    state, applied = _promote(state, tick.t)
+    position = np.asarray(tick.position, float)
+    current = np.asarray(tick.current, float)
+    step = _by_mode(settings, state, position, current, tick.t)
+    actions = applied + step.events + (SendCommand(step.command),)
+    state = step.state
+    if _report_due(settings, state, was, tick):
+        state = replace(state, last_state_t=tick.t)
+        actions += (ReportState(),)
+    return state, actions
+
+
+def _promote(state: AgentState, t: float) -> tuple[AgentState, tuple[Action, ...]]:
+    """Bring the pending plan into force once the clock reaches its valid-from time."""
+    book, applied = due(state.book, round(t * NS))
+    if not applied or book.current is None:
+        return replace(state, book=book), ()
+    mode = state.mode if state.mode == VehicleMode.ARRIVED else VehicleMode.FOLLOWING
+    return replace(state, book=book, track=track_of(book.current), hint=0, mode=mode,
+                   plans_applied=state.plans_applied + 1), (PlanApplied(t),)
+
+
+def _by_mode(settings: MissionSettings, state: AgentState, position: np.ndarray,
+             current: np.ndarray, t: float) -> _Step:
+    if state.mode in (VehicleMode.SURVEYING, VehicleMode.SURFACING):
+        return _survey(settings, state, position, current, t)
+    if state.track is None:
+        return _hold(settings, replace(state, mode=VehicleMode.WAITING_PLAN), position, current)
+    if state.mode == VehicleMode.ARRIVED:
+        return _Step(state, keep_station(state.track.rendezvous_point, position, current,
+                                         settings.full_speed, settings.guidance.station_gain))
+    if _link_lost(settings, state, t) and settings.lost_link != "continue":
+        return _lost_link(settings, state, position, current, t)
+    if state.mode == VehicleMode.LOST_LINK:
+        state = replace(state, mode=VehicleMode.FOLLOWING, hold_point=None)
+    return _follow(settings, state, position, current, t)
+
+
+def _hold(settings: MissionSettings, state: AgentState, position: np.ndarray,
+          current: np.ndarray) -> _Step:
+    """Keep station at the hold point, which is where the vehicle is when holding starts."""
+    point = state.hold_point
+    if point is None:
+        point = position.copy()
+        state = replace(state, hold_point=point)
+    return _Step(state, keep_station(point, position, current, settings.full_speed,
+                                     settings.guidance.station_gain))
+
+
+def _climbing(command: np.ndarray, rate: float) -> np.ndarray:
+    climb = command.copy()
+    climb[2] = rate
+    return climb
+
+
+def _survey(settings: MissionSettings, state: AgentState, position: np.ndarray,
+            current: np.ndarray, t: float) -> _Step:
+    """On its own mission (kept on station here) until ``recovery_at``; then surface (an AUV
+    climbs to z = 0) and ask the coordinator for recovery (Case 5.6.2-1)."""
+    held = _hold(settings, state, position, current)
+    if settings.recovery_at is None or t < settings.recovery_at:
+        return held
+    if settings.kind == "auv" and position[2] < -0.5:
+        return _Step(replace(held.state, mode=VehicleMode.SURFACING),
+                     _climbing(held.command, settings.surface_speed))
+    return _Step(replace(held.state, mode=VehicleMode.WAITING_PLAN, hold_point=None),
+                 held.command, (RecoveryRequested(t, round(t * NS)),))
+
+
+def _link_lost(settings: MissionSettings, state: AgentState, t: float) -> bool:
+    return (state.link_lost_at is not None and state.track is not None
+            and t - state.link_lost_at >= settings.lost_link_after)
+
+
+def _lost_link(settings: MissionSettings, state: AgentState, position: np.ndarray,
+               current: np.ndarray, t: float) -> _Step:
+    """Hold where the link was lost; under ``surface`` an AUV climbs to z = 0 as well."""
+    events: tuple[Action, ...] = ()
+    if state.mode != VehicleMode.LOST_LINK:
+        assert state.link_lost_at is not None
+        events = (LinkLost(t - state.link_lost_at, settings.lost_link),)
+        state = replace(state, hold_point=position.copy(),
+                        lost_link_events=state.lost_link_events + 1)
+    held = _hold(settings, replace(state, mode=VehicleMode.LOST_LINK), position, current)
+    command = held.command
+    if settings.lost_link == "surface" and settings.kind == "auv":
+        command = _climbing(command, settings.surface_speed if position[2] < -0.5 else 0.0)
+    return _Step(held.state, command, events)
+
+
+def _follow(settings: MissionSettings, state: AgentState, position: np.ndarray,
+            current: np.ndarray, t: float) -> _Step:
+    """Steer along the track on schedule; arrived within the acceptance radius."""
+    assert state.track is not None
+    result = steer(state.track, position, t, current, settings.full_speed, state.hint,
+                   settings.guidance)
+    state = replace(state, hint=result.segment, last_steer=result)
+    if not result.arrived:
+        return _Step(state, result.water_velocity)
+    stamp = round(t * NS)
+    return _Step(replace(state, mode=VehicleMode.ARRIVED, arrived_ns=stamp),
+                 result.water_velocity, (Arrived(t, stamp),))
+
+
+def _report_due(settings: MissionSettings, state: AgentState, was: VehicleMode,
+                tick: Tick) -> bool:
+    """A state report every ``state_period`` seconds of sim time and on every change of mode."""
+    period_ns = round(settings.state_period * NS)
+    return (tick.stamp_ns % period_ns == 0 or state.mode != was
+            or tick.t - state.last_state_t >= settings.state_period - 1e-9)
