@@ -1,12 +1,12 @@
 """A vehicle's agent process: follows its plan, reports its state, obeys the lost-link policy.
 
-The shell around the pure mode machine :mod:`agents.modes`. Inputs: the vehicle's own
+The shell around the pure mode machine :mod:`agents.mission`. Inputs: the vehicle's own
 navigation samples (``sim/<id>/nav``; on a real vehicle, its navigation filter), its plans
 (``fleet/<id>/plan``, from a coordinator only) and the coordinators' liveliness. Outputs: a
 command per navigation sample (``sim/<id>/command``, answering the lockstep tick), its fleet
 state at a fixed rate (``fleet/<id>/state``), events (arrival, recovery request), and MAVLink
 telemetry through an optional sink. Every handler runs on the event loop, decodes, asks
-:func:`agents.modes.decide` (or a smaller transition) and publishes what it answers; nothing
+:func:`agents.mission.decide` (or a smaller transition) and publishes what it answers; nothing
 here blocks.
 """
 
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 from agents.guidance import GuidanceSettings, Steer, Track
 from agents.local_planner import LocalPlanner
-from agents.modes import (Action, Arrived, LinkLost, PlanApplied, RecoveryRequested,
+from agents.mission import (Action, Arrived, LinkLost, PlanApplied, RecoveryRequested,
                             ReportState, SendCommand, Tick, VehicleMode, adopt_local, decide,
                             initial_state, link_changed, offer_plan)
 from agents.plan_book import PlanBook
@@ -53,7 +53,7 @@ class AgentSettings:
 class VehicleAgent:
     """One vehicle's agent on a bus; ``run(stop)`` serves until ``stop`` is set.
 
-    It decodes what arrives, hands it to the pure mode machine (:mod:`agents.modes`) and
+    It decodes what arrives, hands it to the pure mode machine (:mod:`agents.mission`) and
     carries out the actions it answers with: the command, the events, the state reports.
     """
 

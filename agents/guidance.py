@@ -1,4 +1,4 @@
-"""Line-of-sight path following with time keeping, pure (called by :mod:`agents.modes`).
+"""Line-of-sight path following with time keeping, pure (called by :mod:`agents.mission`).
 
 The plan is a polyline with the time at which the vehicle should pass each point. Every tick:
 

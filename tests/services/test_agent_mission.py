@@ -1,4 +1,4 @@
-"""The agent's mode machine (agents.modes), driven tick by tick with numbers."""
+"""The agent's mode machine (agents.mission), driven tick by tick with numbers."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 
 from agents.agent import AgentSettings
 from agents.guidance import Track
-from agents.modes import (AgentState, Arrived, LinkLost, PlanApplied, RecoveryRequested,
+from agents.mission import (AgentState, Arrived, LinkLost, PlanApplied, RecoveryRequested,
                             ReportState, SendCommand, Tick, VehicleMode, adopt_local, decide,
                             initial_state, link_changed, offer_plan, track_of)
 from protocols.messages import MODES, Plan
