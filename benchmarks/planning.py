@@ -247,8 +247,9 @@ def bench_replan(repeats: int = 5) -> dict:
     from coordinator.planning.path import PathSettings
     from coordinator.planning.qpso import QPSOSettings
     from coordinator.planning.rendezvous import FleetVehicle, RendezvousProblem
+    from coordinator.planning.fleet_replanning import replan_rendezvous
     from coordinator.planning.replanning import (ReplanProblem, ReplanSettings, committed_section,
-                                                 replan, replan_rendezvous)
+                                                 replan)
     scenario = parse_scenario(REPLAN_CASE, "bench:replan")
     world = build_world(scenario)
     goal = np.array(scenario.rendezvous.point)

@@ -6,7 +6,7 @@ reported) it asks :mod:`coordinator.service.fleet_view` whether to plan: at miss
 the fleet changed (a vehicle lost or joined, a recovery request) and periodically. Planning runs
 the pure DSSD planner in an executor thread, never on the event loop: the first plan from
 scratch (the same plan ``fleet plan`` makes), every later one from the previous population
-(Algorithm 4.1, :func:`coordinator.planning.replanning.replan_rendezvous`); the plans go out on ``fleet/<id>/plan`` with this
+(Algorithm 4.1, :func:`coordinator.planning.fleet_replanning.replan_rendezvous`); the plans go out on ``fleet/<id>/plan`` with this
 coordinator's epoch and an increasing sequence.
 
 In lockstep the coordinator is a participant: it acknowledges a round tick only once it has
@@ -29,7 +29,7 @@ import numpy as np
 from coordinator.planning.path import PathSettings
 from coordinator.planning.population import OptimiserSettings
 from coordinator.planning.rendezvous import FleetVehicle, RendezvousPlan, RendezvousProblem
-from coordinator.planning.replanning import FleetReplan, FleetReplanState, replan_rendezvous
+from coordinator.planning.fleet_replanning import FleetReplan, FleetReplanState, replan_rendezvous
 from coordinator.planning.replanning import follow
 from coordinator.service.fleet_view import (FleetView, plan_reason, planned, round_complete,
                                             with_change, with_liveliness, with_state)

@@ -12,9 +12,9 @@ import pytest
 from coordinator.planning.path import PathSettings
 from coordinator.planning.qpso import QPSOSettings
 from coordinator.planning.rendezvous import FleetVehicle, RendezvousProblem
+from coordinator.planning.fleet_replanning import replan_rendezvous
 from coordinator.planning.replanning import (ReplanProblem, Replanner, ReplanSettings,
-                                             committed_section, position_at, replan,
-                                             replan_rendezvous)
+                                             committed_section, position_at, replan)
 from coordinator.planning.shells import adaptive_angle, advance_shells, initial_shells
 from sim_ocean.model.grid import uniform_grid
 from sim_ocean.model.measurement import (BlendSettings, CurrentProfile, Forecast, assimilate,
