@@ -17,8 +17,8 @@ import numpy as np
 
 from coordinator.planning.path import PathSettings
 from coordinator.planning.population import OptimiserSettings
-from coordinator.planning.rendezvous import (DSSDEncoding, RendezvousPlan, RendezvousProblem,
-                                             encode, plan_rendezvous)
+from coordinator.planning.rendezvous import (DSSDEncoding, FleetVehicle, RendezvousPlan,
+                                             RendezvousProblem, encode, plan_rendezvous)
 from coordinator.planning.replanning import SCHEMES
 
 
@@ -59,79 +59,122 @@ def _fleet_state(enc: DSSDEncoding, particles: np.ndarray, cycle: int) -> FleetR
                             enc.departures(particles).copy(), cycle)
 
 
+def _reused_points(enc: DSSDEncoding, points: np.ndarray, fresh: np.ndarray,
+                   out: np.ndarray) -> None:
+    """Write the previous absolute rendezvous points (P, d) into ``out``'s point block in the
+    new parametrisation (5-7 or 5-8), where they fall inside its bounds; elsewhere the block
+    keeps the ``fresh`` draw."""
+    block = enc.point_block
+    n_point = enc.point_lower.size
+    if not n_point:
+        return
+    if enc.problem.scheme == "optimized-full-scale":
+        q = points[:, :n_point]
+    else:
+        rel = points - enc.centre
+        rho = np.linalg.norm(rel, axis=1)
+        theta = np.arctan2(rel[:, 1], rel[:, 0]) % (2 * np.pi)
+        cols = [rho, theta]
+        if n_point == 3:
+            cols.append(np.arccos(np.clip(np.divide(rel[:, 2], rho, out=np.zeros_like(rho),
+                                                    where=rho > 0), -1, 1)))
+        q = np.stack(cols, axis=1)
+    ok = np.all((q >= enc.point_lower) & (q <= enc.point_upper), axis=1)
+    out[:, block] = np.where(ok[:, None], q, fresh[:, block])
+
+
+def _shell_coordinates(enc: DSSDEncoding, vehicle: FleetVehicle, controls: np.ndarray,
+                       goals: np.ndarray) -> np.ndarray:
+    """Control points (P, m, d) in world coordinates as the encoding's relative shell
+    coordinates (P, m, k) about ``vehicle``'s start and each particle's point ``goals``:
+    (s / l, theta - theta_G[, phi - phi_G]) (5.5)."""
+    k = enc.k
+    delta = goals - vehicle.start
+    dist = np.maximum(np.linalg.norm(delta, axis=1), 1e-9)
+    heading = np.arctan2(delta[:, 1], delta[:, 0])
+    rel = controls - vehicle.start
+    s = np.linalg.norm(rel, axis=2)
+    cols = [s / dist[:, None], _wrap(np.arctan2(rel[:, :, 1], rel[:, :, 0]) - heading[:, None])]
+    if k == 3:
+        polar = np.arccos(np.clip(delta[:, 2] / dist, -1, 1))
+        phi = np.arccos(np.clip(np.divide(rel[:, :, 2], s, out=np.zeros_like(s), where=s > 0),
+                                -1, 1))
+        cols.append(phi - polar[:, None])
+    coords = np.stack(cols, axis=2)                               # (P, m, k)
+    if k == 3 and vehicle.kind == "asv":   # an ASV's polar offset is unused: keep it in bounds
+        coords[:, :, 2] = 0.5 * (enc.shell_lower[:, 2] + enc.shell_upper[:, 2])
+    return coords
+
+
+def _reused_controls(enc: DSSDEncoding, index: int, controls: np.ndarray, goals: np.ndarray,
+                     out: np.ndarray) -> int:
+    """Write the previous control points (P, m, d) of vehicle ``index`` into its control block
+    of ``out``, shell by shell; returns how many were kept.
+
+    The shells are relative (s / l): as the vehicle closes in they widen, so an old control
+    point may now belong to another shell. Each new shell takes the first old point of the
+    particle that lies inside it (points behind the vehicle fall outside every shell and are
+    dropped); a shell left empty keeps ``out``'s fresh draw (4-2, 4-3).
+    """
+    count = len(out)
+    m, k = enc.shell_lower.shape
+    coords = _shell_coordinates(enc, enc.problem.vehicles[index], controls, goals)
+    lo, hi = enc.shell_lower[None, :, None], enc.shell_upper[None, :, None]
+    inside = np.all((coords[:, None] >= lo) & (coords[:, None] <= hi), axis=3)  # (P, m, m)
+    has = inside.any(axis=2)
+    chosen = coords[np.arange(count)[:, None], inside.argmax(axis=2)]
+    block = enc.control_block(index)
+    fresh = out[:, block].reshape(count, m, k)
+    out[:, block] = np.where(has[:, :, None], chosen, fresh).reshape(count, -1)
+    return int(has.sum())
+
+
 def _reused_fleet(enc: DSSDEncoding, previous: FleetReplanState, count: int,
                   rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
-    """The previous fleet population re-expressed about every vehicle's new position and the
-    particle's point (5.5's relative shells), filtered into the new bounds (Algorithm 4.1):
-    kept where inside, regenerated (4-2, 4-3) where not or where the vehicle is new."""
-    problem = enc.problem
-    d = problem.dims
+    """Re-express the previous fleet population in the new particle layout (Algorithm 4.1).
+
+    Every particle's rendezvous point, then every vehicle's control points about its new
+    position and the particle's point (5.5's relative shells), its speed fraction and its
+    departure are kept where inside the new bounds, and regenerated (4-2, 4-3) where not or
+    where the vehicle is new to the fleet.
+
+    Parameters
+    ----------
+    enc : DSSDEncoding
+        The new cycle's particle layout and bounds.
+    previous : FleetReplanState
+        The previous cycle's population in world coordinates.
+    count : int
+        Particles to return; the previous ones are repeated in order when fewer.
+    rng : numpy.random.Generator
+        Draws the regenerated values.
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, int, int)
+        The particles (count, D), the control points kept and the control points in all.
+    """
     fresh = enc.initial(count, rng)
     lower, upper = enc.lower, enc.upper
     take = np.arange(count) % len(previous.points)
     out = fresh.copy()
-    n_ctrl = enc.n_vehicles * enc.shell_lower.size
-    n_point = enc.point_lower.size
-    # The rendezvous point: the previous absolute point in the new parametrisation.
-    pts = previous.points[take]
-    if n_point:
-        if problem.scheme == "optimized-full-scale":
-            q = pts[:, :n_point]
-        else:
-            rel = pts - enc.centre
-            rho = np.linalg.norm(rel, axis=1)
-            theta = np.arctan2(rel[:, 1], rel[:, 0]) % (2 * np.pi)
-            cols = [rho, theta]
-            if n_point == 3:
-                cols.append(np.arccos(np.clip(np.divide(rel[:, 2], rho, out=np.zeros_like(rho),
-                                                        where=rho > 0), -1, 1)))
-            q = np.stack(cols, axis=1)
-        sl = slice(n_ctrl, n_ctrl + n_point)
-        ok = np.all((q >= lower[sl]) & (q <= upper[sl]), axis=1)
-        out[:, sl] = np.where(ok[:, None], q, fresh[:, sl])
+    _reused_points(enc, previous.points[take], fresh, out)
     goals = enc.points(out)
-    m, k = enc.shell_lower.shape
     kept = 0
     index = {vid: i for i, vid in enumerate(previous.ids)}
-    for i, vehicle in enumerate(problem.vehicles):
+    for i, vehicle in enumerate(enc.problem.vehicles):
         j = index.get(vehicle.id)
         if j is None:
             continue
-        c = previous.control_points[take, j]                          # (P, m, d)
-        delta = goals - vehicle.start
-        dist = np.maximum(np.linalg.norm(delta, axis=1), 1e-9)
-        heading = np.arctan2(delta[:, 1], delta[:, 0])
-        rel = c - vehicle.start
-        s = np.linalg.norm(rel, axis=2)
-        cols = [s / dist[:, None], _wrap(np.arctan2(rel[:, :, 1], rel[:, :, 0]) - heading[:, None])]
-        if k == 3:
-            polar = np.arccos(np.clip(delta[:, 2] / dist, -1, 1))
-            phi = np.arccos(np.clip(np.divide(rel[:, :, 2], s, out=np.zeros_like(s), where=s > 0),
-                                    -1, 1))
-            cols.append(phi - polar[:, None])
-        coords = np.stack(cols, axis=2)                               # (P, m, k)
-        if k == 3 and vehicle.kind == "asv":   # an ASV's polar offset is unused: keep it in bounds
-            coords[:, :, 2] = 0.5 * (enc.shell_lower[:, 2] + enc.shell_upper[:, 2])
-        # The shells are relative (s / l): as the vehicle closes in they widen, so an old
-        # control point may now belong to another shell. Each new shell takes the first old
-        # point of the particle that lies inside it (points behind the vehicle fall outside
-        # every shell and are dropped); a shell left empty is regenerated.
-        lo, hi = enc.shell_lower[None, :, None], enc.shell_upper[None, :, None]
-        inside = np.all((coords[:, None] >= lo) & (coords[:, None] <= hi), axis=3)  # (P, m, m)
-        has = inside.any(axis=2)
-        chosen = coords[np.arange(count)[:, None], inside.argmax(axis=2)]
-        sl = slice(i * m * k, (i + 1) * m * k)
-        block = out[:, sl].reshape(count, m, k)
-        out[:, sl] = np.where(has[:, :, None], chosen, block).reshape(count, -1)
-        kept += int(has.sum())
+        kept += _reused_controls(enc, i, previous.control_points[take, j], goals, out)
         # Speed fraction and departure: kept where still inside their windows.
-        for col, prev in ((n_ctrl + n_point + i, previous.speeds[take, j]),
-                          (n_ctrl + n_point + enc.n_vehicles + i,
+        for col, prev in ((enc.speed_column(i), previous.speeds[take, j]),
+                          (enc.departure_column(i),
                            np.zeros(count) if previous.departures.size == 0
                            else previous.departures[take, j])):
             ok = (prev >= lower[col]) & (prev <= upper[col])
             out[:, col] = np.where(ok, prev, fresh[:, col])
-    return out, kept, count * enc.n_vehicles * m
+    return out, kept, count * enc.n_vehicles * enc.shell_lower.shape[0]
 
 
 def replan_rendezvous(problem: RendezvousProblem, state: FleetReplanState | None,

@@ -168,7 +168,59 @@ class DSSDEncoding:
 
     @property
     def k(self) -> int:
+        """Coordinates per control point: (s / l, theta) in 2D, (s / l, theta, phi) in 3D."""
         return self.shell_lower.shape[1]
+
+    @property
+    def control_size(self) -> int:
+        """Values in one vehicle's control-point block: m control points times k coordinates."""
+        return self.shell_lower.size
+
+    def control_block(self, vehicle: int) -> slice:
+        """The particle columns of one vehicle's control points, (m k) in shell order.
+
+        Parameters
+        ----------
+        vehicle : int
+            The vehicle's index in ``problem.vehicles``.
+
+        Returns
+        -------
+        slice
+            Columns ``vehicle * m k`` up to ``(vehicle + 1) * m k`` (Figure 5.3).
+        """
+        return slice(vehicle * self.control_size, (vehicle + 1) * self.control_size)
+
+    @property
+    def controls_block(self) -> slice:
+        """The particle columns of every vehicle's control points, vehicle after vehicle."""
+        return slice(0, self.n_vehicles * self.control_size)
+
+    @property
+    def point_block(self) -> slice:
+        """The particle columns of the rendezvous-point variables (empty unless optimised)."""
+        start = self.controls_block.stop
+        return slice(start, start + self.point_lower.size)
+
+    @property
+    def speed_block(self) -> slice:
+        """The particle columns of the speed module: one speed fraction per vehicle (5.4.2)."""
+        start = self.point_block.stop
+        return slice(start, start + self.n_vehicles)
+
+    @property
+    def departure_block(self) -> slice:
+        """The particle columns of the departure delays after t0, one per vehicle (6.3.3)."""
+        start = self.speed_block.stop
+        return slice(start, start + self.n_vehicles)
+
+    def speed_column(self, vehicle: int) -> int:
+        """The particle column of one vehicle's speed fraction."""
+        return self.speed_block.start + vehicle
+
+    def departure_column(self, vehicle: int) -> int:
+        """The particle column of one vehicle's departure delay."""
+        return self.departure_block.start + vehicle
 
     @property
     def lower(self) -> np.ndarray:
@@ -186,8 +238,7 @@ class DSSDEncoding:
 
     def points(self, particles: np.ndarray) -> np.ndarray:
         """The rendezvous point (P, d) of every particle."""
-        n_ctrl = self.n_vehicles * self.shell_lower.size
-        q = particles[:, n_ctrl:n_ctrl + self.point_lower.size]
+        q = particles[:, self.point_block]
         p = len(particles)
         scheme = self.problem.scheme
         if scheme in ("fixed", "centroid", "mass-centre"):
@@ -213,19 +264,19 @@ class DSSDEncoding:
         return out
 
     def speed_fractions(self, particles: np.ndarray) -> np.ndarray:
-        end = particles.shape[1] - self.n_vehicles
-        return particles[:, end - self.n_vehicles:end]
+        """Each vehicle's speed fraction (P, n), a view of the particles' speed block."""
+        return particles[:, self.speed_block]
 
     def departures(self, particles: np.ndarray) -> np.ndarray:
         """Each vehicle's departure delay after t0 (s), (P, n)."""
-        return particles[:, particles.shape[1] - self.n_vehicles:]
+        return particles[:, self.departure_block]
 
     def polygons(self, particles: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Control polygons (P, n, m + 2, d): each vehicle's start, control points, the goal."""
         p = len(particles)
         m, k = self.shell_lower.shape
         d = self.problem.dims
-        ctrl = particles[:, :self.n_vehicles * m * k].reshape(p, self.n_vehicles, m, k)
+        ctrl = particles[:, self.controls_block].reshape(p, self.n_vehicles, m, k)
         out = np.empty((p, self.n_vehicles, m + 2, d))
         for i, vehicle in enumerate(self.problem.vehicles):
             delta = goals - vehicle.start
