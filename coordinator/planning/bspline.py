@@ -49,10 +49,22 @@ def _matrix(n_points: int, order: int, samples: int) -> np.ndarray:
 
 
 def subdivision_matrix(n_points: int, order: int = 4, samples: int = 1152) -> np.ndarray:
-    """The (samples, n_points) matrix S with path = S @ polygon; rows sum to one.
+    """The subdivision matrix S with path = S @ polygon, (2-34), (2-35).
 
-    ``n_points`` counts the whole polygon (start, control points, goal); ``order`` is epsilon
-    (4 = cubic); the first and last rows pick the start and the goal exactly.
+    Parameters
+    ----------
+    n_points : int
+        Points of the whole control polygon (start, control points, goal).
+    order : int
+        The B-spline order epsilon (4 = cubic).
+    samples : int
+        Path samples N.
+
+    Returns
+    -------
+    numpy.ndarray
+        S (N, n_points), read-only; rows sum to one and the first and last rows pick the
+        start and the goal exactly.
     """
     if order < 2:
         raise ValueError(f"B-spline order must be >= 2, got {order}")
@@ -64,7 +76,22 @@ def subdivision_matrix(n_points: int, order: int = 4, samples: int = 1152) -> np
 
 
 def path_points(polygons: np.ndarray, order: int = 4, samples: int = 1152) -> np.ndarray:
-    """Path samples (P, samples, d) from control polygons (P, n, d) (or one polygon (n, d))."""
+    """Path samples of the B-splines of control polygons, (2-28)..(2-35).
+
+    Parameters
+    ----------
+    polygons : numpy.ndarray
+        Control polygons (P, n, d), or one polygon (n, d).
+    order : int
+        The B-spline order epsilon.
+    samples : int
+        Path samples N.
+
+    Returns
+    -------
+    numpy.ndarray
+        Paths (P, N, d), or (N, d) for one polygon.
+    """
     polys = np.asarray(polygons, dtype=float)
     single = polys.ndim == 2
     if single:
@@ -75,7 +102,22 @@ def path_points(polygons: np.ndarray, order: int = 4, samples: int = 1152) -> np
 
 
 def path_coordinates(polygons: np.ndarray, order: int, samples: int) -> tuple[np.ndarray, ...]:
-    """Per-axis contiguous (P, samples) arrays of the paths: the layout the cost kernel reads."""
+    """Path samples axis by axis: the layout the cost kernel reads.
+
+    Parameters
+    ----------
+    polygons : numpy.ndarray
+        Control polygons (P, n, d).
+    order : int
+        The B-spline order epsilon.
+    samples : int
+        Path samples N.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        d contiguous arrays (P, N), one per axis.
+    """
     s = subdivision_matrix(polygons.shape[1], order, samples)
     st = np.ascontiguousarray(s.T)
     return tuple(np.ascontiguousarray(polygons[:, :, k] @ st) for k in range(polygons.shape[2]))
@@ -85,7 +127,15 @@ def path_coordinates(polygons: np.ndarray, order: int, samples: int) -> tuple[np
 class SubdivisionBand:
     """The subdivision matrix in banded form for compiled kernels.
 
-    Row i of the matrix is ``weights[i]`` on polygon points ``first[i] .. first[i] + band - 1``.
+    Attributes
+    ----------
+    points : int
+        Points of the control polygon.
+    first : numpy.ndarray
+        (N,) int64: the first polygon point of each row's band.
+    weights : numpy.ndarray
+        (N, band): row i of the matrix is ``weights[i]`` on polygon points ``first[i]`` ..
+        ``first[i] + band - 1``.
     """
 
     points: int
@@ -95,7 +145,22 @@ class SubdivisionBand:
 
 @lru_cache(maxsize=64)
 def subdivision_band(n_points: int, order: int = 4, samples: int = 1152) -> SubdivisionBand:
-    """:func:`subdivision_matrix` as a :class:`SubdivisionBand`."""
+    """:func:`subdivision_matrix` in banded form (cached).
+
+    Parameters
+    ----------
+    n_points : int
+        Points of the whole control polygon.
+    order : int
+        The B-spline order epsilon.
+    samples : int
+        Path samples N.
+
+    Returns
+    -------
+    SubdivisionBand
+        The same matrix as its non-zero band, read-only.
+    """
     s = subdivision_matrix(n_points, order, samples)
     nonzero = np.abs(s) > 0
     first = np.argmax(nonzero, axis=1)

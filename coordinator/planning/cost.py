@@ -39,10 +39,19 @@ _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 @dataclass(frozen=True, eq=False)
 class PathCosts:
-    """Per-path travel time T (s) and violation (m); feasible where the violation is 0.
+    """Per-path travel time (2-16) and violation; feasible where the violation is 0.
 
-    Where ``abandoned`` is set the path was dropped part-way because it could not beat its
-    bound: time and violation are then only what had accrued.
+    Attributes
+    ----------
+    time : numpy.ndarray
+        (P,) travel time T (s).
+    violation : numpy.ndarray
+        (P,) length (m) of the path's offending segments.
+    abandoned : numpy.ndarray or None
+        (P,) bool: the path was dropped part-way because it could not beat its bound; its
+        time and violation are then only what had accrued.
+    clock : numpy.ndarray or None
+        (P, N) time since departure at every sample, when recorded.
     """
 
     time: np.ndarray
@@ -52,6 +61,7 @@ class PathCosts:
 
     @property
     def feasible(self) -> np.ndarray:
+        """(P,) bool: no violation and not abandoned."""
         ok = self.violation <= 0.0
         return ok if self.abandoned is None else ok & ~self.abandoned
 
@@ -384,8 +394,15 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
 
 @dataclass(frozen=True, eq=False)
 class Bound:
-    """Fitness each path must beat to matter (e.g. its personal best) and the start-goal
-    distance l of the penalty: paths that provably cannot beat it are abandoned early."""
+    """What each path must beat to matter: paths that provably cannot are abandoned early.
+
+    Attributes
+    ----------
+    fitness : numpy.ndarray
+        (P,) the fitness to beat (e.g. each particle's personal best).
+    length : float
+        The straight start-goal distance l of the penalty.
+    """
 
     fitness: np.ndarray
     length: float
@@ -394,22 +411,60 @@ class Bound:
 def evaluate_polygons(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float,
                       world: World, t0: float | np.ndarray = 0.0, bound: Bound | None = None,
                       record: bool = False, split: bool = False) -> PathCosts:
-    """Travel time and violation of the B-spline paths of control polygons (P, n, d).
+    """Travel time (2-16) and violation of the B-spline paths of control polygons.
 
     The planner's fast path: the same as :func:`evaluate_paths` on :func:`path_points`,
-    without materialising the samples. ``t0`` is the departure time, one for all or one per
-    path. With a ``bound``, paths whose fitness provably reaches it are abandoned part-way
-    (flagged in :attr:`PathCosts.abandoned`; their fitness is inf).
+    without materialising the samples.
+
+    Parameters
+    ----------
+    polygons : numpy.ndarray
+        Control polygons (P, n, d), all ending at the same goal when ``bound`` is given.
+    band : SubdivisionBand
+        The subdivision matrix for n points.
+    speeds : numpy.ndarray or float
+        Water-referenced speed (m/s), one per path or one for all.
+    world : World
+        Currents, obstacles, terrain and operating area.
+    t0 : float or numpy.ndarray
+        Departure time (s), one for all or one per path.
+    bound : Bound, optional
+        Paths whose fitness provably reaches it are abandoned part-way (flagged in
+        :attr:`PathCosts.abandoned`; their fitness is inf).
+    record : bool
+        Record the clock at every sample (:attr:`PathCosts.clock`).
+    split : bool
+        Cut a swarm of 64 paths or more in two, for both cores.
+
+    Returns
+    -------
+    PathCosts
+        Per path: time, violation, abandoned and (with ``record``) the clock.
     """
     return _run(np.asarray(polygons, dtype=float), band, speeds, world, t0, bound, record, split)
 
 
 def evaluate_paths(paths: np.ndarray, speeds: np.ndarray | float, world: World,
                    t0: float = 0.0, record: bool = False) -> PathCosts:
-    """Travel time and violation of paths given as sample points (P, N, d).
+    """Travel time (2-16) and violation of paths given as sample points.
 
-    ``speeds`` is the water-referenced speed, one per path or one for all; the vehicle leaves
-    the first point at time ``t0``.
+    Parameters
+    ----------
+    paths : numpy.ndarray
+        Sample points (P, N, d), N >= 2.
+    speeds : numpy.ndarray or float
+        Water-referenced speed (m/s), one per path or one for all.
+    world : World
+        Currents, obstacles, terrain and operating area.
+    t0 : float
+        Time (s) at which the vehicle leaves the first point.
+    record : bool
+        Record the clock at every sample (:attr:`PathCosts.clock`).
+
+    Returns
+    -------
+    PathCosts
+        Per path: time, violation and (with ``record``) the clock.
     """
     p = np.asarray(paths, dtype=float)
     if p.ndim != 3 or p.shape[1] < 2:
@@ -418,14 +473,46 @@ def evaluate_paths(paths: np.ndarray, speeds: np.ndarray | float, world: World,
 
 
 def evaluate_points(points: np.ndarray, speed: float, world: World, t0: float = 0.0) -> PathCosts:
-    """:func:`evaluate_paths` for one path given as (N, d) points."""
+    """:func:`evaluate_paths` for one path.
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        The path's sample points (N, d).
+    speed : float
+        Water-referenced speed (m/s).
+    world : World
+        Currents, obstacles, terrain and operating area.
+    t0 : float
+        Departure time (s).
+
+    Returns
+    -------
+    PathCosts
+        Time and violation of the one path, as arrays of length 1.
+    """
     return evaluate_paths(np.asarray(points, dtype=float)[None], speed, world, t0)
 
 
 def fitness(costs: PathCosts, length: float | np.ndarray, speed: float | np.ndarray) -> np.ndarray:
-    """The fitness to minimise: T, plus the infeasibility penalty of the module docstring.
+    """The fitness to minimise: T (2-16) plus the infeasibility penalty.
 
-    ``length`` (the straight start-goal distance l) and ``speed`` may be per path.
+    F = T + PENALTY (l / V) (1 + violation / l) for a path with violation, T otherwise; inf
+    for an abandoned path (module docstring).
+
+    Parameters
+    ----------
+    costs : PathCosts
+        Times and violations of P paths.
+    length : float or numpy.ndarray
+        The straight start-goal distance l (m), one for all or one per path.
+    speed : float or numpy.ndarray
+        The water speed V (m/s), one for all or one per path.
+
+    Returns
+    -------
+    numpy.ndarray
+        (P,) fitness.
     """
     scale = PENALTY * np.asarray(length) / np.asarray(speed)
     penalty = np.where(costs.violation > 0.0,
@@ -435,10 +522,36 @@ def fitness(costs: PathCosts, length: float | np.ndarray, speed: float | np.ndar
 
 
 def polyline_length(points: np.ndarray) -> float:
-    """Length (m) of a path given as (N, d) points."""
+    """The length of a polyline.
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        The path's points (N, d).
+
+    Returns
+    -------
+    float
+        The sum of its segment lengths (m).
+    """
     return float(np.linalg.norm(np.diff(np.asarray(points, dtype=float), axis=0), axis=1).sum())
 
 
 def energy(speed: float, travel_time: float, drag_constant: float = 1.0) -> float:
-    """Propulsion energy V^3 K t of (5-9) (K = 1 as in the thesis unless the vehicle says)."""
+    """Propulsion energy at constant water speed, (5-9): E = V^3 K T.
+
+    Parameters
+    ----------
+    speed : float
+        The water speed V (m/s).
+    travel_time : float
+        The travel time T (s).
+    drag_constant : float
+        The vehicle's drag constant K (1 in the thesis).
+
+    Returns
+    -------
+    float
+        The energy V^3 K T.
+    """
     return float(speed ** 3 * drag_constant * travel_time)

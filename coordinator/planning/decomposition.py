@@ -32,7 +32,21 @@ DEFAULT_OPENING_ANGLE = np.pi / 3.0
 
 @dataclass(frozen=True, eq=False)
 class Decomposition:
-    """Per-control-point bounds (m, k) in (s, theta[, phi]); see the module docstring."""
+    """Per-control-point bounds in (s, theta[, phi]) about a centre (module docstring).
+
+    Attributes
+    ----------
+    kind : str
+        "fs", "cc" or "ssd".
+    start, goal : numpy.ndarray
+        (d,) the path's ends.
+    lower, upper : numpy.ndarray
+        (m, k) bounds of each control point's coordinates, k = 2 (2D) or 3 (3D).
+    radii : numpy.ndarray
+        The radii of the circles or shell boundaries.
+    origin : numpy.ndarray or None
+        Where the coordinates are measured from; None = the start.
+    """
 
     kind: str
     start: np.ndarray
@@ -52,10 +66,12 @@ class Decomposition:
 
     @property
     def dims(self) -> int:
+        """Space dimensions d, 2 or 3."""
         return self.start.size
 
     @property
     def control_points(self) -> int:
+        """Control points m."""
         return self.lower.shape[0]
 
     @property
@@ -65,10 +81,12 @@ class Decomposition:
 
     @property
     def flat_lower(self) -> np.ndarray:
+        """The lower bounds as one particle (m k,)."""
         return self.lower.reshape(-1)
 
     @property
     def flat_upper(self) -> np.ndarray:
+        """The upper bounds as one particle (m k,)."""
         return self.upper.reshape(-1)
 
     @property
@@ -77,20 +95,67 @@ class Decomposition:
         return float(np.linalg.norm(self.goal - self.start))
 
     def initial(self, count: int, rng: np.random.Generator) -> np.ndarray:
-        """``count`` particles drawn uniformly inside the bounds (3-33)..(3-35)."""
+        """Particles drawn uniformly inside the bounds, (3-33)..(3-35).
+
+        Parameters
+        ----------
+        count : int
+            Particles P.
+        rng : numpy.random.Generator
+            The source of the draws.
+
+        Returns
+        -------
+        numpy.ndarray
+            Particles (P, m k).
+        """
         lo, hi = self.flat_lower, self.flat_upper
         return lo + rng.random((count, lo.size)) * (hi - lo)
 
     def within(self, particles: np.ndarray) -> np.ndarray:
-        """Element-wise bound check (3-29), (3-32): True where a coordinate is inside."""
+        """Element-wise bound check, (3-29), (3-32).
+
+        Parameters
+        ----------
+        particles : numpy.ndarray
+            Particles (P, m k).
+
+        Returns
+        -------
+        numpy.ndarray
+            (P, m k) bool: True where a coordinate is inside its bounds.
+        """
         return (particles >= self.flat_lower) & (particles <= self.flat_upper)
 
     def decode(self, particles: np.ndarray) -> np.ndarray:
-        """Cartesian control points (P, m, d) of particles (P, m*k), (3-1, 3-2) / (3-9..3-11)."""
+        """Cartesian control points of particles, (3-1, 3-2) / (3-9..3-11).
+
+        Parameters
+        ----------
+        particles : numpy.ndarray
+            Particles (P, m k).
+
+        Returns
+        -------
+        numpy.ndarray
+            Control points (P, m, d).
+        """
         return self.polygons(particles)[:, 1:-1]
 
     def encode(self, points: np.ndarray) -> np.ndarray:
-        """Particles (P, m*k) whose decoded control points are ``points`` (P, m, d)."""
+        """The inverse of :meth:`decode`.
+
+        Parameters
+        ----------
+        points : numpy.ndarray
+            Cartesian control points (P, m, d).
+
+        Returns
+        -------
+        numpy.ndarray
+            Particles (P, m k) whose decoded control points are ``points``, azimuths taken
+            within pi of the middle of their bounds.
+        """
         d = np.asarray(points, dtype=float) - self.centre
         s = np.linalg.norm(d, axis=2)
         theta = np.arctan2(d[:, :, 1], d[:, :, 0])
@@ -101,7 +166,18 @@ class Decomposition:
         return np.stack([s, theta, phi], axis=2).reshape(len(d), -1)
 
     def polygons(self, particles: np.ndarray) -> np.ndarray:
-        """Whole control polygons (P, m + 2, d): start, decoded control points, goal."""
+        """Whole control polygons of particles.
+
+        Parameters
+        ----------
+        particles : numpy.ndarray
+            Particles (P, m k).
+
+        Returns
+        -------
+        numpy.ndarray
+            Polygons (P, m + 2, d): the start, the decoded control points, the goal.
+        """
         p = np.ascontiguousarray(particles, dtype=float).reshape(len(particles), -1)
         return _polygons(p, self.control_points, self.start, self.goal, self.centre)
 
@@ -138,10 +214,25 @@ def _polygons(particles: np.ndarray, m: int, start: np.ndarray, goal: np.ndarray
 
 def decompose(kind: str, start: np.ndarray, goal: np.ndarray, control_points: int,
               per_shell: int = 1, opening_angle: float = DEFAULT_OPENING_ANGLE) -> Decomposition:
-    """Build the decomposition ``kind`` (fs | cc | ssd) from start to goal.
+    """Build a decomposition from start to goal: FS (3-4), CC/CS (3-6) or ASD/SSD (3-16).
 
-    ``opening_angle`` is the half-angle theta of (3-14)/(3-15) for ssd and cc; ``per_shell``
-    is q of (3-17) and must divide ``control_points``.
+    Parameters
+    ----------
+    kind : str
+        "fs", "cc" or "ssd".
+    start, goal : numpy.ndarray
+        (d,) the path's ends, d = 2 or 3, distinct.
+    control_points : int
+        Control points m.
+    per_shell : int
+        Control points per shell q of (3-17); must divide m.
+    opening_angle : float
+        The half-angle of (3-14), (3-15) for "ssd" and "cc" (rad).
+
+    Returns
+    -------
+    Decomposition
+        The bounds (read-only) about the start.
     """
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)

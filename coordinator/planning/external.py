@@ -49,9 +49,21 @@ INSTALL_HINT = "pip install 'fleet-rendezvous[baselines]'"
 
 
 def baseline_available(package: str) -> bool:
-    """Whether ``package`` ("pyswarms" or "cmaes") is installed, without importing it
-    (importing pyswarms reconfigures logging and writes ``report.log``; see
-    :func:`_pyswarms_logging_contained`)."""
+    """Whether an optional baseline package is installed, without importing it.
+
+    Importing pyswarms reconfigures logging and writes ``report.log``; see
+    :func:`_pyswarms_logging_contained`.
+
+    Parameters
+    ----------
+    package : str
+        "pyswarms" or "cmaes".
+
+    Returns
+    -------
+    bool
+        True when it can be imported.
+    """
     from importlib.util import find_spec
     return find_spec(package) is not None
 
@@ -107,8 +119,19 @@ class _Scorer:
 
 
 def finite_fitness(fitness: np.ndarray) -> np.ndarray:
-    """``fitness`` with every non-finite value replaced by :data:`NON_FINITE_STAND_IN`
-    (values beyond it are capped there too, so the stand-in ranks last)."""
+    """Fitness as the libraries are told it.
+
+    Parameters
+    ----------
+    fitness : numpy.ndarray
+        True fitness, possibly inf or nan.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``fitness`` with every non-finite value replaced by :data:`NON_FINITE_STAND_IN`
+        (values beyond it are capped there too, so the stand-in ranks last).
+    """
     f = np.asarray(fitness, dtype=float)
     return np.where(np.isfinite(f), np.minimum(f, NON_FINITE_STAND_IN), NON_FINITE_STAND_IN)
 
@@ -184,7 +207,13 @@ def _pyswarms() -> Any:
 
 @contextmanager
 def global_numpy_seed(seed: int) -> Iterator[None]:
-    """numpy's global random state seeded with ``seed`` for the block, restored afterwards."""
+    """numpy's global random state seeded for the block, restored afterwards.
+
+    Parameters
+    ----------
+    seed : int
+        The seed, 0 <= seed < 2**32.
+    """
     saved = np.random.get_state()
     np.random.seed(seed)
     try:
@@ -195,9 +224,12 @@ def global_numpy_seed(seed: int) -> Iterator[None]:
 
 @dataclass(frozen=True)
 class PySwarmsSettings:
-    """``pyswarms.single.GlobalBestPSO``: constant inertia ``w``, cognitive ``c1``, social
-    ``c2`` (pyswarms' own update, velocities unclamped), out-of-bound positions handled by
-    pyswarms' ``boundary`` strategy (its default, "periodic", wraps them back inside)."""
+    """pyswarms' ``GlobalBestPSO`` behind the population-optimiser contract.
+
+    Constant inertia ``w``, cognitive ``c1``, social ``c2`` (pyswarms' own update, velocities
+    unclamped), out-of-bound positions handled by pyswarms' ``boundary`` strategy (its
+    default, "periodic", wraps them back inside).
+    """
 
     population: int = 1000
     iterations: int = 100
@@ -229,6 +261,24 @@ class PySwarmsSettings:
         ``rng`` for the call and the caller's global state restored afterwards (also on
         error), so the run is a function of ``rng`` and nothing else sees the difference.
         ``positions`` are the last scored positions, ``pbest`` pyswarms' personal bests.
+
+        Parameters
+        ----------
+        objective : Objective
+            Called with bound None (exact fitness).
+        lower, upper : numpy.ndarray
+            (D,) the bounds; coordinates with lower == upper are fixed.
+        initial : numpy.ndarray
+            (P, D) the initial population.
+        rng : numpy.random.Generator
+            The source of the libraries' seeds.
+        on_iteration : callable, optional
+            Called with (iteration, best fitness) after each iteration.
+
+        Returns
+        -------
+        PopulationResult
+            True fitness throughout (module docstring).
         """
         GlobalBestPSO, compute_pbest = _pyswarms()
         box = _Box(lower, upper)
@@ -316,11 +366,31 @@ class CMAESSettings:
     def minimise(self, objective: Objective, lower: np.ndarray, upper: np.ndarray,
                  initial: np.ndarray, rng: np.random.Generator,
                  on_iteration: OnIteration | None = None) -> PopulationResult:
-        """Score ``initial`` (P, D), start the search distribution at its best particle, then
-        run ``iterations`` generations of P samples: population * (iterations + 1)
+        """Run CMA-ES from ``initial`` (P, D), one generation at a time.
+
+        Score ``initial``, start the search distribution at its best particle, then run
+        ``iterations`` generations of P samples: population * (iterations + 1)
         evaluations, the QPSO budget. cmaes draws from its own RandomState, seeded from
         ``rng``. ``positions`` = ``pbest`` are the last generation scored (CMA-ES keeps no
         personal bests), ``pbest_fitness`` its true fitness.
+
+        Parameters
+        ----------
+        objective : Objective
+            Called with bound None (exact fitness).
+        lower, upper : numpy.ndarray
+            (D,) the bounds; coordinates with lower == upper are fixed.
+        initial : numpy.ndarray
+            (P, D) the initial population.
+        rng : numpy.random.Generator
+            The source of the libraries' seeds.
+        on_iteration : callable, optional
+            Called with (iteration, best fitness) after each iteration.
+
+        Returns
+        -------
+        PopulationResult
+            True fitness throughout (module docstring).
         """
         CMA = _cma_class()
         box = _Box(lower, upper)

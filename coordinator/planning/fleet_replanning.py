@@ -24,9 +24,21 @@ from coordinator.planning.replanning import SCHEMES
 
 @dataclass(frozen=True, eq=False)
 class FleetReplanState:
-    """The previous cycle's DSSD population in world coordinates: per particle, every
-    vehicle's control points (P, n, m, d), the rendezvous point (P, d), speed fractions and
-    departures (P, n), and the vehicle ids in particle order."""
+    """A cycle's DSSD population in world coordinates, for the next cycle to reuse.
+
+    Attributes
+    ----------
+    ids : tuple of str
+        The vehicle ids in particle order.
+    control_points : numpy.ndarray
+        (P, n, m, d) every vehicle's control points, per particle.
+    points : numpy.ndarray
+        (P, d) the rendezvous points.
+    speeds, departures : numpy.ndarray
+        (P, n) speed fractions and departure delays (s).
+    cycle : int
+        Cycles since the first plan.
+    """
 
     ids: tuple[str, ...]
     control_points: np.ndarray
@@ -38,8 +50,17 @@ class FleetReplanState:
 
 @dataclass(frozen=True, eq=False)
 class FleetReplan:
-    """The fleet's re-planned rendezvous, the state for the next cycle, and how many control
-    points of the previous population were kept."""
+    """The fleet's re-planned rendezvous.
+
+    Attributes
+    ----------
+    plan : RendezvousPlan
+        The plan.
+    state : FleetReplanState
+        For the next cycle.
+    kept, total : int
+        Control points of the previous population kept, and in all.
+    """
 
     plan: RendezvousPlan
     state: FleetReplanState
@@ -180,13 +201,34 @@ def _reused_fleet(enc: DSSDEncoding, previous: FleetReplanState, count: int,
 def replan_rendezvous(problem: RendezvousProblem, state: FleetReplanState | None,
                       settings: PathSettings, optimiser: OptimiserSettings,
                       rng: np.random.Generator, scheme: str = "replan") -> FleetReplan:
-    """Re-plan the fleet's rendezvous from every vehicle's current (predicted) state: the
-    vehicles' ``start`` are their positions at ``problem.t0`` (= t + dt), and the point (a
-    ``fixed`` one may move) and speeds are chosen again by DSSD-QPSO (chapter 5), starting
-    from the previous cycle's population (Algorithm 4.1) unless ``scheme`` is "reactive" or
-    there is no ``state``. Vehicles are matched by id; a vehicle new to the fleet gets fresh
-    control points. A vehicle inside an obstacle's keep-out region plans its way out (its
-    plan is flagged infeasible with the violation) rather than failing the fleet."""
+    """Re-plan the fleet's rendezvous from every vehicle's current (predicted) state.
+
+    The point (a ``fixed`` one may move) and the speeds are chosen again by DSSD-QPSO
+    (chapter 5). Vehicles are matched by id; a vehicle new to the fleet gets fresh control
+    points. A vehicle inside an obstacle's keep-out region plans its way out (its plan is
+    flagged infeasible with the violation) rather than failing the fleet.
+
+    Parameters
+    ----------
+    problem : RendezvousProblem
+        The fleet with every vehicle's ``start`` at its position at ``problem.t0`` (= t + dt).
+    state : FleetReplanState or None
+        The previous cycle's population; None for the first plan.
+    settings : PathSettings
+        The path representation.
+    optimiser : OptimiserSettings
+        The population optimiser and this cycle's budget.
+    rng : numpy.random.Generator
+        The source of every draw.
+    scheme : str
+        "replan": start from the previous population (Algorithm 4.1); "reactive": draw it
+        afresh (4.3.1).
+
+    Returns
+    -------
+    FleetReplan
+        The plan, the state for the next cycle and how much of the population was kept.
+    """
     if scheme not in SCHEMES:
         raise ValueError(f"unknown re-planning scheme {scheme!r}; valid: {', '.join(SCHEMES)}")
     enc = encode(problem, settings)

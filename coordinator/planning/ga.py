@@ -25,6 +25,25 @@ from coordinator.planning.population import (Objective, OnIteration, PopulationR
 
 @dataclass(frozen=True)
 class GASettings:
+    """The GA's budget and rates (Table 2.3; module docstring).
+
+    Attributes
+    ----------
+    population, iterations : int
+        Individuals and generations.
+    elite, crossover : float
+        Fractions of each generation that are elite and crossover children; the rest are
+        mutation children.
+    alpha : float
+        The heuristic crossover's step (2-38).
+    gene_rate : float
+        Probability that a gene of a mutation child is redrawn (2-40).
+    stop_tolerance : float or None
+        The stopping rule (3-41); None = off.
+    stop_window : int
+        The rule's window.
+    """
+
     population: int = 1000
     iterations: int = 100
     elite: float = 0.1
@@ -45,11 +64,28 @@ class GASettings:
     def minimise(self, objective: Objective, lower: np.ndarray, upper: np.ndarray,
                  initial: np.ndarray, rng: np.random.Generator,
                  on_iteration: OnIteration | None = None) -> PopulationResult:
+        """Run the GA with these settings: :func:`minimise`."""
         return minimise(objective, lower, upper, initial, self, rng, on_iteration)
 
 
 def roulette(fitness: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
-    """Indices of ``count`` parents drawn with probability proportional to 1/F (2-37)."""
+    """Roulette-wheel selection (2-37) on reciprocal fitness.
+
+    Parameters
+    ----------
+    fitness : numpy.ndarray
+        (P,) fitness to minimise; non-finite or non-positive values get no share.
+    count : int
+        Parents to draw.
+    rng : numpy.random.Generator
+        The source of the draws.
+
+    Returns
+    -------
+    numpy.ndarray
+        (count,) indices drawn with probability proportional to 1/F (uniformly when no
+        individual has a share).
+    """
     weight = np.where(np.isfinite(fitness) & (fitness > 0), 1.0 / np.where(fitness > 0, fitness, 1.0), 0.0)
     total = weight.sum()
     if not total > 0:
@@ -59,13 +95,45 @@ def roulette(fitness: np.ndarray, count: int, rng: np.random.Generator) -> np.nd
 
 def heuristic_crossover(better: np.ndarray, worse: np.ndarray, alpha: float, lower: np.ndarray,
                         upper: np.ndarray) -> np.ndarray:
-    """(2-38): alpha p_i + (1 - alpha) p_j for F(p_i) < F(p_j), held inside the bounds."""
+    """Heuristic crossover (2-38), (2-39): alpha p_i + (1 - alpha) p_j for F(p_i) < F(p_j).
+
+    Parameters
+    ----------
+    better, worse : numpy.ndarray
+        (C, D) the better and the worse parent of each child.
+    alpha : float
+        The step; > 1 goes beyond the better parent.
+    lower, upper : numpy.ndarray
+        (D,) the bounds.
+
+    Returns
+    -------
+    numpy.ndarray
+        (C, D) children, held inside the bounds.
+    """
     return np.clip(alpha * better + (1.0 - alpha) * worse, lower, upper)
 
 
 def uniform_mutation(parents: np.ndarray, lower: np.ndarray, upper: np.ndarray, gene_rate: float,
                      rng: np.random.Generator) -> np.ndarray:
-    """(2-40): genes redrawn as L + Rand (U - L) with probability gene_rate (>= 1 per child)."""
+    """Uniform mutation (2-40): genes redrawn as L + Rand (U - L).
+
+    Parameters
+    ----------
+    parents : numpy.ndarray
+        (C, D) the parents.
+    lower, upper : numpy.ndarray
+        (D,) the bounds L and U.
+    gene_rate : float
+        Probability that a gene is redrawn; at least one gene per child is.
+    rng : numpy.random.Generator
+        The source of the draws.
+
+    Returns
+    -------
+    numpy.ndarray
+        (C, D) the mutation children.
+    """
     n, d = parents.shape
     mask = rng.random((n, d)) < gene_rate
     mask[np.arange(n), rng.integers(0, d, size=n)] = True
@@ -76,7 +144,24 @@ def uniform_mutation(parents: np.ndarray, lower: np.ndarray, upper: np.ndarray, 
 def next_generation(population: np.ndarray, fitness: np.ndarray, settings: GASettings,
                     lower: np.ndarray, upper: np.ndarray,
                     rng: np.random.Generator) -> np.ndarray:
-    """Elite children, crossover children and mutation children (Figure 2.5)."""
+    """The next generation: elite, crossover and mutation children (Figure 2.5).
+
+    Parameters
+    ----------
+    population, fitness : numpy.ndarray
+        (P, D) and (P,) the current generation.
+    settings : GASettings
+        The rates.
+    lower, upper : numpy.ndarray
+        (D,) the bounds.
+    rng : numpy.random.Generator
+        The source of the draws.
+
+    Returns
+    -------
+    numpy.ndarray
+        (P, D) the next generation, elite first.
+    """
     n = len(population)
     n_elite = max(1, int(round(settings.elite * n)))
     n_cross = int(round(settings.crossover * n))
@@ -98,7 +183,28 @@ def next_generation(population: np.ndarray, fitness: np.ndarray, settings: GASet
 def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial: np.ndarray,
              settings: GASettings, rng: np.random.Generator,
              on_iteration: OnIteration | None = None) -> PopulationResult:
-    """Run the GA from ``initial`` individuals (P, D) inside [lower, upper]."""
+    """Run the GA, (2-37)..(2-40), inside [lower, upper].
+
+    Parameters
+    ----------
+    objective : Objective
+        Called with bound None: the GA ranks the whole population.
+    lower, upper : numpy.ndarray
+        (D,) the bounds.
+    initial : numpy.ndarray
+        (P, D) the initial individuals.
+    settings : GASettings
+        Budget and rates.
+    rng : numpy.random.Generator
+        The source of every draw.
+    on_iteration : callable, optional
+        Called with (generation, best fitness) after each generation.
+
+    Returns
+    -------
+    PopulationResult
+        The best individual ever, the history and the last generation (as its own pbest).
+    """
     population = np.array(initial, dtype=float)
     fitness = np.asarray(objective(population, None), dtype=float)
     k = int(np.argmin(fitness))

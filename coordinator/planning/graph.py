@@ -39,7 +39,19 @@ __all__ = ["grid_search", "reference_plan", "grid8_plan", "astar_plan", "stencil
 
 
 def stencil(radius: int) -> np.ndarray:
-    """Neighbour offsets (K, 2): max(|dx|, |dy|) <= radius with gcd(|dx|, |dy|) == 1."""
+    """The search stencil: neighbour offsets with coprime components.
+
+    Parameters
+    ----------
+    radius : int
+        The largest offset, >= 1 (1, 2, 3: 8, 16, 32 headings).
+
+    Returns
+    -------
+    numpy.ndarray
+        (K, 2) int64 offsets (dx, dy) with max(|dx|, |dy|) <= radius and
+        gcd(|dx|, |dy|) == 1, sorted by heading.
+    """
     if radius < 1:
         raise ValueError(f"stencil_radius must be >= 1, got {radius}")
     offsets = [(dx, dy) for dx in range(-radius, radius + 1) for dy in range(-radius, radius + 1)
@@ -131,7 +143,20 @@ def _sift_down(heap: np.ndarray, pos: np.ndarray, key: np.ndarray, size: int, i:
 
 @numba.njit(cache=True)
 def trace_route(parent: np.ndarray, last: int) -> np.ndarray:
-    """The node ids from the root to ``last`` by following ``parent`` (negative = the root)."""
+    """The route from the root to a node of a tree.
+
+    Parameters
+    ----------
+    parent : numpy.ndarray
+        (n,) int64 each node's parent; negative for the root.
+    last : int
+        The node the route ends at.
+
+    Returns
+    -------
+    numpy.ndarray
+        (k,) int64 node ids from the root to ``last``.
+    """
     count = 0
     v = last
     while v >= 0:
@@ -310,11 +335,25 @@ def grid_search(problem: PathProblem, refinement: int = 4, stencil_radius: int =
                 edge_samples: int = 4, heuristic: bool = False) -> PathPlan:
     """Time-dependent Dijkstra (A* with ``heuristic``) on a regular grid (module docstring).
 
-    Nodes are spaced at the current-field spacing / ``refinement``; neighbours are the offsets
-    of :func:`stencil` (radius 1, 2, 3: 8, 16, 32 headings); each edge is timed in
-    ``edge_samples`` pieces, and the returned path holds those pieces, so that the common cost
-    function re-evaluates it to the time the search found. ``evaluations`` is the number of
-    edges relaxed.
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem, in a 2D world.
+    refinement : int
+        Nodes are spaced at the current-field spacing / ``refinement``.
+    stencil_radius : int
+        Neighbours are the offsets of :func:`stencil` (radius 1, 2, 3: 8, 16, 32 headings).
+    edge_samples : int
+        Pieces each edge is timed in.
+    heuristic : bool
+        A* with the heuristic (2-26) instead of Dijkstra (same path, fewer edges relaxed).
+
+    Returns
+    -------
+    PathPlan
+        The path holds the pieces its edges were timed in, so that the common cost function
+        re-evaluates it to the time the search found; ``evaluations`` is the number of edges
+        relaxed. Infeasible when no route exists on the grid.
     """
     if problem.world.dims != 2:
         raise ValueError("grid_search plans in 2D worlds only; this world is "
@@ -337,12 +376,34 @@ def grid_search(problem: PathProblem, refinement: int = 4, stencil_radius: int =
 
 
 def reference_plan(problem: PathProblem) -> PathPlan:
-    """The near time-optimal ground truth: 4x refined grid, 32 headings, 4 pieces per edge."""
+    """The near time-optimal ground truth: 4x refined grid, 32 headings, 4 pieces per edge.
+
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem, in a 2D world.
+
+    Returns
+    -------
+    PathPlan
+        As :func:`grid_search`.
+    """
     return grid_search(problem, refinement=4, stencil_radius=3, edge_samples=4)
 
 
 def grid8_plan(problem: PathProblem) -> PathPlan:
-    """The 8-connected baseline of thesis (2-25) on the current field's own grid (Dijkstra)."""
+    """The 8-connected baseline of thesis (2-25) on the current field's own grid (Dijkstra).
+
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem, in a 2D world.
+
+    Returns
+    -------
+    PathPlan
+        As :func:`grid_search`.
+    """
     return grid_search(problem, refinement=1, stencil_radius=1, edge_samples=4)
 
 
@@ -351,5 +412,15 @@ def astar_plan(problem: PathProblem) -> PathPlan:
 
     The heuristic is admissible and consistent, so the path is the 8-connected optimum (the
     same as :func:`grid8_plan`) found with fewer edge evaluations.
+
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem, in a 2D world.
+
+    Returns
+    -------
+    PathPlan
+        As :func:`grid_search`.
     """
     return grid_search(problem, refinement=1, stencil_radius=1, edge_samples=4, heuristic=True)

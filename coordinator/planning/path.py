@@ -22,7 +22,25 @@ from sim_ocean.model.world import World
 
 @dataclass(frozen=True)
 class PathSettings:
-    """How a path is represented: m control points in a decomposition, order-epsilon B-spline."""
+    """How a path is represented: an order-epsilon B-spline (2-28) of m control points.
+
+    Attributes
+    ----------
+    control_points : int
+        m, between the start and the goal.
+    samples : int
+        N, path samples.
+    order : int
+        The B-spline order epsilon (4 = cubic).
+    decomposition : str
+        "fs", "cc" or "ssd" (:func:`~coordinator.planning.decomposition.decompose`).
+    per_shell : int
+        q, control points per shell (3-17).
+    opening_angle : float
+        The shells' half-angle about the goal heading (rad).
+    split_small_swarms : bool
+        Cut swarms of 64-128 paths in two for both cores.
+    """
 
     control_points: int = 6
     samples: int = 1152
@@ -35,7 +53,21 @@ class PathSettings:
 
 @dataclass(frozen=True, eq=False)
 class PathProblem:
-    """Go from start to goal through ``world`` at water speed ``speed``, leaving at t0."""
+    """Go from start to goal through ``world`` at water speed ``speed``, leaving at t0.
+
+    Attributes
+    ----------
+    world : World
+        Currents, obstacles, terrain and operating area.
+    start, goal : numpy.ndarray
+        (d,) the path's ends.
+    speed : float
+        Water-referenced speed V (m/s), > 0.
+    t0 : float
+        Departure time (s).
+    drag_constant : float
+        K of the energy (5-9).
+    """
 
     world: World
     start: np.ndarray
@@ -55,10 +87,17 @@ class PathProblem:
 
     @property
     def length(self) -> float:
+        """l, the straight-line distance from start to goal (m)."""
         return float(np.linalg.norm(self.goal - self.start))
 
     def endpoint_problem(self) -> str | None:
-        """Why no path can exist (start or goal infeasible), or None."""
+        """Why no path can exist, or None.
+
+        Returns
+        -------
+        str or None
+            The reason (start and goal coincide, or either is infeasible at t0), or None.
+        """
         if self.length == 0.0:
             return "start and goal coincide"
         why = self.world.point_problem(self.start, self.t0)
@@ -72,7 +111,35 @@ class PathProblem:
 
 @dataclass(frozen=True, eq=False)
 class PathPlan:
-    """A planned path and its figures. ``path`` is (N, d), start to goal."""
+    """A planned path and its figures.
+
+    Attributes
+    ----------
+    feasible : bool
+        No violation.
+    reason : str or None
+        Why the plan is infeasible.
+    path : numpy.ndarray
+        (N, d) samples, start to goal.
+    control_points : numpy.ndarray
+        (m, d) the control points between the ends (empty for grid and tree planners).
+    travel_time : float
+        T (s), (2-16).
+    fitness : float
+        T plus the infeasibility penalty (:func:`~coordinator.planning.cost.fitness`).
+    violation : float
+        Metres of the path that break a constraint.
+    speed : float
+        Water speed (m/s).
+    energy : float
+        (5-9).
+    history : numpy.ndarray
+        The best fitness before the first and after each iteration.
+    iterations, evaluations : int
+        Iterations run and paths (or edges) evaluated.
+    decomposition : Decomposition or None
+        The search space, for population planners.
+    """
 
     feasible: bool
     reason: str | None
@@ -90,11 +157,25 @@ class PathPlan:
 
     @property
     def length(self) -> float:
+        """Length of the path (m)."""
         return polyline_length(self.path)
 
 
 def infeasible_plan(problem: PathProblem, reason: str) -> PathPlan:
-    """The plan reported when no path can exist: the straight line, flagged infeasible."""
+    """The plan reported when no path can exist.
+
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem.
+    reason : str
+        Why no path can exist.
+
+    Returns
+    -------
+    PathPlan
+        The straight line from start to goal, infeasible, with infinite fitness.
+    """
     path = np.stack([problem.start, problem.goal])
     return PathPlan(False, reason, path, np.zeros((0, problem.world.dims)), float("nan"),
                     float("inf"), float("nan"), problem.speed, float("nan"), np.zeros(0), 0, 0)
@@ -102,8 +183,23 @@ def infeasible_plan(problem: PathProblem, reason: str) -> PathPlan:
 
 def path_objective(problem: PathProblem, decomposition: Decomposition,
                    settings: PathSettings) -> Callable[[np.ndarray, np.ndarray | None], np.ndarray]:
-    """(particles (P, D), bound (P,) or None) -> fitness (P,): decode, subdivide, evaluate,
-    penalise; paths that cannot beat their bound are abandoned (fitness inf)."""
+    """The population optimiser's objective for one path problem.
+
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem.
+    decomposition : Decomposition
+        The search space of the particles.
+    settings : PathSettings
+        The path representation.
+
+    Returns
+    -------
+    callable
+        (particles (P, D), bound (P,) or None) -> fitness (P,): decode, subdivide, evaluate
+        (2-16) and penalise; paths that cannot beat their bound are abandoned (inf).
+    """
     band = subdivision_band(settings.control_points + 2, settings.order, settings.samples)
 
     def objective(particles: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
@@ -118,7 +214,28 @@ def path_objective(problem: PathProblem, decomposition: Decomposition,
 def finish_plan(problem: PathProblem, path: np.ndarray, control_points: np.ndarray,
                 history: np.ndarray, iterations: int, evaluations: int,
                 decomposition: Decomposition | None = None) -> PathPlan:
-    """Evaluate ``path`` once more and package it as a :class:`PathPlan`."""
+    """Evaluate the chosen path once more and package it as a :class:`PathPlan`.
+
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem.
+    path : numpy.ndarray
+        (N, d) the path's samples.
+    control_points : numpy.ndarray
+        (m, d) its control points.
+    history : numpy.ndarray
+        The optimiser's best fitness per iteration.
+    iterations, evaluations : int
+        Iterations run and paths evaluated.
+    decomposition : Decomposition, optional
+        The search space.
+
+    Returns
+    -------
+    PathPlan
+        Time (2-16), fitness, violation and energy (5-9) of ``path``.
+    """
     costs: PathCosts = evaluate_points(path, problem.speed, problem.world, problem.t0)
     t = float(costs.time[0])
     v = float(costs.violation[0])
@@ -134,8 +251,26 @@ def finish_plan(problem: PathProblem, path: np.ndarray, control_points: np.ndarr
 def plan_path(problem: PathProblem, settings: PathSettings, swarm: OptimiserSettings,
               rng: np.random.Generator,
               on_iteration: Callable[[int, float], None] | None = None) -> PathPlan:
-    """Plan over B-spline control points in the chosen decomposition (ch. 2-3) with the
-    population optimiser ``swarm`` describes (QPSO, PSO, GA, ...)."""
+    """Plan one path: B-spline control points in a decomposition (chapters 2-3).
+
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem.
+    settings : PathSettings
+        The path representation and decomposition.
+    swarm : OptimiserSettings
+        The population optimiser (QPSO, PSO, GA, ...) and its budget.
+    rng : numpy.random.Generator
+        The source of every draw.
+    on_iteration : callable, optional
+        Called with (iteration, best fitness) after each iteration.
+
+    Returns
+    -------
+    PathPlan
+        The best path found, or an infeasible plan when the start or goal is infeasible.
+    """
     why = problem.endpoint_problem()
     if why:
         return infeasible_plan(problem, why)

@@ -28,8 +28,19 @@ PLANAR = SAMPLING + GRAPH
 
 @dataclass(frozen=True)
 class Budget:
-    """What every population optimiser gets: particles, iterations, the stopping rule (3-41),
-    QPSO's beta schedule, and the RRT iteration count (thesis 2.5.2: 200)."""
+    """What every planner gets, so that they compare on equal terms.
+
+    Attributes
+    ----------
+    population, iterations : int
+        Particles and iterations of the population optimisers.
+    stop_tolerance : float or None
+        The stopping rule (3-41); None = off.
+    beta : tuple of float
+        QPSO's contraction-expansion schedule, start and end (Table 2.3).
+    rrt_iterations : int
+        RRT / RRT* tree-growth iterations (thesis 2.5.2: 200).
+    """
 
     population: int = 1000
     iterations: int = 100
@@ -39,7 +50,20 @@ class Budget:
 
 
 def optimiser(name: str, budget: Budget) -> OptimiserSettings:
-    """The settings object of the population optimiser ``name`` at ``budget``."""
+    """The settings of a population optimiser at a budget.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`POPULATION`.
+    budget : Budget
+        Population, iterations, stopping rule and beta schedule.
+
+    Returns
+    -------
+    OptimiserSettings
+        Its settings, ready to ``minimise``.
+    """
     common = dict(population=budget.population, iterations=budget.iterations,
                   stop_tolerance=budget.stop_tolerance)
     if name == "qpso":
@@ -59,7 +83,28 @@ def optimiser(name: str, budget: Budget) -> OptimiserSettings:
 
 def plan(name: str, problem: PathProblem, path: PathSettings, budget: Budget,
          rng: np.random.Generator, on_iteration: OnIteration | None = None) -> PathPlan:
-    """Plan ``problem`` with the planner ``name`` (one of :data:`ALGORITHMS`)."""
+    """Plan one path with a planner chosen by name.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`ALGORITHMS`.
+    problem : PathProblem
+        The problem.
+    path : PathSettings
+        The path representation (population optimisers only).
+    budget : Budget
+        The planners' budget.
+    rng : numpy.random.Generator
+        The source of every draw (population and sampling planners).
+    on_iteration : callable, optional
+        Called with (iteration, best fitness) by the population optimisers.
+
+    Returns
+    -------
+    PathPlan
+        The planner's path.
+    """
     if name in POPULATION:
         return plan_path(problem, path, optimiser(name, budget), rng, on_iteration)
     if name in SAMPLING:

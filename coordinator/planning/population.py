@@ -25,9 +25,26 @@ OnIteration = Callable[[int, float], None]
 
 @dataclass(frozen=True, eq=False)
 class PopulationResult:
-    """Best particle and fitness; the best fitness before the first and after each iteration;
-    iterations run; objective evaluations (particles scored); the final population and its
-    personal bests (for optimisers without personal bests: the population itself)."""
+    """What a population optimiser returns.
+
+    Attributes
+    ----------
+    best : numpy.ndarray
+        (D,) the best particle.
+    best_fitness : float
+        Its fitness.
+    history : numpy.ndarray
+        The best fitness before the first and after each iteration.
+    iterations : int
+        Iterations run.
+    evaluations : int
+        Particles scored by the objective.
+    positions : numpy.ndarray
+        (P, D) the final population.
+    pbest, pbest_fitness : numpy.ndarray
+        (P, D) and (P,) its personal bests (2-44); for optimisers without personal bests the
+        population itself.
+    """
 
     best: np.ndarray
     best_fitness: float
@@ -40,13 +57,36 @@ class PopulationResult:
 
 
 class OptimiserSettings(Protocol):
+    """A population optimiser's settings (module docstring): budget, stopping rule, run."""
+
     population: int
     iterations: int
     stop_tolerance: float | None
 
     def minimise(self, objective: Objective, lower: np.ndarray, upper: np.ndarray,
                  initial: np.ndarray, rng: np.random.Generator,
-                 on_iteration: OnIteration | None = None) -> PopulationResult: ...
+                 on_iteration: OnIteration | None = None) -> PopulationResult:
+        """Minimise ``objective`` inside [lower, upper].
+
+        Parameters
+        ----------
+        objective : Objective
+            (particles (P, D), bound (P,) or None) -> fitness (P,).
+        lower, upper : numpy.ndarray
+            (D,) the bounds of every coordinate.
+        initial : numpy.ndarray
+            (P, D) the initial population.
+        rng : numpy.random.Generator
+            The source of every draw.
+        on_iteration : callable, optional
+            Called with (iteration, best fitness) after each iteration.
+
+        Returns
+        -------
+        PopulationResult
+            The best particle, the history and the final population.
+        """
+        ...
 
 
 Move = Callable[[int, np.ndarray, np.ndarray, int], np.ndarray]
@@ -54,7 +94,20 @@ Move = Callable[[int, np.ndarray, np.ndarray, int], np.ndarray]
 
 def update_bests(pbest: np.ndarray, pbest_fitness: np.ndarray, positions: np.ndarray,
                  fitness: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """Personal bests (2-44) and the index of the global best (2-45)."""
+    """Personal bests (2-44) and the global best (2-45) after one iteration.
+
+    Parameters
+    ----------
+    pbest, pbest_fitness : numpy.ndarray
+        (P, D) and (P,) the personal bests so far.
+    positions, fitness : numpy.ndarray
+        (P, D) and (P,) the population just scored.
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, numpy.ndarray, int)
+        The new personal bests and their fitness, and the index of the global best.
+    """
     better = fitness < pbest_fitness
     new_pbest = np.where(better[:, None], positions, pbest)
     new_fitness = np.where(better, fitness, pbest_fitness)
@@ -64,12 +117,34 @@ def update_bests(pbest: np.ndarray, pbest_fitness: np.ndarray, positions: np.nda
 def personal_best_loop(objective: Objective, initial: np.ndarray, iterations: int,
                        stop_tolerance: float | None, stop_window: int, move: Move,
                        on_iteration: OnIteration | None = None) -> PopulationResult:
-    """The loop of the swarm optimisers (QPSO, PSO): score, keep personal bests (2-44) and the
-    global best (2-45), move, repeat; stop after ``iterations`` or by the rule (3-41).
+    """The loop of the swarm optimisers (QPSO, PSO).
 
-    ``move(iteration, positions, pbest, g)`` returns the next positions (g indexes the global
-    best in ``pbest``); it may keep state of its own (PSO's velocities). The objective gets
-    each particle's personal-best fitness as its bound. The best fitness never increases.
+    Score, keep the personal bests (2-44) and the global best (2-45), move, repeat. The
+    objective gets each particle's personal-best fitness as its bound. The best fitness
+    never increases.
+
+    Parameters
+    ----------
+    objective : Objective
+        (particles, bound) -> fitness.
+    initial : numpy.ndarray
+        (P, D) the initial population.
+    iterations : int
+        The iteration budget.
+    stop_tolerance : float or None
+        The stopping rule (3-41); None = off.
+    stop_window : int
+        The rule's window.
+    move : Move
+        (iteration, positions, pbest, g) -> the next positions, g indexing the global best
+        in ``pbest``; it may keep state of its own (PSO's velocities).
+    on_iteration : callable, optional
+        Called with (iteration, best fitness) after each iteration.
+
+    Returns
+    -------
+    PopulationResult
+        The global best, the history, the final population and its personal bests.
     """
     from coordinator.planning.convergence import converged
     positions = np.array(initial, dtype=float)
@@ -94,6 +169,20 @@ def personal_best_loop(objective: Objective, initial: np.ndarray, iterations: in
 
 
 def check_budget(population: int, iterations: int) -> None:
+    """Reject a budget no optimiser can run.
+
+    Parameters
+    ----------
+    population : int
+        Particles, >= 2.
+    iterations : int
+        Iterations, >= 1.
+
+    Raises
+    ------
+    ValueError
+        When either is too small.
+    """
     if population < 2:
         raise ValueError(f"population must be >= 2, got {population}")
     if iterations < 1:

@@ -20,6 +20,24 @@ from coordinator.planning.population import (Objective, OnIteration, PopulationR
 
 @dataclass(frozen=True)
 class PSOSettings:
+    """PSO's budget and coefficients (Table 2.3; module docstring).
+
+    Attributes
+    ----------
+    population, iterations : int
+        Particles and iterations.
+    inertia_start, inertia_end : float
+        omega of (2-41), decreasing linearly.
+    c1, c2 : float
+        The cognitive and social coefficients of (2-41).
+    velocity_limit : float
+        Velocities are clamped to this fraction of each coordinate's bound width.
+    stop_tolerance : float or None
+        The stopping rule (3-41); None = off.
+    stop_window : int
+        The rule's window.
+    """
+
     population: int = 1000
     iterations: int = 100
     inertia_start: float = 0.9
@@ -38,11 +56,27 @@ class PSOSettings:
     def minimise(self, objective: Objective, lower: np.ndarray, upper: np.ndarray,
                  initial: np.ndarray, rng: np.random.Generator,
                  on_iteration: OnIteration | None = None) -> PopulationResult:
+        """Run PSO with these settings: :func:`minimise`."""
         return minimise(objective, lower, upper, initial, self, rng, on_iteration)
 
 
 def inertia(iteration: int, iterations: int, start: float, end: float) -> float:
-    """omega at ``iteration`` (0-based), decreasing linearly from start to end."""
+    """The inertia weight omega of (2-41), decreasing linearly.
+
+    Parameters
+    ----------
+    iteration : int
+        The iteration, 0-based.
+    iterations : int
+        The iteration budget.
+    start, end : float
+        omega at the first and the last iteration.
+
+    Returns
+    -------
+    float
+        omega at ``iteration``.
+    """
     if iterations <= 1:
         return end
     return start + (end - start) * iteration / (iterations - 1)
@@ -51,7 +85,26 @@ def inertia(iteration: int, iterations: int, start: float, end: float) -> float:
 def velocity_update(velocity: np.ndarray, positions: np.ndarray, pbest: np.ndarray,
                     gbest: np.ndarray, omega: float, c1: float, c2: float, limit: np.ndarray,
                     rng: np.random.Generator) -> np.ndarray:
-    """(2-41): v = omega v + c1 r1 (pbest - x) + c2 r2 (gbest - x), clamped to +-limit."""
+    """The velocity update (2-41): v = omega v + c1 r1 (pbest - x) + c2 r2 (gbest - x).
+
+    Parameters
+    ----------
+    velocity, positions, pbest : numpy.ndarray
+        (P, D) the particles' velocities, positions and personal bests.
+    gbest : numpy.ndarray
+        (D,) the global best.
+    omega, c1, c2 : float
+        The inertia weight and the cognitive and social coefficients.
+    limit : numpy.ndarray
+        (D,) the velocity clamp.
+    rng : numpy.random.Generator
+        The source of r1 and r2.
+
+    Returns
+    -------
+    numpy.ndarray
+        (P, D) the new velocities, clamped to +-limit.
+    """
     r1 = rng.random(positions.shape)
     r2 = rng.random(positions.shape)
     v = omega * velocity + c1 * r1 * (pbest - positions) + c2 * r2 * (gbest - positions)
@@ -60,7 +113,20 @@ def velocity_update(velocity: np.ndarray, positions: np.ndarray, pbest: np.ndarr
 
 def position_update(positions: np.ndarray, velocity: np.ndarray, lower: np.ndarray,
                     upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(2-42): x = x + v, held inside the bounds (velocity zeroed where a bound was hit)."""
+    """The position update (2-42): x = x + v, held inside the bounds.
+
+    Parameters
+    ----------
+    positions, velocity : numpy.ndarray
+        (P, D) positions and velocities.
+    lower, upper : numpy.ndarray
+        (D,) the bounds.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The new positions and velocities (zeroed where a bound was hit).
+    """
     moved = positions + velocity
     clipped = np.clip(moved, lower, upper)
     return clipped, np.where(clipped != moved, 0.0, velocity)
@@ -69,7 +135,28 @@ def position_update(positions: np.ndarray, velocity: np.ndarray, lower: np.ndarr
 def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial: np.ndarray,
              settings: PSOSettings, rng: np.random.Generator,
              on_iteration: OnIteration | None = None) -> PopulationResult:
-    """Run PSO from ``initial`` particles (P, D) inside [lower, upper]."""
+    """Run PSO, (2-41) and (2-42), inside [lower, upper].
+
+    Parameters
+    ----------
+    objective : Objective
+        (particles, bound) -> fitness.
+    lower, upper : numpy.ndarray
+        (D,) the bounds.
+    initial : numpy.ndarray
+        (P, D) the initial particles.
+    settings : PSOSettings
+        Budget and coefficients.
+    rng : numpy.random.Generator
+        The source of every draw.
+    on_iteration : callable, optional
+        Called with (iteration, best fitness) after each iteration.
+
+    Returns
+    -------
+    PopulationResult
+        The global best, the history, the final swarm and its personal bests.
+    """
     limit = settings.velocity_limit * (np.asarray(upper) - np.asarray(lower))
     velocity = rng.uniform(-1.0, 1.0, np.shape(initial)) * limit
 

@@ -25,7 +25,21 @@ from coordinator.planning.population import (Objective, OnIteration, PopulationR
 
 @dataclass(frozen=True)
 class QPSOSettings:
-    """Swarm size, iteration budget, beta schedule (1.0 -> 0.5, Table 2.3) and stopping rule."""
+    """QPSO's budget, beta schedule and stopping rule (Table 2.3).
+
+    Attributes
+    ----------
+    population, iterations : int
+        Particles and iterations.
+    beta_start, beta_end : float
+        The contraction-expansion coefficient of (2-47), decreasing linearly 1.0 -> 0.5.
+    stop_tolerance : float or None
+        The stopping rule (3-41); None = off.
+    stop_window : int
+        The rule's window.
+    regenerate_tries : int
+        Redraws of an out-of-bound coordinate before a uniform draw (3-36).
+    """
 
     population: int = 1000
     iterations: int = 100
@@ -41,18 +55,45 @@ class QPSOSettings:
     def minimise(self, objective: Objective, lower: np.ndarray, upper: np.ndarray,
                  initial: np.ndarray, rng: np.random.Generator,
                  on_iteration: OnIteration | None = None) -> PopulationResult:
+        """Run QPSO with these settings: :func:`minimise`."""
         return minimise(objective, lower, upper, initial, self, rng, on_iteration)
 
 
 def contraction_expansion(iteration: int, iterations: int, start: float, end: float) -> float:
-    """beta at ``iteration`` (0-based), decreasing linearly from start to end."""
+    """The contraction-expansion coefficient beta of (2-47), decreasing linearly.
+
+    Parameters
+    ----------
+    iteration : int
+        The iteration, 0-based.
+    iterations : int
+        The iteration budget.
+    start, end : float
+        beta at the first and the last iteration.
+
+    Returns
+    -------
+    float
+        beta at ``iteration``.
+    """
     if iterations <= 1:
         return end
     return start + (end - start) * iteration / (iterations - 1)
 
 
 def mean_best(pbest: np.ndarray) -> np.ndarray:
-    """mbest, the mean of the personal bests (2-43)."""
+    """The mean best position mbest (2-43).
+
+    Parameters
+    ----------
+    pbest : numpy.ndarray
+        (P, D) the personal bests.
+
+    Returns
+    -------
+    numpy.ndarray
+        (D,) their mean.
+    """
     return pbest.mean(axis=0)
 
 
@@ -101,8 +142,24 @@ def _position_check(candidate: np.ndarray, positions: np.ndarray, pbest: np.ndar
 
 def quantum_move(positions: np.ndarray, pbest: np.ndarray, gbest: np.ndarray, mbest: np.ndarray,
                  beta: float, rng: np.random.Generator) -> np.ndarray:
-    """New positions (P, D) from the local attractor (2-46) and the delta potential well
-    (2-47, 2-48); gbest and mbest are (D,). Compiled: the draws come from ``rng`` itself."""
+    """New positions from the local attractor (2-46) and the delta potential well (2-47, 2-48).
+
+    Parameters
+    ----------
+    positions, pbest : numpy.ndarray
+        (P, D) positions and personal bests.
+    gbest, mbest : numpy.ndarray
+        (D,) the global best and the mean best (2-43).
+    beta : float
+        The contraction-expansion coefficient.
+    rng : numpy.random.Generator
+        The source of the draws (compiled: drawn from ``rng`` itself).
+
+    Returns
+    -------
+    numpy.ndarray
+        (P, D) the new positions, not yet checked against the bounds.
+    """
     return _quantum_move(np.ascontiguousarray(positions, dtype=float),
                          np.ascontiguousarray(pbest, dtype=float),
                          np.ascontiguousarray(gbest, dtype=float),
@@ -112,11 +169,33 @@ def quantum_move(positions: np.ndarray, pbest: np.ndarray, gbest: np.ndarray, mb
 def position_check(candidate: np.ndarray, positions: np.ndarray, pbest: np.ndarray,
                    gbest: np.ndarray, mbest: np.ndarray, beta: float, lower: np.ndarray,
                    upper: np.ndarray, rng: np.random.Generator, tries: int = 3) -> np.ndarray:
-    """Keep coordinates inside their bounds (3-36): out-of-bound ones are regenerated.
+    """The position check (3-36): out-of-bound coordinates are regenerated.
 
     Each offending coordinate is redrawn from (2-46)..(2-48) up to ``tries`` times; what is
     still outside is drawn uniformly within its bounds (a fixed coordinate, lower = upper,
     simply takes its value).
+
+    Parameters
+    ----------
+    candidate : numpy.ndarray
+        (P, D) the moved positions.
+    positions, pbest : numpy.ndarray
+        (P, D) the positions before the move and the personal bests.
+    gbest, mbest : numpy.ndarray
+        (D,) the global and the mean best.
+    beta : float
+        The contraction-expansion coefficient.
+    lower, upper : numpy.ndarray
+        (D,) the bounds.
+    rng : numpy.random.Generator
+        The source of the redraws.
+    tries : int
+        Redraws before the uniform draw.
+
+    Returns
+    -------
+    numpy.ndarray
+        (P, D) positions inside the bounds.
     """
     return _position_check(np.ascontiguousarray(candidate, dtype=float),
                            np.ascontiguousarray(positions, dtype=float),
@@ -131,10 +210,30 @@ def position_check(candidate: np.ndarray, positions: np.ndarray, pbest: np.ndarr
 def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial: np.ndarray,
              settings: QPSOSettings, rng: np.random.Generator,
              on_iteration: OnIteration | None = None) -> PopulationResult:
-    """Run QPSO (Algorithm 2.3) from ``initial`` particles (P, D) inside [lower, upper].
+    """Run QPSO (Algorithm 2.3) inside [lower, upper].
 
     The best fitness never increases from one iteration to the next. Stops after
     ``settings.iterations`` or when the rule (3-41) fires, if a tolerance is set.
+
+    Parameters
+    ----------
+    objective : Objective
+        (particles, bound) -> fitness; the bound is each particle's personal-best fitness.
+    lower, upper : numpy.ndarray
+        (D,) the bounds.
+    initial : numpy.ndarray
+        (P, D) the initial particles.
+    settings : QPSOSettings
+        Budget, beta schedule and stopping rule.
+    rng : numpy.random.Generator
+        The source of every draw.
+    on_iteration : callable, optional
+        Called with (iteration, best fitness) after each iteration.
+
+    Returns
+    -------
+    PopulationResult
+        The global best, the history, the final swarm and its personal bests.
     """
     def move(it: int, positions: np.ndarray, pbest: np.ndarray, g: int) -> np.ndarray:
         beta = contraction_expansion(it, settings.iterations, settings.beta_start, settings.beta_end)

@@ -43,8 +43,25 @@ DEFAULT_SPEED_WINDOW = (0.9, 1.0)
 
 @dataclass(frozen=True, eq=False)
 class FleetVehicle:
-    """One vehicle: full water speed (m/s), the window of speed fractions it may choose
-    (5.4.2) and the drag constant K of (5-9). An ASV stays at the surface."""
+    """One vehicle of the fleet.
+
+    Attributes
+    ----------
+    id : str
+        The vehicle's id.
+    start : numpy.ndarray
+        (d,) where it starts (at t0).
+    speed : float
+        Full water speed (m/s).
+    kind : str
+        "auv", or "asv" (stays at the surface).
+    speed_window : tuple of float
+        The fractions of full speed it may choose (5.4.2).
+    drag_constant : float
+        K of (5-9).
+    departure_window : tuple of float
+        Earliest and latest departure, s after t0 (6.3.3).
+    """
 
     id: str
     start: np.ndarray
@@ -115,18 +132,54 @@ class RendezvousProblem:
 
 
 def centroid(starts: np.ndarray) -> np.ndarray:
-    """(5-5): the mean of the start positions."""
+    """The centroid of the starts, (5-5).
+
+    Parameters
+    ----------
+    starts : numpy.ndarray
+        (n, d) start positions.
+
+    Returns
+    -------
+    numpy.ndarray
+        (d,) their mean.
+    """
     return np.asarray(starts, dtype=float).mean(axis=0)
 
 
 def mass_centre(starts: np.ndarray, speeds: np.ndarray) -> np.ndarray:
-    """(5-6): the start positions weighted by the vehicles' speeds."""
+    """The mass centre of the starts, (5-6), each weighted by its vehicle's speed.
+
+    Parameters
+    ----------
+    starts : numpy.ndarray
+        (n, d) start positions.
+    speeds : numpy.ndarray
+        (n,) the vehicles' speeds.
+
+    Returns
+    -------
+    numpy.ndarray
+        (d,) the weighted mean.
+    """
     w = np.asarray(speeds, dtype=float)
     return (np.asarray(starts, dtype=float) * w[:, None]).sum(axis=0) / w.sum()
 
 
 def base_point(problem: RendezvousProblem) -> np.ndarray:
-    """The deterministic point of the scheme (the centre of the search for the optimised ones)."""
+    """The scheme's deterministic point (5.4.1).
+
+    Parameters
+    ----------
+    problem : RendezvousProblem
+        The problem.
+
+    Returns
+    -------
+    numpy.ndarray
+        (d,) the fixed point, the centroid (5-5) or the mass centre (5-6): the centre of the
+        search for the optimised schemes; at z = 0 when the point must be at the surface.
+    """
     if problem.scheme == "fixed":
         g = np.asarray(problem.point, dtype=float)
     elif problem.scheme == "centroid" or problem.scheme == "optimized-full-scale":
@@ -140,14 +193,32 @@ def base_point(problem: RendezvousProblem) -> np.ndarray:
 
 
 def default_search_radius(problem: RendezvousProblem) -> float:
-    """R of (5-8) when none is given: the mean distance from the starts to the mass centre."""
+    """R of (5-8) when none is given.
+
+    Parameters
+    ----------
+    problem : RendezvousProblem
+        The problem.
+
+    Returns
+    -------
+    float
+        The mean distance from the starts to the mass centre (5-6) (m).
+    """
     g = mass_centre(problem.starts(), problem.speeds())
     return float(np.mean(np.linalg.norm(problem.starts() - g, axis=1)))
 
 
 @dataclass(frozen=True, eq=False)
 class DSSDEncoding:
-    """The particle layout of Figure 5.3 and its bounds (see the module docstring)."""
+    """The particle layout of Figure 5.3 and its bounds (see the module docstring).
+
+    A particle (D,) is, in order: every vehicle's control-point block (:meth:`control_block`,
+    m k values in its relative shells), the rendezvous-point block (:attr:`point_block`, empty
+    unless the scheme optimises the point), the speed block (:attr:`speed_block`, one speed
+    fraction per vehicle, 5.4.2) and the departure block (:attr:`departure_block`, one delay
+    per vehicle, 6.3.3).
+    """
 
     problem: RendezvousProblem
     settings: PathSettings
@@ -164,6 +235,7 @@ class DSSDEncoding:
 
     @property
     def n_vehicles(self) -> int:
+        """Vehicles n."""
         return len(self.problem.vehicles)
 
     @property
@@ -224,20 +296,48 @@ class DSSDEncoding:
 
     @property
     def lower(self) -> np.ndarray:
+        """(D,) the lower bound of every particle column, block by block."""
         return np.concatenate([np.tile(self.shell_lower.reshape(-1), self.n_vehicles),
                                self.point_lower, self.speed_lower, self.depart_lower])
 
     @property
     def upper(self) -> np.ndarray:
+        """(D,) the upper bound of every particle column, block by block."""
         return np.concatenate([np.tile(self.shell_upper.reshape(-1), self.n_vehicles),
                                self.point_upper, self.speed_upper, self.depart_upper])
 
     def initial(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        """Particles drawn uniformly inside the bounds.
+
+        Parameters
+        ----------
+        count : int
+            Particles P.
+        rng : numpy.random.Generator
+            The source of the draws.
+
+        Returns
+        -------
+        numpy.ndarray
+            (P, D) particles.
+        """
         lo, hi = self.lower, self.upper
         return lo + rng.random((count, lo.size)) * (hi - lo)
 
     def points(self, particles: np.ndarray) -> np.ndarray:
-        """The rendezvous point (P, d) of every particle."""
+        """The rendezvous point of every particle (5.4.1).
+
+        Parameters
+        ----------
+        particles : numpy.ndarray
+            (P, D) particles.
+
+        Returns
+        -------
+        numpy.ndarray
+            (P, d) points: the scheme's centre, a point of the box (5-7), or G_m + R A of
+            (5-8), held in the water column.
+        """
         q = particles[:, self.point_block]
         p = len(particles)
         scheme = self.problem.scheme
@@ -264,15 +364,50 @@ class DSSDEncoding:
         return out
 
     def speed_fractions(self, particles: np.ndarray) -> np.ndarray:
-        """Each vehicle's speed fraction (P, n), a view of the particles' speed block."""
+        """Each vehicle's speed fraction (5.4.2).
+
+        Parameters
+        ----------
+        particles : numpy.ndarray
+            (P, D) particles.
+
+        Returns
+        -------
+        numpy.ndarray
+            (P, n) a view of the particles' speed block.
+        """
         return particles[:, self.speed_block]
 
     def departures(self, particles: np.ndarray) -> np.ndarray:
-        """Each vehicle's departure delay after t0 (s), (P, n)."""
+        """Each vehicle's departure delay after t0 (6.3.3).
+
+        Parameters
+        ----------
+        particles : numpy.ndarray
+            (P, D) particles.
+
+        Returns
+        -------
+        numpy.ndarray
+            (P, n) delays (s), a view of the particles' departure block.
+        """
         return particles[:, self.departure_block]
 
     def polygons(self, particles: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        """Control polygons (P, n, m + 2, d): each vehicle's start, control points, the goal."""
+        """Every vehicle's control polygon, its shells relative to the particle's point (5.5).
+
+        Parameters
+        ----------
+        particles : numpy.ndarray
+            (P, D) particles.
+        goals : numpy.ndarray
+            (P, d) their rendezvous points (:meth:`points`).
+
+        Returns
+        -------
+        numpy.ndarray
+            (P, n, m + 2, d): each vehicle's start, control points and the goal.
+        """
         p = len(particles)
         m, k = self.shell_lower.shape
         d = self.problem.dims
@@ -309,7 +444,21 @@ class DSSDEncoding:
 
 
 def encode(problem: RendezvousProblem, settings: PathSettings) -> DSSDEncoding:
-    """The DSSD particle layout for ``problem`` (see the module docstring)."""
+    """The DSSD particle layout for a rendezvous problem (Figure 5.3).
+
+    Parameters
+    ----------
+    problem : RendezvousProblem
+        The fleet, the world and the point scheme.
+    settings : PathSettings
+        The path representation shared by every vehicle.
+
+    Returns
+    -------
+    DSSDEncoding
+        The layout and its bounds: the shells (3-16, 3-17) normalised by l, the point's box
+        (5-7) or ball (5-8), the speed and departure windows.
+    """
     d = problem.dims
     unit = np.zeros(d)
     unit[0] = 1.0
@@ -351,8 +500,21 @@ def encode(problem: RendezvousProblem, settings: PathSettings) -> DSSDEncoding:
 
 @dataclass(frozen=True, eq=False)
 class FleetCost:
-    """Per particle and vehicle: travel times, violations (m, obstacles etc. plus crowding),
-    crowding alone (m closer than the separation to another vehicle), speeds; per particle F."""
+    """The fleet's cost, per particle and vehicle.
+
+    Attributes
+    ----------
+    time : numpy.ndarray
+        (P, n) travel times (s).
+    violation : numpy.ndarray
+        (P, n) violations (m): obstacles, land, area edge and no headway, plus crowding.
+    crowding : numpy.ndarray
+        (P, n) metres closer than the separation to another vehicle at the same time (5-1).
+    speed : numpy.ndarray
+        (P, n) water speeds (m/s).
+    fitness : numpy.ndarray
+        (P,) F of (5-2).
+    """
 
     time: np.ndarray        # (P, n)
     violation: np.ndarray   # (P, n)
@@ -417,8 +579,21 @@ def _separation(polygons: np.ndarray, first: np.ndarray, weights: np.ndarray,
 
 
 def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
-    """Decode, subdivide and score every vehicle's path: F = M + p S + penalties (5-2), with
-    the separation between vehicles (5-1) when the problem asks for one."""
+    """Decode, subdivide and score every vehicle's path: F = M + p S + penalties (5-2).
+
+    Parameters
+    ----------
+    encoding : DSSDEncoding
+        The particle layout.
+    particles : numpy.ndarray
+        (P, D) particles.
+
+    Returns
+    -------
+    FleetCost
+        Per particle and vehicle; with the separation between vehicles (5-1) when the
+        problem asks for one.
+    """
     problem = encoding.problem
     settings = encoding.settings
     goals = encoding.points(particles)
@@ -496,7 +671,33 @@ class FleetFigures:
 
 @dataclass(frozen=True, eq=False)
 class RendezvousPlan(FleetFigures):
-    """The fleet's plan: the point, each vehicle's path and speed, and the figures of ch. 5."""
+    """The fleet's plan: the point, each vehicle's path and speed, and the figures of ch. 5.
+
+    Attributes
+    ----------
+    point : numpy.ndarray
+        (d,) the rendezvous point.
+    plans : dict of str to PathPlan
+        Each vehicle's path, by id.
+    fitness : float
+        F of (5-2).
+    history : numpy.ndarray
+        The best fitness before the first and after each iteration.
+    iterations, evaluations : int
+        Iterations run and particles scored.
+    scheme : str
+        The point scheme.
+    search_radius : float
+        R of (5-8) (0 for the other schemes).
+    waiting_weight : float
+        p of (5-2).
+    crowding : dict of str to float or None
+        Metres within the separation of another vehicle, by id.
+    departures : dict of str to float or None
+        Departure delays after t0 (s), by id.
+    population : numpy.ndarray or None
+        The final personal bests (P, D), for re-planning.
+    """
 
     point: np.ndarray
     plans: dict[str, PathPlan]
@@ -517,13 +718,33 @@ def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
                     on_iteration: OnIteration | None = None,
                     initial: np.ndarray | None = None,
                     start_in_obstacle: bool = False) -> RendezvousPlan:
-    """Plan the fleet's rendezvous with DSSD and the given population optimiser (ch. 5),
-    from ``initial`` particles (P, D) when given (on-line re-planning reuses the previous
-    cycle's population, Algorithm 4.1), else from a uniform draw inside the bounds.
+    """Plan the fleet's rendezvous with DSSD and a population optimiser (chapter 5).
 
-    A start inside an obstacle's keep-out region makes the plan infeasible, unless
-    ``start_in_obstacle`` (on-line: the vehicle is there and plans its way out, the stretch
-    inside counting as violation)."""
+    Parameters
+    ----------
+    problem : RendezvousProblem
+        The fleet, the world and the point scheme.
+    settings : PathSettings
+        The path representation shared by every vehicle.
+    optimiser : OptimiserSettings
+        The population optimiser and its budget.
+    rng : numpy.random.Generator
+        The source of every draw.
+    on_iteration : callable, optional
+        Called with (iteration, best fitness) after each iteration.
+    initial : numpy.ndarray, optional
+        (P, D) initial particles (on-line re-planning reuses the previous cycle's population,
+        Algorithm 4.1); None draws them uniformly inside the bounds.
+    start_in_obstacle : bool
+        Allow a start inside an obstacle's keep-out region (on-line: the vehicle is there and
+        plans its way out, the stretch inside counting as violation); otherwise such a start
+        makes the plan infeasible.
+
+    Returns
+    -------
+    RendezvousPlan
+        The point, every vehicle's path, speed and departure, and the figures (5-2)..(5-4).
+    """
     for v in problem.vehicles:
         check = replace(problem.world, obstacles=Obstacles.none()) if start_in_obstacle \
             else problem.world

@@ -50,10 +50,33 @@ STATUSES = ("ok", "violating", "arrived", "infeasible")
 class ReplanSettings:
     """Per-cycle budget and representation (defaults: thesis 4.4.1, cases 4-3..4-5).
 
-    ``adaptive_angle`` narrows the opening half-angle from ``opening_angle`` at the start to
-    ``narrowest_angle`` at the target (6.3.2; the thesis's figure: 120 -> 90 -> 60 degrees of
-    full angle). ``speed_steps`` speeds across the window are tried when a required arrival
-    time is given.
+    Attributes
+    ----------
+    control_points, samples, order, per_shell : int
+        The path representation (:class:`~coordinator.planning.path.PathSettings`).
+    population, iterations : int
+        QPSO's budget per cycle (thesis: 100 particles, 10 iterations).
+    initial_iterations : int
+        Iterations of the off-line plan (thesis: 50).
+    scheme : str
+        "replan" (Algorithm 4.1) or "reactive" (4.3.1).
+    opening_angle : float
+        The shells' half-angle (rad).
+    adaptive_angle : bool
+        Narrow the half-angle from ``opening_angle`` at the start to ``narrowest_angle`` at
+        the target (6.3.2; the thesis's figure: 120 -> 90 -> 60 degrees of full angle).
+    narrowest_angle : float
+        See ``adaptive_angle`` (rad).
+    beta : tuple of float
+        QPSO's beta schedule.
+    arrival_radius : float
+        Within it of the goal the vehicle has arrived (m).
+    speed_steps : int
+        Speeds tried across the window when a required arrival time is given.
+    min_shell_fraction : float
+        A trimmed shell thinner than this fraction of a shell width is removed.
+    parallel : bool
+        Split a swarm of 64-128 paths over both cores.
     """
 
     control_points: int = 12
@@ -71,7 +94,7 @@ class ReplanSettings:
     arrival_radius: float = 1.0
     speed_steps: int = 9
     min_shell_fraction: float = MIN_SHELL_FRACTION
-    parallel: bool = True     # a swarm of 64-128 split over both cores (PathSettings.split_small_swarms)
+    parallel: bool = True     # PathSettings.split_small_swarms
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -86,21 +109,40 @@ class ReplanSettings:
         QPSOSettings(self.population, self.iterations)          # checks the budget
 
     def optimiser(self, iterations: int) -> QPSOSettings:
+        """QPSO at this population and beta schedule for ``iterations`` iterations."""
         return QPSOSettings(self.population, iterations, self.beta[0], self.beta[1])
 
     def path_settings(self, control_points: int) -> PathSettings:
+        """The SSD path representation with ``control_points`` control points."""
         return PathSettings(control_points, self.samples, self.order, "ssd", self.per_shell,
                             self.opening_angle, self.parallel)
 
 
 @dataclass(frozen=True, eq=False)
 class ReplanProblem:
-    """One cycle's inputs: the forecast ``world`` (currents with measurements blended in, the
-    obstacles known now, predicted by their state (4.3.2.1)), the vehicle's predicted
-    ``position`` at ``time`` (= t + dt), the goal (a point, or a :class:`MovingTarget` whose
-    predicted position at the expected arrival is used, 4.3.2.2), the full water ``speed``,
-    and optionally a required ``arrival_time`` (absolute, s) that the vehicle meets by choosing
-    its speed within ``speed_window`` (fractions of full speed)."""
+    """One cycle's inputs.
+
+    Attributes
+    ----------
+    world : World
+        The forecast: currents with measurements blended in, the obstacles known now,
+        predicted by their state (4.3.2.1).
+    position : numpy.ndarray
+        (d,) the vehicle's predicted position at ``time``.
+    time : float
+        t + dt (s).
+    goal : numpy.ndarray or MovingTarget
+        A point, or a target whose predicted position at the expected arrival is used
+        (4.3.2.2).
+    speed : float
+        The full water speed (m/s).
+    arrival_time : float or None
+        A required arrival (absolute, s) that the vehicle meets by choosing its speed.
+    speed_window : tuple of float
+        The fractions of full speed it may choose.
+    drag_constant : float
+        K of (5-9).
+    """
 
     world: World
     position: np.ndarray
@@ -129,10 +171,24 @@ class ReplanProblem:
 
 @dataclass(frozen=True, eq=False)
 class ReplanState:
-    """What one cycle hands the next: the shells, the population's control points (P, m, d)
-    in Cartesian form (its personal bests; robust to the shells changing), the best control
-    points, the expected arrival (for the target's prediction) and the distance to the
-    target at the first plan (for the adaptive angle)."""
+    """What one cycle hands the next.
+
+    Attributes
+    ----------
+    shells : DynamicShells
+        This cycle's shells.
+    population : numpy.ndarray
+        (P, m, d) the personal bests' control points in Cartesian form (robust to the shells
+        changing).
+    best : numpy.ndarray
+        (m, d) the best control points.
+    arrival_time : float
+        The expected arrival (s), for the target's prediction.
+    initial_distance : float
+        The distance to the target at the first plan (m), for the adaptive angle.
+    cycle : int
+        Cycles since the off-line plan.
+    """
 
     shells: DynamicShells
     population: np.ndarray
@@ -144,9 +200,37 @@ class ReplanState:
 
 @dataclass(frozen=True, eq=False)
 class Replan:
-    """A cycle's plan: path samples (N, d) and the absolute times (N,) at which the vehicle
-    will be at each, its water speed, the expected arrival time, the (predicted) goal, the
-    status (:data:`STATUSES`) and the state to pass to the next cycle."""
+    """A cycle's plan and the state to pass to the next cycle.
+
+    Attributes
+    ----------
+    status : str
+        One of :data:`STATUSES`.
+    reason : str or None
+        Why the plan is violating or infeasible.
+    path : numpy.ndarray
+        (N, d) path samples.
+    times : numpy.ndarray
+        (N,) the absolute times (s) at which the vehicle will be at each.
+    speed : float
+        Its water speed (m/s).
+    arrival_time : float
+        The expected arrival (s).
+    goal : numpy.ndarray
+        (d,) the (predicted) goal.
+    fitness, violation : float
+        The path's fitness and violation (m).
+    history : numpy.ndarray
+        QPSO's best fitness per iteration.
+    evaluations : int
+        Paths evaluated.
+    state : ReplanState or None
+        For the next cycle.
+    required_arrival : float or None
+        The problem's required arrival.
+    reshelled : bool
+        The shells were rebuilt about the vehicle this cycle.
+    """
 
     status: str
     reason: str | None
@@ -165,6 +249,7 @@ class Replan:
 
     @property
     def feasible(self) -> bool:
+        """True for "ok" and "arrived"."""
         return self.status in ("ok", "arrived")
 
     @property
@@ -174,13 +259,29 @@ class Replan:
 
     @property
     def control_points(self) -> int:
+        """Control points of the plan's shells (0 without a state)."""
         return 0 if self.state is None else self.state.shells.control_points
 
 
 def follow(points: np.ndarray, speed: float, world: World, t0: float) -> tuple[np.ndarray, float]:
-    """Absolute times (N,) at which a vehicle holding the track through ``points`` at water
-    speed ``speed`` reaches each, leaving at t0 (the cost kernel's clock, 2-16), and the
-    track's violation (m)."""
+    """The times at which a vehicle holding a track reaches each of its points (2-16).
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        (N, d) the track.
+    speed : float
+        Water speed (m/s).
+    world : World
+        Currents, obstacles, terrain and operating area.
+    t0 : float
+        When the vehicle leaves the first point (s).
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, float)
+        The absolute times (N,) (the cost kernel's clock) and the track's violation (m).
+    """
     p = np.asarray(points, dtype=float)
     if len(p) < 2:
         return np.full(len(p), float(t0)), 0.0
@@ -190,8 +291,25 @@ def follow(points: np.ndarray, speed: float, world: World, t0: float) -> tuple[n
 
 def target_goal(goal: np.ndarray | MovingTarget, time: float, expected_travel: float,
                 dims: int) -> np.ndarray:
-    """The point to plan to: the goal, or the target's predicted position (2-12..2-15,
-    constant speed and turn rate) at the expected arrival (at the surface in 3D)."""
+    """The point to plan to.
+
+    Parameters
+    ----------
+    goal : numpy.ndarray or MovingTarget
+        A point, or a moving target.
+    time : float
+        Now (s).
+    expected_travel : float
+        The expected time to the goal (s).
+    dims : int
+        Space dimensions d.
+
+    Returns
+    -------
+    numpy.ndarray
+        (d,) the goal, or the target's predicted position (2-12..2-15, constant speed and
+        turn rate) at the expected arrival (at the surface in 3D).
+    """
     if not isinstance(goal, MovingTarget):
         return np.asarray(goal, dtype=float)
     xy = goal.predict(time + max(expected_travel, 0.0))
@@ -199,15 +317,42 @@ def target_goal(goal: np.ndarray | MovingTarget, time: float, expected_travel: f
 
 
 def position_at(plan: Replan, t: float) -> np.ndarray:
-    """Where the plan has the vehicle at time t (clamped to the plan's start and end)."""
+    """Where a plan has the vehicle at a time.
+
+    Parameters
+    ----------
+    plan : Replan
+        The plan.
+    t : float
+        The absolute time (s), clamped to the plan's start and end.
+
+    Returns
+    -------
+    numpy.ndarray
+        (d,) the position, interpolated between samples.
+    """
     return np.array([np.interp(t, plan.times, plan.path[:, k]) for k in range(plan.path.shape[1])])
 
 
 def committed_section(plan: Replan, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """The committed section (4.2): the plan's samples (K, d) and times (K,) from its start up
-    to start + dt. It ends on a plan sample (the last one reached by then), so that the
-    section's executed time in an unchanged field equals the planned time to the bit; the next
-    cycle plans from its last point at its last time."""
+    """The committed section of a plan (4.2): from its start up to start + dt.
+
+    It ends on a plan sample (the last one reached by then), so that the section's executed
+    time in an unchanged field equals the planned time to the bit; the next cycle plans from
+    its last point at its last time.
+
+    Parameters
+    ----------
+    plan : Replan
+        The plan.
+    dt : float
+        The planning period (s).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The samples (K, d) and their times (K,), K >= 2.
+    """
     end = plan.times[0] + dt
     k = int(np.searchsorted(plan.times, end, side="right"))
     k = max(2, min(k, len(plan.times)))
@@ -255,11 +400,27 @@ def replan(problem: ReplanProblem, state: ReplanState | None, settings: ReplanSe
            rng: np.random.Generator) -> Replan:
     """One planning cycle (4.2): plan from ``problem.position`` at ``problem.time``.
 
-    ``state`` None is the off-line plan (``initial_iterations``, shells 3-16/3-17); otherwise
-    the shells advance (4-2..4-4, 4.3.2.2) and the population is reused (Algorithm 4.1) or
-    drawn afresh (4.3.1) per ``settings.scheme``, for ``settings.iterations``. Never raises
-    for a bad state of the world: a vehicle at the target gives status ``"arrived"``, a
-    target or a position inside an obstacle ``"infeasible"`` (with the reason).
+    Never raises for a bad state of the world: a vehicle at the target gives status
+    ``"arrived"``, a target or a position inside an obstacle ``"infeasible"`` (with the
+    reason).
+
+    Parameters
+    ----------
+    problem : ReplanProblem
+        This cycle's inputs.
+    state : ReplanState or None
+        None for the off-line plan (``initial_iterations``, shells 3-16/3-17); otherwise the
+        shells advance (4-2..4-4, 4.3.2.2) and the population is reused (Algorithm 4.1) or
+        drawn afresh (4.3.1) per ``settings.scheme``, for ``settings.iterations``.
+    settings : ReplanSettings
+        Budget and representation.
+    rng : numpy.random.Generator
+        The source of every draw.
+
+    Returns
+    -------
+    Replan
+        The plan, its status and the state for the next cycle.
     """
     world = problem.world
     pos = problem.position
@@ -356,11 +517,20 @@ def _choose_speed(problem: ReplanProblem, path: np.ndarray, world: World, steps:
 
 @dataclass(frozen=True)
 class Replanner:
-    """The single-vehicle on-line planner as an object: ``settings`` fixed, state passed in
-    and out (``state None`` = the off-line plan). Pure: safe to call from an executor."""
+    """The single-vehicle on-line planner as an object, its settings fixed.
+
+    State is passed in and out (``state None`` = the off-line plan). Pure: safe to call from
+    an executor.
+
+    Attributes
+    ----------
+    settings : ReplanSettings
+        Budget and representation.
+    """
 
     settings: ReplanSettings = field(default_factory=ReplanSettings)
 
     def plan(self, problem: ReplanProblem, state: ReplanState | None,
              rng: np.random.Generator) -> Replan:
+        """One planning cycle: :func:`replan` with these settings."""
         return replan(problem, state, self.settings, rng)

@@ -74,15 +74,24 @@ STEP_DIVISIONS = 25
 class RRTSettings:
     """RRT / RRT* parameters (defaults: the thesis's fixed 200 iterations, 2.5.2).
 
-    iterations: tree-growth iterations g of Algorithm 2.2.
-    step_time: Delta_t of (2-27) in seconds; None -> the time to cover l / 25 at water speed V
-        (l the start-goal distance). The *step length* below is V * Delta_t.
-    goal_bias: probability of taking the goal as p_rand.
-    star: RRT* (choose parent + rewire) instead of RRT.
-    rewire_radius: RRT* neighbourhood radius (m); None -> 3 step lengths.
-    goal_tolerance: a node within it of the goal tries the straight edge to the goal (m);
-        None -> one step length.
-    substeps: sub-steps of the (2-27) integration and equal pieces of every edge.
+    Attributes
+    ----------
+    iterations : int
+        Tree-growth iterations g of Algorithm 2.2.
+    step_time : float or None
+        Delta_t of (2-27) in seconds; None -> the time to cover l / 25 at water speed V (l the
+        start-goal distance). The *step length* below is V * Delta_t.
+    goal_bias : float
+        Probability of taking the goal as p_rand.
+    star : bool
+        RRT* (choose parent + rewire) instead of RRT.
+    rewire_radius : float or None
+        RRT* neighbourhood radius (m); None -> 3 step lengths.
+    goal_tolerance : float or None
+        A node within it of the goal tries the straight edge to the goal (m); None -> one
+        step length.
+    substeps : int
+        Sub-steps of the (2-27) integration and equal pieces of every edge.
     """
 
     iterations: int = 200
@@ -366,11 +375,23 @@ def _search(problem: PathProblem, settings: RRTSettings,
 
 
 def rrt_plan(problem: PathProblem, settings: RRTSettings, rng: np.random.Generator) -> PathPlan:
-    """RRT or RRT* (``settings.star``) from the start to the goal; see the module docstring.
+    """RRT or RRT* (Algorithm 2.2, tree growth (2-27)) from the start to the goal.
 
-    The path is the tree route to the best goal connection, densified into the pieces its edges
-    were timed in; ``iterations`` is the growth budget and ``evaluations`` the number of edges
-    timed. Randomness comes only from ``rng``.
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem, in a 2D world.
+    settings : RRTSettings
+        Budget, step and RRT* options.
+    rng : numpy.random.Generator
+        The only source of randomness.
+
+    Returns
+    -------
+    PathPlan
+        The tree route to the best goal connection, densified into the pieces its edges were
+        timed in; ``iterations`` is the growth budget and ``evaluations`` the number of edges
+        timed. Infeasible when no route reached the goal.
     """
     if problem.world.dims != 2:
         raise ValueError("rrt_plan plans in 2D worlds only; this world is "
@@ -388,10 +409,40 @@ def rrt_plan(problem: PathProblem, settings: RRTSettings, rng: np.random.Generat
 
 
 def rrt(problem: PathProblem, rng: np.random.Generator, iterations: int = 200) -> PathPlan:
-    """Plain RRT with the default settings (thesis 2.4.2: 200 iterations)."""
+    """Plain RRT with the default settings (thesis 2.4.2).
+
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem, in a 2D world.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    iterations : int
+        Tree-growth iterations (the thesis: 200).
+
+    Returns
+    -------
+    PathPlan
+        As :func:`rrt_plan`.
+    """
     return rrt_plan(problem, RRTSettings(iterations=iterations), rng)
 
 
 def rrt_star(problem: PathProblem, rng: np.random.Generator, iterations: int = 200) -> PathPlan:
-    """RRT* (choose parent + rewire) with the default settings."""
+    """RRT* (choose parent + rewire) with the default settings.
+
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem, in a 2D world.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    iterations : int
+        Tree-growth iterations.
+
+    Returns
+    -------
+    PathPlan
+        As :func:`rrt_plan`.
+    """
     return rrt_plan(problem, RRTSettings(iterations=iterations, star=True), rng)

@@ -39,9 +39,25 @@ MIN_SHELL_FRACTION = 0.1
 
 @dataclass(frozen=True, eq=False)
 class DynamicShells:
-    """The remaining shells: global ids first .. first + count - 1 about ``origin``, of width
-    ``width``, the first trimmed to start at ``inner``; q = ``per_shell`` control points each,
-    within +/- ``opening_angle`` of the heading from ``origin`` to ``goal``."""
+    """The shells left ahead of the vehicle (module docstring).
+
+    Attributes
+    ----------
+    origin : numpy.ndarray
+        (d,) S0, the centre of every shell (the off-line start).
+    goal : numpy.ndarray
+        (d,) the goal the angular bounds point at.
+    width : float
+        w = l0 / omega, the shell width (m).
+    first, count : int
+        The global ids of the shells left: first .. first + count - 1.
+    inner : float
+        The trimmed inner radius of the first shell (m).
+    per_shell : int
+        q, control points per shell.
+    opening_angle : float
+        The half-angle about the heading from ``origin`` to ``goal`` (rad).
+    """
 
     origin: np.ndarray
     goal: np.ndarray
@@ -54,10 +70,12 @@ class DynamicShells:
 
     @property
     def dims(self) -> int:
+        """Space dimensions d, 2 or 3."""
         return self.origin.size
 
     @property
     def control_points(self) -> int:
+        """Control points m = count q."""
         return self.count * self.per_shell
 
     @property
@@ -77,7 +95,13 @@ class DynamicShells:
                                (self.first + 1 + np.arange(self.count)) * self.width])
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per-control-point bounds (m, k) in (s, theta[, phi]) about the origin, (4-4)."""
+        """Per-control-point bounds about the origin, (4-4).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            Lower and upper bounds (m, k) in (s, theta[, phi]).
+        """
         r = self.radii
         shell = np.arange(self.control_points) // self.per_shell
         s_lo, s_hi = r[shell], r[shell + 1]
@@ -95,8 +119,18 @@ class DynamicShells:
         return np.stack(lo, axis=1), np.stack(hi, axis=1)
 
     def decomposition(self, start: np.ndarray) -> Decomposition:
-        """The shells as a :class:`Decomposition` for a path from ``start`` (the vehicle's
-        predicted position) to the goal, coordinates about the shells' origin."""
+        """The shells as a :class:`Decomposition`.
+
+        Parameters
+        ----------
+        start : numpy.ndarray
+            (d,) where the path starts (the vehicle's predicted position).
+
+        Returns
+        -------
+        Decomposition
+            From ``start`` to the goal, coordinates about the shells' origin.
+        """
         lower, upper = self.bounds()
         for a in (lower, upper):
             a.setflags(write=False)
@@ -106,7 +140,24 @@ class DynamicShells:
 
 def initial_shells(start: np.ndarray, goal: np.ndarray, control_points: int, per_shell: int = 1,
                    opening_angle: float = DEFAULT_OPENING_ANGLE) -> DynamicShells:
-    """The off-line decomposition (3-16, 3-17): omega = m / q shells from start to goal."""
+    """The off-line decomposition (3-16, 3-17): omega = m / q shells from start to goal.
+
+    Parameters
+    ----------
+    start, goal : numpy.ndarray
+        (d,) distinct points.
+    control_points : int
+        m.
+    per_shell : int
+        q; must divide m.
+    opening_angle : float
+        The half-angle about the goal heading (rad).
+
+    Returns
+    -------
+    DynamicShells
+        All omega shells, about ``start``.
+    """
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
     if control_points < 1 or per_shell < 1 or control_points % per_shell:
@@ -120,8 +171,22 @@ def initial_shells(start: np.ndarray, goal: np.ndarray, control_points: int, per
 
 
 def adaptive_angle(distance: float, initial_distance: float, wide: float, narrow: float) -> float:
-    """Opening half-angle narrowing as the vehicle closes on the target (6.3.2): ``wide`` at
-    the start, ``narrow`` at the target, linear in the remaining fraction of the distance."""
+    """The opening half-angle narrowing as the vehicle closes on the target (6.3.2).
+
+    Parameters
+    ----------
+    distance : float
+        The vehicle's distance to the target now (m).
+    initial_distance : float
+        Its distance at the first plan (m).
+    wide, narrow : float
+        The half-angle at the start and at the target (rad).
+
+    Returns
+    -------
+    float
+        The half-angle, linear in the remaining fraction of the distance.
+    """
     frac = min(max(distance / initial_distance, 0.0), 1.0) if initial_distance > 0 else 0.0
     return narrow + (wide - narrow) * frac
 
@@ -129,11 +194,29 @@ def adaptive_angle(distance: float, initial_distance: float, wide: float, narrow
 def advance_shells(shells: DynamicShells, position: np.ndarray, goal: np.ndarray,
                    opening_angle: float | None = None,
                    min_fraction: float = MIN_SHELL_FRACTION) -> DynamicShells:
-    """The shells for the next cycle: behind the vehicle's predicted ``position`` removed,
-    ahead trimmed (4-2..4-4); one removed or added per shell the target moved (4.3.2.2).
+    """The shells for the next cycle (4-2..4-4, 4.3.2.2).
 
-    Returns shells with ``count == 0`` when the vehicle is at or beyond the target's shell
-    (nothing left to search: arrived, or see :func:`rebuild_shells`).
+    Shells behind the vehicle's predicted position are removed and the one it is in trimmed;
+    one shell is removed or added per shell width the target moved.
+
+    Parameters
+    ----------
+    shells : DynamicShells
+        This cycle's shells.
+    position : numpy.ndarray
+        (d,) the vehicle's predicted position.
+    goal : numpy.ndarray
+        (d,) the goal (the target's predicted position).
+    opening_angle : float, optional
+        A new half-angle (6.3.2); None keeps the shells' own.
+    min_fraction : float
+        A trimmed shell thinner than this fraction of the width is removed.
+
+    Returns
+    -------
+    DynamicShells
+        The next shells; ``count == 0`` when the vehicle is at or beyond the target's shell
+        (nothing left to search: arrived, or see :func:`rebuild_shells`).
     """
     position = np.asarray(position, dtype=float)
     goal = np.asarray(goal, dtype=float)
@@ -159,8 +242,22 @@ def advance_shells(shells: DynamicShells, position: np.ndarray, goal: np.ndarray
 
 def rebuild_shells(shells: DynamicShells, position: np.ndarray,
                    goal: np.ndarray) -> DynamicShells:
-    """Fresh shells of the same width about the vehicle's ``position`` towards ``goal`` (when
-    the target has moved behind the vehicle and no shell is left ahead of it)."""
+    """Fresh shells about the vehicle, when the target has moved behind it.
+
+    Parameters
+    ----------
+    shells : DynamicShells
+        The old shells (their width, q and opening angle are kept).
+    position : numpy.ndarray
+        (d,) the vehicle's position, the new origin.
+    goal : numpy.ndarray
+        (d,) the goal.
+
+    Returns
+    -------
+    DynamicShells
+        round(l / w) shells (at least one) of about the old width.
+    """
     position = np.asarray(position, dtype=float)
     goal = np.asarray(goal, dtype=float)
     length = float(np.linalg.norm(goal - position))

@@ -1,7 +1,7 @@
 """How far QPSO-ASD is from time-optimal: against the reference planner on seeded fields.
 
 The reference is time-dependent Dijkstra on a grid 4x finer than the field with 32 headings;
-the 8-connected search on the field grid is the A*-like baseline. Target (issue 2): QPSO-ASD
+the 8-connected search on the field grid is the A*-like baseline. Target: QPSO-ASD
 within 0.5 % of the reference and at least 2 % better than the 8-connected path. Measured over
 12 fields x 2 seeds (docs/planner.md): mean -0.13 % against the reference, 23 of 24 runs within
 0.5 % (worst +0.62 %: a local optimum), -3.8 % against the 8-connected path

@@ -1,4 +1,4 @@
-"""On-line re-planning (issue 5, thesis chapter 4): dynamic shells, population reuse, the
+"""On-line re-planning (thesis chapter 4): dynamic shells, population reuse, the
 planning cycle, measurements blended into the forecast, the fleet re-planner, bad input."""
 
 from __future__ import annotations
