@@ -70,7 +70,8 @@ ABANDON_CHECK = 32
 
 
 @numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _evaluate_chunk(chunk: np.ndarray, first: np.ndarray, weights: np.ndarray,
+def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass per sample)
+                    first: np.ndarray, weights: np.ndarray,
                     speeds: np.ndarray, bound: np.ndarray, penalty_base: np.ndarray,
                     penalty_per_m: np.ndarray, goal: np.ndarray, top_speed: np.ndarray,
                     t0: np.ndarray, field: tuple, obstacles: tuple,
@@ -314,7 +315,7 @@ def _evaluate(chunks: np.ndarray, first: np.ndarray, weights: np.ndarray, speeds
 
 
 CHUNK = 128
-_IDENTITY_BANDS: dict[int, "SubdivisionBand"] = {}
+_IDENTITY_BANDS: dict[int, SubdivisionBand] = {}
 
 
 def _identity_band(n: int) -> SubdivisionBand:
@@ -331,7 +332,7 @@ def _per_path(values: np.ndarray | float, n: int) -> np.ndarray:
 
 
 def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float, world: World,
-         t0: float | np.ndarray, bound: "Bound | None" = None,
+         t0: float | np.ndarray, bound: Bound | None = None,
          record: bool = False, split: bool = False) -> PathCosts:
     n_paths, n_points, dims = polygons.shape
     if dims != world.dims:
@@ -368,12 +369,14 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     v, limit, base, per_m, top, departs = (np.ascontiguousarray(a.reshape(n_chunks, size))
                                            for a in columns)
     # (paths, n, d) -> (chunks, n, d, paths-in-chunk): the kernel's layout.
-    chunks = np.ascontiguousarray(polygons.reshape(n_chunks, size, n_points, dims).transpose(0, 2, 3, 1))
+    chunks = np.ascontiguousarray(
+        polygons.reshape(n_chunks, size, n_points, dims).transpose(0, 2, 3, 1))
     time = np.empty((n_chunks, size))
     violation = np.empty((n_chunks, size))
     abandoned = np.zeros((n_chunks, size), dtype=np.bool_)
     clock = np.zeros((n_chunks, band.first.size, size) if record else (n_chunks, 1, 1))
     terrain = world.terrain.kernel_args() if world.terrain is not None else NO_TERRAIN
+    assert world.lower is not None and world.upper is not None   # set by World
     shared = (world.currents.kernel_args(), world.obstacles.kernel_args(), terrain,
               world.terrain is not None, world.lower, world.upper, float(world.terrain_clearance))
     if n_chunks == 1:

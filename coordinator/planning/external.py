@@ -186,7 +186,7 @@ def _pyswarms_logging_contained() -> Iterator[None]:
     """
     import logging.config
     original = logging.config.dictConfig
-    logging.config.dictConfig = lambda config: None    # type: ignore[assignment]
+    logging.config.dictConfig = lambda config: None
     try:
         yield
     finally:
@@ -415,7 +415,7 @@ class CMAESSettings:
             unit = np.array([es.ask() for _ in range(self.population)])
             positions = box.full(box.free_lower + unit * width)
             fitness = scorer(positions)
-            es.tell(list(zip(unit, finite_fitness(fitness).tolist())))
+            es.tell(list(zip(unit, finite_fitness(fitness).tolist(), strict=True)))
             history.append(scorer.best_fitness)
             done = generation
             if on_iteration is not None:

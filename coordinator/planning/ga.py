@@ -57,7 +57,8 @@ class GASettings:
         check_budget(self.population, self.iterations)
         if not (0.0 <= self.elite < 1.0 and 0.0 <= self.crossover <= 1.0
                 and self.elite + self.crossover <= 1.0):
-            raise ValueError("GA rates need 0 <= elite < 1, 0 <= crossover and elite + crossover <= 1")
+            raise ValueError("GA rates need 0 <= elite < 1, 0 <= crossover and "
+                             "elite + crossover <= 1")
         if not 0.0 < self.gene_rate <= 1.0:
             raise ValueError(f"gene_rate must be in (0, 1], got {self.gene_rate}")
 
@@ -86,7 +87,8 @@ def roulette(fitness: np.ndarray, count: int, rng: np.random.Generator) -> np.nd
         (count,) indices drawn with probability proportional to 1/F (uniformly when no
         individual has a share).
     """
-    weight = np.where(np.isfinite(fitness) & (fitness > 0), 1.0 / np.where(fitness > 0, fitness, 1.0), 0.0)
+    weight = np.where(np.isfinite(fitness) & (fitness > 0),
+                      1.0 / np.where(fitness > 0, fitness, 1.0), 0.0)
     total = weight.sum()
     if not total > 0:
         return rng.integers(0, len(fitness), size=count)
@@ -163,8 +165,8 @@ def next_generation(population: np.ndarray, fitness: np.ndarray, settings: GASet
         (P, D) the next generation, elite first.
     """
     n = len(population)
-    n_elite = max(1, int(round(settings.elite * n)))
-    n_cross = int(round(settings.crossover * n))
+    n_elite = max(1, round(settings.elite * n))
+    n_cross = round(settings.crossover * n)
     n_cross = min(n_cross, n - n_elite)
     n_mut = n - n_elite - n_cross
     order = np.argsort(fitness, kind="stable")

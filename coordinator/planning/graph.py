@@ -26,6 +26,7 @@ the start and ends exactly at the goal, and its ends are not held to the stencil
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import numba
 import numpy as np
@@ -35,7 +36,7 @@ from sim_ocean.model.grid import sample_current
 from sim_ocean.model.kinematics import ground_speed
 from sim_ocean.model.world import NO_TERRAIN, point_blocked
 
-__all__ = ["grid_search", "reference_plan", "grid8_plan", "astar_plan", "stencil"]
+__all__ = ["astar_plan", "grid8_plan", "grid_search", "reference_plan", "stencil"]
 
 
 def stencil(radius: int) -> np.ndarray:
@@ -171,7 +172,8 @@ def trace_route(parent: np.ndarray, last: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _dijkstra(xs: np.ndarray, ys: np.ndarray, offsets: np.ndarray, start: np.ndarray,
+def _dijkstra(xs: np.ndarray,  # noqa: C901 (a numba kernel: the search loop)
+              ys: np.ndarray, offsets: np.ndarray, start: np.ndarray,
               goal: np.ndarray, box: int, t0: float, pieces: int, speed: float, field: tuple,
               obstacles: tuple, terrain: tuple, use_terrain: bool, lower: np.ndarray,
               upper: np.ndarray, clearance: float,
@@ -203,10 +205,10 @@ def _dijkstra(xs: np.ndarray, ys: np.ndarray, offsets: np.ndarray, start: np.nda
     gx, gy = goal[0], goal[1]
     dxn = (xs[nx - 1] - xs[0]) / (nx - 1)
     dyn = (ys[ny - 1] - ys[0]) / (ny - 1)
-    si = min(max(int(round((sx - xs[0]) / dxn)), 0), nx - 1)
-    sj = min(max(int(round((sy - ys[0]) / dyn)), 0), ny - 1)
-    gi = min(max(int(round((gx - xs[0]) / dxn)), 0), nx - 1)
-    gj = min(max(int(round((gy - ys[0]) / dyn)), 0), ny - 1)
+    si = min(max(round((sx - xs[0]) / dxn), 0), nx - 1)
+    sj = min(max(round((sy - ys[0]) / dyn), 0), ny - 1)
+    gi = min(max(round((gx - xs[0]) / dxn), 0), nx - 1)
+    gj = min(max(round((gy - ys[0]) / dyn), 0), ny - 1)
     # Seed: the start's links.
     for j in range(max(sj - box, 0), min(sj + box, ny - 1) + 1):
         for i in range(max(si - box, 0), min(si + box, nx - 1) + 1):
@@ -286,11 +288,12 @@ def _node_axes(problem: PathProblem, refinement: int) -> tuple[np.ndarray, np.nd
     nodes still span it exactly.
     """
     world = problem.world
+    assert world.lower is not None and world.upper is not None   # set by World
     axes = []
     for a, step in enumerate(world.currents.spacing):
         lo, hi = float(world.lower[a]), float(world.upper[a])
         h = step / refinement
-        count = max(int(math.ceil((hi - lo) / h - 1e-9)) + 1, 2)
+        count = max(math.ceil((hi - lo) / h - 1e-9) + 1, 2)
         axes.append(np.linspace(lo, hi, count))
     return axes[0], axes[1]
 
@@ -298,7 +301,7 @@ def _node_axes(problem: PathProblem, refinement: int) -> tuple[np.ndarray, np.nd
 def _densify(points: np.ndarray, pieces: int) -> np.ndarray:
     """Split every segment into ``pieces`` equal pieces (as :func:`_edge_time` does)."""
     out = [points[0]]
-    for a, b in zip(points[:-1], points[1:]):
+    for a, b in pairwise(points):
         if np.array_equal(a, b):
             continue
         e = b - a

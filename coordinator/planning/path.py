@@ -80,7 +80,8 @@ class PathProblem:
         for name in ("start", "goal"):
             p = np.asarray(getattr(self, name), dtype=float)
             if p.shape != (self.world.dims,):
-                raise ValueError(f"{name} must have {self.world.dims} coordinates, got {p.tolist()}")
+                raise ValueError(f"{name} must have {self.world.dims} coordinates, "
+                                 f"got {p.tolist()}")
             object.__setattr__(self, name, p)
         if not self.speed > 0:
             raise ValueError(f"speed must be positive, got {self.speed}")

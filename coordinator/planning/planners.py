@@ -9,6 +9,7 @@ All of them score paths with the same cost (:mod:`coordinator.planning.cost`) an
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 
@@ -49,6 +50,14 @@ class Budget:
     rrt_iterations: int = 200
 
 
+class _CommonBudget(TypedDict):
+    """The settings every population optimiser takes, by keyword."""
+
+    population: int
+    iterations: int
+    stop_tolerance: float | None
+
+
 def optimiser(name: str, budget: Budget) -> OptimiserSettings:
     """The settings of a population optimiser at a budget.
 
@@ -64,8 +73,8 @@ def optimiser(name: str, budget: Budget) -> OptimiserSettings:
     OptimiserSettings
         Its settings, ready to ``minimise``.
     """
-    common = dict(population=budget.population, iterations=budget.iterations,
-                  stop_tolerance=budget.stop_tolerance)
+    common: _CommonBudget = {"population": budget.population, "iterations": budget.iterations,
+                             "stop_tolerance": budget.stop_tolerance}
     if name == "qpso":
         return QPSOSettings(beta_start=budget.beta[0], beta_end=budget.beta[1], **common)
     if name == "pso":

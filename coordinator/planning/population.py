@@ -57,11 +57,25 @@ class PopulationResult:
 
 
 class OptimiserSettings(Protocol):
-    """A population optimiser's settings (module docstring): budget, stopping rule, run."""
+    """A population optimiser's settings (module docstring): budget, stopping rule, run.
 
-    population: int
-    iterations: int
-    stop_tolerance: float | None
+    The attributes are read-only, as in the frozen dataclasses that implement it.
+    """
+
+    @property
+    def population(self) -> int:
+        """Particles P."""
+        ...
+
+    @property
+    def iterations(self) -> int:
+        """The iteration budget."""
+        ...
+
+    @property
+    def stop_tolerance(self) -> float | None:
+        """The stopping rule (3-41); None = off."""
+        ...
 
     def minimise(self, objective: Objective, lower: np.ndarray, upper: np.ndarray,
                  initial: np.ndarray, rng: np.random.Generator,

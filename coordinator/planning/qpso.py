@@ -202,8 +202,10 @@ def position_check(candidate: np.ndarray, positions: np.ndarray, pbest: np.ndarr
                            np.ascontiguousarray(pbest, dtype=float),
                            np.ascontiguousarray(gbest, dtype=float),
                            np.ascontiguousarray(mbest, dtype=float), float(beta),
-                           np.ascontiguousarray(np.broadcast_to(lower, candidate.shape[-1:]), dtype=float),
-                           np.ascontiguousarray(np.broadcast_to(upper, candidate.shape[-1:]), dtype=float),
+                           np.ascontiguousarray(np.broadcast_to(lower, candidate.shape[-1:]),
+                                                dtype=float),
+                           np.ascontiguousarray(np.broadcast_to(upper, candidate.shape[-1:]),
+                                                dtype=float),
                            rng, int(tries))
 
 
@@ -236,7 +238,8 @@ def minimise(objective: Objective, lower: np.ndarray, upper: np.ndarray, initial
         The global best, the history, the final swarm and its personal bests.
     """
     def move(it: int, positions: np.ndarray, pbest: np.ndarray, g: int) -> np.ndarray:
-        beta = contraction_expansion(it, settings.iterations, settings.beta_start, settings.beta_end)
+        beta = contraction_expansion(it, settings.iterations, settings.beta_start,
+                                     settings.beta_end)
         mbest = mean_best(pbest)
         moved = quantum_move(positions, pbest, pbest[g], mbest, beta, rng)
         return position_check(moved, positions, pbest, pbest[g], mbest, beta, lower, upper, rng,

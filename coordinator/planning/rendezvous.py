@@ -29,8 +29,8 @@ import numba
 import numpy as np
 
 from coordinator.planning.bspline import path_points, subdivision_band
-from coordinator.planning.cost import energy, evaluate_points, evaluate_polygons, fitness
-from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE, decompose
+from coordinator.planning.cost import evaluate_polygons, fitness
+from coordinator.planning.decomposition import decompose
 from coordinator.planning.path import PathPlan, PathSettings, finish_plan, infeasible_plan
 from coordinator.planning.path import PathProblem
 from coordinator.planning.population import OnIteration, OptimiserSettings
@@ -77,7 +77,8 @@ class FleetVehicle:
         if not self.speed > 0:
             raise ValueError(f"vehicle {self.id}: speed must be > 0, got {self.speed}")
         if not 0.0 < lo <= hi:
-            raise ValueError(f"vehicle {self.id}: speed window {self.speed_window} needs 0 < min <= max")
+            raise ValueError(f"vehicle {self.id}: speed window {self.speed_window} needs "
+                             "0 < min <= max")
         d_lo, d_hi = self.departure_window
         if not 0.0 <= d_lo <= d_hi:
             raise ValueError(f"vehicle {self.id}: departure window {self.departure_window} needs "
@@ -357,6 +358,7 @@ class DSSDEncoding:
             # The search ball (5-8) reaches far above the surface and below the seabed when R
             # exceeds the depth: keep the point in the water column, as the control points are.
             world = self.problem.world
+            assert world.lower is not None and world.upper is not None   # set by World
             np.clip(out[:, 2], world.lower[2], world.upper[2], out=out[:, 2])
         else:
             out[:, 0] += rho * np.cos(theta)
@@ -439,7 +441,9 @@ class DSSDEncoding:
             # open as far vertically as horizontally would leave the water column, so control
             # points are held inside it; the B-spline stays in their convex hull.
             z = out[:, :, 1:-1, 2]
-            np.clip(z, self.problem.world.lower[2], self.problem.world.upper[2], out=z)
+            world = self.problem.world
+            assert world.lower is not None and world.upper is not None   # set by World
+            np.clip(z, world.lower[2], world.upper[2], out=z)
         return out
 
 
@@ -524,8 +528,8 @@ class FleetCost:
 
 
 @numba.njit(parallel=True, cache=True)
-def _separation(polygons: np.ndarray, first: np.ndarray, weights: np.ndarray,
-                clock: np.ndarray, goals: np.ndarray, separation: float,
+def _separation(polygons: np.ndarray, first: np.ndarray,  # noqa: C901 (a numba kernel)
+                weights: np.ndarray, clock: np.ndarray, goals: np.ndarray, separation: float,
                 approach: float) -> np.ndarray:
     """Metres of each vehicle's path closer than ``separation`` to another vehicle at the same
     time, outside the final approach (the constraint of 5-1). Vehicle b's position at a's
@@ -610,6 +614,7 @@ def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
     violation = costs.violation.reshape(p, n)
     crowding = np.zeros((p, n))
     if separate:
+        assert costs.clock is not None   # recorded when separate
         crowding = _separation(np.ascontiguousarray(polygons), band.first, band.weights,
                                costs.clock.reshape(p, n, -1) + departs[:, :, None],
                                np.ascontiguousarray(goals),

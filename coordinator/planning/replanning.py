@@ -98,7 +98,8 @@ class ReplanSettings:
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
-            raise ValueError(f"unknown re-planning scheme {self.scheme!r}; valid: {', '.join(SCHEMES)}")
+            raise ValueError(f"unknown re-planning scheme {self.scheme!r}; "
+                             f"valid: {', '.join(SCHEMES)}")
         if self.control_points < 1 or self.control_points % self.per_shell:
             raise ValueError(f"points per shell ({self.per_shell}) must divide control_points "
                              f"({self.control_points})")
@@ -286,6 +287,7 @@ def follow(points: np.ndarray, speed: float, world: World, t0: float) -> tuple[n
     if len(p) < 2:
         return np.full(len(p), float(t0)), 0.0
     costs = evaluate_paths(p[None], speed, world, t0, record=True)
+    assert costs.clock is not None   # recorded
     return t0 + costs.clock[0], float(costs.violation[0])
 
 

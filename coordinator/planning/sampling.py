@@ -64,7 +64,7 @@ from sim_ocean.model.grid import sample_current
 from sim_ocean.model.kinematics import ground_speed
 from sim_ocean.model.world import NO_TERRAIN
 
-__all__ = ["RRTSettings", "rrt_plan", "rrt", "rrt_star"]
+__all__ = ["RRTSettings", "rrt", "rrt_plan", "rrt_star"]
 
 #: Delta_t default: the time to cover l / STEP_DIVISIONS at water speed V.
 STEP_DIVISIONS = 25
@@ -150,7 +150,8 @@ def _link(first_child: np.ndarray, next_sibling: np.ndarray, parent: int, child:
 
 
 @numba.njit(cache=True)
-def _grow(start: np.ndarray, goal: np.ndarray, t0: float, draws: np.ndarray, goal_bias: float,
+def _grow(start: np.ndarray,  # noqa: C901 (a numba kernel: the tree-growth loop)
+          goal: np.ndarray, t0: float, draws: np.ndarray, goal_bias: float,
           step_time: float, substeps: int, star: bool, radius: float, tolerance: float,
           speed: float, field: tuple, obstacles: tuple, terrain: tuple, use_terrain: bool,
           lower: np.ndarray, upper: np.ndarray,
@@ -213,7 +214,7 @@ def _grow(start: np.ndarray, goal: np.ndarray, t0: float, draws: np.ndarray, goa
         tq = t[near]
         travelled = 0.0
         ok = True
-        for k in range(substeps):
+        for _ in range(substeps):
             cu, cv, cw = sample_current(field, qx, qy, 0.0, tq)
             gs = ground_speed(ex, ey, 0.0, cu, cv, cw, speed)
             if not gs > 0.0:

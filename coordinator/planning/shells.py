@@ -113,7 +113,8 @@ class DynamicShells:
         hi = [s_hi, np.full(m, theta_goal + half)]
         if self.dims == 3:
             length = float(np.linalg.norm(delta))
-            phi_goal = math.acos(max(-1.0, min(1.0, delta[2] / length))) if length > 0 else 0.5 * math.pi
+            phi_goal = (math.acos(max(-1.0, min(1.0, delta[2] / length))) if length > 0
+                        else 0.5 * math.pi)
             lo.append(np.full(m, max(phi_goal - half, 0.0)))
             hi.append(np.full(m, min(phi_goal + half, math.pi)))
         return np.stack(lo, axis=1), np.stack(hi, axis=1)
@@ -261,6 +262,6 @@ def rebuild_shells(shells: DynamicShells, position: np.ndarray,
     position = np.asarray(position, dtype=float)
     goal = np.asarray(goal, dtype=float)
     length = float(np.linalg.norm(goal - position))
-    omega = max(1, int(round(length / shells.width)))
+    omega = max(1, round(length / shells.width))
     return DynamicShells(position, goal, length / omega, 0, omega, 0.0, shells.per_shell,
                          shells.opening_angle)
