@@ -165,8 +165,8 @@ def next_generation(population: np.ndarray, fitness: np.ndarray, settings: GASet
         (P, D) the next generation, elite first.
     """
     n = len(population)
-    n_elite = max(1, round(settings.elite * n))
-    n_cross = round(settings.crossover * n)
+    n_elite = max(1, int(round(settings.elite * n)))
+    n_cross = int(round(settings.crossover * n))
     n_cross = min(n_cross, n - n_elite)
     n_mut = n - n_elite - n_cross
     order = np.argsort(fitness, kind="stable")

@@ -205,10 +205,10 @@ def _dijkstra(xs: np.ndarray,  # noqa: C901 (a numba kernel: the search loop)
     gx, gy = goal[0], goal[1]
     dxn = (xs[nx - 1] - xs[0]) / (nx - 1)
     dyn = (ys[ny - 1] - ys[0]) / (ny - 1)
-    si = min(max(round((sx - xs[0]) / dxn), 0), nx - 1)
-    sj = min(max(round((sy - ys[0]) / dyn), 0), ny - 1)
-    gi = min(max(round((gx - xs[0]) / dxn), 0), nx - 1)
-    gj = min(max(round((gy - ys[0]) / dyn), 0), ny - 1)
+    si = min(max(int(round((sx - xs[0]) / dxn)), 0), nx - 1)
+    sj = min(max(int(round((sy - ys[0]) / dyn)), 0), ny - 1)
+    gi = min(max(int(round((gx - xs[0]) / dxn)), 0), nx - 1)
+    gj = min(max(int(round((gy - ys[0]) / dyn)), 0), ny - 1)
     # Seed: the start's links.
     for j in range(max(sj - box, 0), min(sj + box, ny - 1) + 1):
         for i in range(max(si - box, 0), min(si + box, nx - 1) + 1):
@@ -293,7 +293,7 @@ def _node_axes(problem: PathProblem, refinement: int) -> tuple[np.ndarray, np.nd
     for a, step in enumerate(world.currents.spacing):
         lo, hi = float(world.lower[a]), float(world.upper[a])
         h = step / refinement
-        count = max(math.ceil((hi - lo) / h - 1e-9) + 1, 2)
+        count = max(int(math.ceil((hi - lo) / h - 1e-9)) + 1, 2)
         axes.append(np.linspace(lo, hi, count))
     return axes[0], axes[1]
 

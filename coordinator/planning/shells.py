@@ -262,6 +262,6 @@ def rebuild_shells(shells: DynamicShells, position: np.ndarray,
     position = np.asarray(position, dtype=float)
     goal = np.asarray(goal, dtype=float)
     length = float(np.linalg.norm(goal - position))
-    omega = max(1, round(length / shells.width))
+    omega = max(1, int(round(length / shells.width)))
     return DynamicShells(position, goal, length / omega, 0, omega, 0.0, shells.per_shell,
                          shells.opening_angle)

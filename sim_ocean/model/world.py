@@ -89,8 +89,8 @@ class World:
         p = np.asarray(point, dtype=float)
         if p.shape != (self.dims,):
             return f"point {p.tolist()} must have {self.dims} coordinates"
-        lower, upper = self.lower, self.upper
-        assert lower is not None and upper is not None   # set by __post_init__
+        lower = np.asarray(self.lower, dtype=float)     # set by __post_init__
+        upper = np.asarray(self.upper, dtype=float)
         if np.any(p < lower - 1e-9) or np.any(p > upper + 1e-9):
             return (f"point {p.tolist()} is outside the operating area "
                     f"{lower.tolist()}..{upper.tolist()}")
