@@ -168,19 +168,7 @@ def mass_centre(starts: np.ndarray, speeds: np.ndarray) -> np.ndarray:
 
 
 def base_point(problem: RendezvousProblem) -> np.ndarray:
-    """The scheme's deterministic point (5.4.1).
-
-    Parameters
-    ----------
-    problem : RendezvousProblem
-        The problem.
-
-    Returns
-    -------
-    numpy.ndarray
-        (d,) the fixed point, the centroid (5-5) or the mass centre (5-6): the centre of the
-        search for the optimised schemes; at z = 0 when the point must be at the surface.
-    """
+    """The deterministic point of the scheme (the centre of the search for the optimised ones)."""
     if problem.scheme == "fixed":
         g = np.asarray(problem.point, dtype=float)
     elif problem.scheme == "centroid" or problem.scheme == "optimized-full-scale":

@@ -9,10 +9,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from coordinator.planning.fleet_replanning import replan_rendezvous
 from coordinator.planning.path import PathSettings
 from coordinator.planning.qpso import QPSOSettings
 from coordinator.planning.rendezvous import FleetVehicle, RendezvousProblem
-from coordinator.planning.fleet_replanning import replan_rendezvous
 from coordinator.planning.replanning import (ReplanProblem, Replanner, ReplanSettings,
                                              committed_section, position_at, replan)
 from coordinator.planning.shells import adaptive_angle, advance_shells, initial_shells
