@@ -18,7 +18,8 @@ Two schemes share the dynamic shells of :mod:`coordinator.planning.shells`:
 Everything here is pure: frozen dataclasses and arrays in, the plan and the reusable state out,
 an explicit generator, no I/O and no clock, so a runtime can call :func:`replan` from an
 executor thread every cycle. Paths are scored by the one cost kernel of
-:mod:`coordinator.planning.cost` (2-16); times along a path come from the same kernel.
+:mod:`coordinator.planning.cost` (2-16); times along a path come from the same kernel. The
+fleet's rendezvous is re-planned by :mod:`coordinator.planning.fleet_replanning`.
 """
 
 from __future__ import annotations
@@ -32,10 +33,7 @@ from coordinator.planning.bspline import path_points
 from coordinator.planning.cost import PathCosts, evaluate_paths, fitness
 from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE, Decomposition
 from coordinator.planning.path import PathProblem, PathSettings, path_objective
-from coordinator.planning.population import OptimiserSettings
 from coordinator.planning.qpso import QPSOSettings
-from coordinator.planning.rendezvous import (DSSDEncoding, RendezvousPlan, RendezvousProblem,
-                                             encode, plan_rendezvous)
 from coordinator.planning.shells import (MIN_SHELL_FRACTION, DynamicShells, adaptive_angle,
                                          advance_shells, initial_shells, rebuild_shells)
 from sim_ocean.model.obstacles import Obstacles
@@ -52,10 +50,33 @@ STATUSES = ("ok", "violating", "arrived", "infeasible")
 class ReplanSettings:
     """Per-cycle budget and representation (defaults: thesis 4.4.1, cases 4-3..4-5).
 
-    ``adaptive_angle`` narrows the opening half-angle from ``opening_angle`` at the start to
-    ``narrowest_angle`` at the target (6.3.2; the thesis's figure: 120 -> 90 -> 60 degrees of
-    full angle). ``speed_steps`` speeds across the window are tried when a required arrival
-    time is given.
+    Attributes
+    ----------
+    control_points, samples, order, per_shell : int
+        The path representation (:class:`~coordinator.planning.path.PathSettings`).
+    population, iterations : int
+        QPSO's budget per cycle (thesis: 100 particles, 10 iterations).
+    initial_iterations : int
+        Iterations of the off-line plan (thesis: 50).
+    scheme : str
+        "replan" (Algorithm 4.1) or "reactive" (4.3.1).
+    opening_angle : float
+        The shells' half-angle (rad).
+    adaptive_angle : bool
+        Narrow the half-angle from ``opening_angle`` at the start to ``narrowest_angle`` at
+        the target (6.3.2; the thesis's figure: 120 -> 90 -> 60 degrees of full angle).
+    narrowest_angle : float
+        See ``adaptive_angle`` (rad).
+    beta : tuple of float
+        QPSO's beta schedule.
+    arrival_radius : float
+        Within it of the goal the vehicle has arrived (m).
+    speed_steps : int
+        Speeds tried across the window when a required arrival time is given.
+    min_shell_fraction : float
+        A trimmed shell thinner than this fraction of a shell width is removed.
+    parallel : bool
+        Split a swarm of 64-128 paths over both cores.
     """
 
     control_points: int = 12
@@ -73,11 +94,12 @@ class ReplanSettings:
     arrival_radius: float = 1.0
     speed_steps: int = 9
     min_shell_fraction: float = MIN_SHELL_FRACTION
-    parallel: bool = True     # a swarm of 64-128 split over both cores (PathSettings.split_small_swarms)
+    parallel: bool = True     # PathSettings.split_small_swarms
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
-            raise ValueError(f"unknown re-planning scheme {self.scheme!r}; valid: {', '.join(SCHEMES)}")
+            raise ValueError(f"unknown re-planning scheme {self.scheme!r}; "
+                             f"valid: {', '.join(SCHEMES)}")
         if self.control_points < 1 or self.control_points % self.per_shell:
             raise ValueError(f"points per shell ({self.per_shell}) must divide control_points "
                              f"({self.control_points})")
@@ -88,21 +110,40 @@ class ReplanSettings:
         QPSOSettings(self.population, self.iterations)          # checks the budget
 
     def optimiser(self, iterations: int) -> QPSOSettings:
+        """QPSO at this population and beta schedule for ``iterations`` iterations."""
         return QPSOSettings(self.population, iterations, self.beta[0], self.beta[1])
 
     def path_settings(self, control_points: int) -> PathSettings:
+        """The SSD path representation with ``control_points`` control points."""
         return PathSettings(control_points, self.samples, self.order, "ssd", self.per_shell,
                             self.opening_angle, self.parallel)
 
 
 @dataclass(frozen=True, eq=False)
 class ReplanProblem:
-    """One cycle's inputs: the forecast ``world`` (currents with measurements blended in, the
-    obstacles known now, predicted by their state (4.3.2.1)), the vehicle's predicted
-    ``position`` at ``time`` (= t + dt), the goal (a point, or a :class:`MovingTarget` whose
-    predicted position at the expected arrival is used, 4.3.2.2), the full water ``speed``,
-    and optionally a required ``arrival_time`` (absolute, s) that the vehicle meets by choosing
-    its speed within ``speed_window`` (fractions of full speed)."""
+    """One cycle's inputs.
+
+    Attributes
+    ----------
+    world : World
+        The forecast: currents with measurements blended in, the obstacles known now,
+        predicted by their state (4.3.2.1).
+    position : numpy.ndarray
+        (d,) the vehicle's predicted position at ``time``.
+    time : float
+        t + dt (s).
+    goal : numpy.ndarray or MovingTarget
+        A point, or a target whose predicted position at the expected arrival is used
+        (4.3.2.2).
+    speed : float
+        The full water speed (m/s).
+    arrival_time : float or None
+        A required arrival (absolute, s) that the vehicle meets by choosing its speed.
+    speed_window : tuple of float
+        The fractions of full speed it may choose.
+    drag_constant : float
+        K of (5-9).
+    """
 
     world: World
     position: np.ndarray
@@ -131,10 +172,24 @@ class ReplanProblem:
 
 @dataclass(frozen=True, eq=False)
 class ReplanState:
-    """What one cycle hands the next: the shells, the population's control points (P, m, d)
-    in Cartesian form (its personal bests; robust to the shells changing), the best control
-    points, the expected arrival (for the target's prediction) and the distance to the
-    target at the first plan (for the adaptive angle)."""
+    """What one cycle hands the next.
+
+    Attributes
+    ----------
+    shells : DynamicShells
+        This cycle's shells.
+    population : numpy.ndarray
+        (P, m, d) the personal bests' control points in Cartesian form (robust to the shells
+        changing).
+    best : numpy.ndarray
+        (m, d) the best control points.
+    arrival_time : float
+        The expected arrival (s), for the target's prediction.
+    initial_distance : float
+        The distance to the target at the first plan (m), for the adaptive angle.
+    cycle : int
+        Cycles since the off-line plan.
+    """
 
     shells: DynamicShells
     population: np.ndarray
@@ -146,9 +201,37 @@ class ReplanState:
 
 @dataclass(frozen=True, eq=False)
 class Replan:
-    """A cycle's plan: path samples (N, d) and the absolute times (N,) at which the vehicle
-    will be at each, its water speed, the expected arrival time, the (predicted) goal, the
-    status (:data:`STATUSES`) and the state to pass to the next cycle."""
+    """A cycle's plan and the state to pass to the next cycle.
+
+    Attributes
+    ----------
+    status : str
+        One of :data:`STATUSES`.
+    reason : str or None
+        Why the plan is violating or infeasible.
+    path : numpy.ndarray
+        (N, d) path samples.
+    times : numpy.ndarray
+        (N,) the absolute times (s) at which the vehicle will be at each.
+    speed : float
+        Its water speed (m/s).
+    arrival_time : float
+        The expected arrival (s).
+    goal : numpy.ndarray
+        (d,) the (predicted) goal.
+    fitness, violation : float
+        The path's fitness and violation (m).
+    history : numpy.ndarray
+        QPSO's best fitness per iteration.
+    evaluations : int
+        Paths evaluated.
+    state : ReplanState or None
+        For the next cycle.
+    required_arrival : float or None
+        The problem's required arrival.
+    reshelled : bool
+        The shells were rebuilt about the vehicle this cycle.
+    """
 
     status: str
     reason: str | None
@@ -167,6 +250,7 @@ class Replan:
 
     @property
     def feasible(self) -> bool:
+        """True for "ok" and "arrived"."""
         return self.status in ("ok", "arrived")
 
     @property
@@ -176,24 +260,58 @@ class Replan:
 
     @property
     def control_points(self) -> int:
+        """Control points of the plan's shells (0 without a state)."""
         return 0 if self.state is None else self.state.shells.control_points
 
 
 def follow(points: np.ndarray, speed: float, world: World, t0: float) -> tuple[np.ndarray, float]:
-    """Absolute times (N,) at which a vehicle holding the track through ``points`` at water
-    speed ``speed`` reaches each, leaving at t0 (the cost kernel's clock, 2-16), and the
-    track's violation (m)."""
+    """The times at which a vehicle holding a track reaches each of its points (2-16).
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        (N, d) the track.
+    speed : float
+        Water speed (m/s).
+    world : World
+        Currents, obstacles, terrain and operating area.
+    t0 : float
+        When the vehicle leaves the first point (s).
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, float)
+        The absolute times (N,) (the cost kernel's clock) and the track's violation (m).
+    """
     p = np.asarray(points, dtype=float)
     if len(p) < 2:
         return np.full(len(p), float(t0)), 0.0
     costs = evaluate_paths(p[None], speed, world, t0, record=True)
+    assert costs.clock is not None   # recorded
     return t0 + costs.clock[0], float(costs.violation[0])
 
 
 def target_goal(goal: np.ndarray | MovingTarget, time: float, expected_travel: float,
                 dims: int) -> np.ndarray:
-    """The point to plan to: the goal, or the target's predicted position (2-12..2-15,
-    constant speed and turn rate) at the expected arrival (at the surface in 3D)."""
+    """The point to plan to.
+
+    Parameters
+    ----------
+    goal : numpy.ndarray or MovingTarget
+        A point, or a moving target.
+    time : float
+        Now (s).
+    expected_travel : float
+        The expected time to the goal (s).
+    dims : int
+        Space dimensions d.
+
+    Returns
+    -------
+    numpy.ndarray
+        (d,) the goal, or the target's predicted position (2-12..2-15, constant speed and
+        turn rate) at the expected arrival (at the surface in 3D).
+    """
     if not isinstance(goal, MovingTarget):
         return np.asarray(goal, dtype=float)
     xy = goal.predict(time + max(expected_travel, 0.0))
@@ -201,15 +319,42 @@ def target_goal(goal: np.ndarray | MovingTarget, time: float, expected_travel: f
 
 
 def position_at(plan: Replan, t: float) -> np.ndarray:
-    """Where the plan has the vehicle at time t (clamped to the plan's start and end)."""
+    """Where a plan has the vehicle at a time.
+
+    Parameters
+    ----------
+    plan : Replan
+        The plan.
+    t : float
+        The absolute time (s), clamped to the plan's start and end.
+
+    Returns
+    -------
+    numpy.ndarray
+        (d,) the position, interpolated between samples.
+    """
     return np.array([np.interp(t, plan.times, plan.path[:, k]) for k in range(plan.path.shape[1])])
 
 
 def committed_section(plan: Replan, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """The committed section (4.2): the plan's samples (K, d) and times (K,) from its start up
-    to start + dt. It ends on a plan sample (the last one reached by then), so that the
-    section's executed time in an unchanged field equals the planned time to the bit; the next
-    cycle plans from its last point at its last time."""
+    """The committed section of a plan (4.2): from its start up to start + dt.
+
+    It ends on a plan sample (the last one reached by then), so that the section's executed
+    time in an unchanged field equals the planned time to the bit; the next cycle plans from
+    its last point at its last time.
+
+    Parameters
+    ----------
+    plan : Replan
+        The plan.
+    dt : float
+        The planning period (s).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The samples (K, d) and their times (K,), K >= 2.
+    """
     end = plan.times[0] + dt
     k = int(np.searchsorted(plan.times, end, side="right"))
     k = max(2, min(k, len(plan.times)))
@@ -257,11 +402,27 @@ def replan(problem: ReplanProblem, state: ReplanState | None, settings: ReplanSe
            rng: np.random.Generator) -> Replan:
     """One planning cycle (4.2): plan from ``problem.position`` at ``problem.time``.
 
-    ``state`` None is the off-line plan (``initial_iterations``, shells 3-16/3-17); otherwise
-    the shells advance (4-2..4-4, 4.3.2.2) and the population is reused (Algorithm 4.1) or
-    drawn afresh (4.3.1) per ``settings.scheme``, for ``settings.iterations``. Never raises
-    for a bad state of the world: a vehicle at the target gives status ``"arrived"``, a
-    target or a position inside an obstacle ``"infeasible"`` (with the reason).
+    Never raises for a bad state of the world: a vehicle at the target gives status
+    ``"arrived"``, a target or a position inside an obstacle ``"infeasible"`` (with the
+    reason).
+
+    Parameters
+    ----------
+    problem : ReplanProblem
+        This cycle's inputs.
+    state : ReplanState or None
+        None for the off-line plan (``initial_iterations``, shells 3-16/3-17); otherwise the
+        shells advance (4-2..4-4, 4.3.2.2) and the population is reused (Algorithm 4.1) or
+        drawn afresh (4.3.1) per ``settings.scheme``, for ``settings.iterations``.
+    settings : ReplanSettings
+        Budget and representation.
+    rng : numpy.random.Generator
+        The source of every draw.
+
+    Returns
+    -------
+    Replan
+        The plan, its status and the state for the next cycle.
     """
     world = problem.world
     pos = problem.position
@@ -358,148 +519,20 @@ def _choose_speed(problem: ReplanProblem, path: np.ndarray, world: World, steps:
 
 @dataclass(frozen=True)
 class Replanner:
-    """The single-vehicle on-line planner as an object: ``settings`` fixed, state passed in
-    and out (``state None`` = the off-line plan). Pure: safe to call from an executor."""
+    """The single-vehicle on-line planner as an object, its settings fixed.
+
+    State is passed in and out (``state None`` = the off-line plan). Pure: safe to call from
+    an executor.
+
+    Attributes
+    ----------
+    settings : ReplanSettings
+        Budget and representation.
+    """
 
     settings: ReplanSettings = field(default_factory=ReplanSettings)
 
     def plan(self, problem: ReplanProblem, state: ReplanState | None,
              rng: np.random.Generator) -> Replan:
+        """One planning cycle: :func:`replan` with these settings."""
         return replan(problem, state, self.settings, rng)
-
-
-# -- the fleet: re-planning the rendezvous every cycle (issue 5 item 6) --------------------------
-
-@dataclass(frozen=True, eq=False)
-class FleetReplanState:
-    """The previous cycle's DSSD population in world coordinates: per particle, every
-    vehicle's control points (P, n, m, d), the rendezvous point (P, d), speed fractions and
-    departures (P, n), and the vehicle ids in particle order."""
-
-    ids: tuple[str, ...]
-    control_points: np.ndarray
-    points: np.ndarray
-    speeds: np.ndarray
-    departures: np.ndarray
-    cycle: int = 0
-
-
-@dataclass(frozen=True, eq=False)
-class FleetReplan:
-    """The fleet's re-planned rendezvous, the state for the next cycle, and how many control
-    points of the previous population were kept."""
-
-    plan: RendezvousPlan
-    state: FleetReplanState
-    kept: int
-    total: int
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
-
-
-def _fleet_state(enc: DSSDEncoding, particles: np.ndarray, cycle: int) -> FleetReplanState:
-    goals = enc.points(particles)
-    polygons = enc.polygons(particles, goals)
-    return FleetReplanState(tuple(v.id for v in enc.problem.vehicles), polygons[:, :, 1:-1].copy(),
-                            goals, enc.speed_fractions(particles).copy(),
-                            enc.departures(particles).copy(), cycle)
-
-
-def _reused_fleet(enc: DSSDEncoding, previous: FleetReplanState, count: int,
-                  rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
-    """The previous fleet population re-expressed about every vehicle's new position and the
-    particle's point (5.5's relative shells), filtered into the new bounds (Algorithm 4.1):
-    kept where inside, regenerated (4-2, 4-3) where not or where the vehicle is new."""
-    problem = enc.problem
-    d = problem.dims
-    fresh = enc.initial(count, rng)
-    lower, upper = enc.lower, enc.upper
-    take = np.arange(count) % len(previous.points)
-    out = fresh.copy()
-    n_ctrl = enc.n_vehicles * enc.shell_lower.size
-    n_point = enc.point_lower.size
-    # The rendezvous point: the previous absolute point in the new parametrisation.
-    pts = previous.points[take]
-    if n_point:
-        if problem.scheme == "optimized-full-scale":
-            q = pts[:, :n_point]
-        else:
-            rel = pts - enc.centre
-            rho = np.linalg.norm(rel, axis=1)
-            theta = np.arctan2(rel[:, 1], rel[:, 0]) % (2 * np.pi)
-            cols = [rho, theta]
-            if n_point == 3:
-                cols.append(np.arccos(np.clip(np.divide(rel[:, 2], rho, out=np.zeros_like(rho),
-                                                        where=rho > 0), -1, 1)))
-            q = np.stack(cols, axis=1)
-        sl = slice(n_ctrl, n_ctrl + n_point)
-        ok = np.all((q >= lower[sl]) & (q <= upper[sl]), axis=1)
-        out[:, sl] = np.where(ok[:, None], q, fresh[:, sl])
-    goals = enc.points(out)
-    m, k = enc.shell_lower.shape
-    kept = 0
-    index = {vid: i for i, vid in enumerate(previous.ids)}
-    for i, vehicle in enumerate(problem.vehicles):
-        j = index.get(vehicle.id)
-        if j is None:
-            continue
-        c = previous.control_points[take, j]                          # (P, m, d)
-        delta = goals - vehicle.start
-        dist = np.maximum(np.linalg.norm(delta, axis=1), 1e-9)
-        heading = np.arctan2(delta[:, 1], delta[:, 0])
-        rel = c - vehicle.start
-        s = np.linalg.norm(rel, axis=2)
-        cols = [s / dist[:, None], _wrap(np.arctan2(rel[:, :, 1], rel[:, :, 0]) - heading[:, None])]
-        if k == 3:
-            polar = np.arccos(np.clip(delta[:, 2] / dist, -1, 1))
-            phi = np.arccos(np.clip(np.divide(rel[:, :, 2], s, out=np.zeros_like(s), where=s > 0),
-                                    -1, 1))
-            cols.append(phi - polar[:, None])
-        coords = np.stack(cols, axis=2)                               # (P, m, k)
-        if k == 3 and vehicle.kind == "asv":   # an ASV's polar offset is unused: keep it in bounds
-            coords[:, :, 2] = 0.5 * (enc.shell_lower[:, 2] + enc.shell_upper[:, 2])
-        # The shells are relative (s / l): as the vehicle closes in they widen, so an old
-        # control point may now belong to another shell. Each new shell takes the first old
-        # point of the particle that lies inside it (points behind the vehicle fall outside
-        # every shell and are dropped); a shell left empty is regenerated.
-        lo, hi = enc.shell_lower[None, :, None], enc.shell_upper[None, :, None]
-        inside = np.all((coords[:, None] >= lo) & (coords[:, None] <= hi), axis=3)  # (P, m, m)
-        has = inside.any(axis=2)
-        chosen = coords[np.arange(count)[:, None], inside.argmax(axis=2)]
-        sl = slice(i * m * k, (i + 1) * m * k)
-        block = out[:, sl].reshape(count, m, k)
-        out[:, sl] = np.where(has[:, :, None], chosen, block).reshape(count, -1)
-        kept += int(has.sum())
-        # Speed fraction and departure: kept where still inside their windows.
-        for col, prev in ((n_ctrl + n_point + i, previous.speeds[take, j]),
-                          (n_ctrl + n_point + enc.n_vehicles + i,
-                           np.zeros(count) if previous.departures.size == 0
-                           else previous.departures[take, j])):
-            ok = (prev >= lower[col]) & (prev <= upper[col])
-            out[:, col] = np.where(ok, prev, fresh[:, col])
-    return out, kept, count * enc.n_vehicles * m
-
-
-def replan_rendezvous(problem: RendezvousProblem, state: FleetReplanState | None,
-                      settings: PathSettings, optimiser: OptimiserSettings,
-                      rng: np.random.Generator, scheme: str = "replan") -> FleetReplan:
-    """Re-plan the fleet's rendezvous from every vehicle's current (predicted) state: the
-    vehicles' ``start`` are their positions at ``problem.t0`` (= t + dt), and the point (a
-    ``fixed`` one may move) and speeds are chosen again by DSSD-QPSO (chapter 5), starting
-    from the previous cycle's population (Algorithm 4.1) unless ``scheme`` is "reactive" or
-    there is no ``state``. Vehicles are matched by id; a vehicle new to the fleet gets fresh
-    control points. A vehicle inside an obstacle's keep-out region plans its way out (its
-    plan is flagged infeasible with the violation) rather than failing the fleet."""
-    if scheme not in SCHEMES:
-        raise ValueError(f"unknown re-planning scheme {scheme!r}; valid: {', '.join(SCHEMES)}")
-    enc = encode(problem, settings)
-    initial, kept, total = None, 0, 0
-    if state is not None and scheme == "replan":
-        initial, kept, total = _reused_fleet(enc, state, optimiser.population, rng)
-    plan = plan_rendezvous(problem, settings, optimiser, rng, initial=initial,
-                           start_in_obstacle=True)
-    population = plan.population if plan.population is not None else enc.initial(2, rng)
-    new_state = _fleet_state(enc, population, 0 if state is None else state.cycle + 1)
-    return FleetReplan(plan, new_state, kept, total)

@@ -1,4 +1,4 @@
-"""On-line re-planning (issue 5, thesis chapter 4): dynamic shells, population reuse, the
+"""On-line re-planning (thesis chapter 4): dynamic shells, population reuse, the
 planning cycle, measurements blended into the forecast, the fleet re-planner, bad input."""
 
 from __future__ import annotations
@@ -9,12 +9,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from coordinator.planning.fleet_replanning import replan_rendezvous
 from coordinator.planning.path import PathSettings
 from coordinator.planning.qpso import QPSOSettings
 from coordinator.planning.rendezvous import FleetVehicle, RendezvousProblem
 from coordinator.planning.replanning import (ReplanProblem, Replanner, ReplanSettings,
-                                             committed_section, position_at, replan,
-                                             replan_rendezvous)
+                                             committed_section, position_at, replan)
 from coordinator.planning.shells import adaptive_angle, advance_shells, initial_shells
 from sim_ocean.model.grid import uniform_grid
 from sim_ocean.model.measurement import (BlendSettings, CurrentProfile, Forecast, assimilate,
