@@ -23,7 +23,8 @@ from coordinator.planning.path import PathProblem, plan_path
 from coordinator.planning.planners import optimiser
 from fleet.errors import FleetInputError
 from fleet.random_streams import Stream, stream
-from fleet.scenario import build_world, parse_scenario
+from fleet.scenario.reader import parse_scenario
+from fleet.scenario.world import build_world
 
 #: Seven static obstacles around the straight line (km): x, y, sigma.
 _TABLE_3_2_OBSTACLES = [(12.0, 18.0, 1.5), (20.0, 24.0, 1.0), (27.0, 38.0, 2.0), (36.0, 44.0, 1.2),

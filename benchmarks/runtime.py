@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from fleet.launcher import DEFAULT_SCENARIO, Launcher, free_port
-from fleet.scenario import load_scenario
+from fleet.scenario.reader import load_scenario
 from protocols import keys
 from protocols.inbox import Outbox
 from protocols.messages import VehicleState, decode

@@ -40,7 +40,7 @@ def _progress_printer():
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from fleet.offline import plan_report, plan_scenario
-    from fleet.scenario import load_scenario
+    from fleet.scenario.reader import load_scenario
     scenario = load_scenario(args.scenario)
     fleet = plan_scenario(scenario, _progress_printer())
     report = plan_report(fleet)
@@ -75,7 +75,8 @@ def _print_plan(report: dict, plot: str | None) -> None:
 def cmd_field(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from fleet.scenario import build_currents, load_scenario
+    from fleet.scenario.reader import load_scenario
+    from fleet.scenario.world import build_currents
     scenario = load_scenario(args.scenario)
     grid = build_currents(scenario)
     surface = grid.z.size - 1

@@ -25,7 +25,8 @@ import numpy as np
 from fleet import lifecycle
 from fleet.errors import FleetInputError
 from fleet.random_streams import Stream, stream
-from fleet.scenario import Scenario, build_world
+from fleet.scenario.specs import Scenario
+from fleet.scenario.world import build_world
 from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, open_session
 
 MAVLINK_KEY_ENV = "FLEET_MAVLINK_KEY"   # passphrase of the fleet's MAVLink signing key

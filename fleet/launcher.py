@@ -27,7 +27,7 @@ import numpy as np
 from fleet.components import LAUNCHER_PID_ENV
 from fleet.faults import Drill, FaultSpec
 from fleet.run_summary import summarise
-from fleet.scenario import Scenario
+from fleet.scenario.specs import Scenario
 from protocols import keys
 from protocols.inbox import Inbox, Outbox
 from protocols.messages import Clock, FleetEvent, Plan, VehicleState

@@ -23,7 +23,8 @@ from coordinator.planning.rendezvous import (FleetFigures, FleetVehicle, Rendezv
                                              base_point, plan_rendezvous)
 from fleet.errors import ScenarioError
 from fleet.random_streams import Stream, stream
-from fleet.scenario import Scenario, build_world
+from fleet.scenario.specs import Scenario
+from fleet.scenario.world import build_world
 from sim_ocean.model.world import World
 
 Progress = Callable[[str, int, int, float], None]

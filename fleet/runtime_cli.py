@@ -36,7 +36,7 @@ def _edge(args: argparse.Namespace):
 
 def _scenario(args: argparse.Namespace):
     from fleet.launcher import DEFAULT_SCENARIO
-    from fleet.scenario import load_scenario
+    from fleet.scenario.reader import load_scenario
     path = Path(args.scenario) if args.scenario else DEFAULT_SCENARIO
     return path, load_scenario(path)
 

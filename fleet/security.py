@@ -27,7 +27,7 @@ import os
 import secrets
 from pathlib import Path
 
-from fleet.scenario import Scenario
+from fleet.scenario.specs import Scenario
 
 SERVICES = ("sim", "coordinator", "coordinator-standby", "recorder", "launcher", "mavlink")
 ALL_MESSAGES = ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable",

@@ -38,7 +38,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     from studies.montecarlo import (SPEED_ALIASES, SPEED_MODES, fleet_cells, markdown_table,
                                   overrides, plot_summary, progress_bar, run_montecarlo,
                                   summarise, vary_options)
-    from fleet.scenario import DECOMPOSITION_ALIASES, SCHEMES, load_scenario
+    from fleet.scenario.reader import DECOMPOSITION_ALIASES, SCHEMES, load_scenario
     if args.runs < 1:
         raise FleetInputError(f"--runs must be >= 1, got {args.runs}")
     if args.jobs is not None and args.jobs < 1:

@@ -38,7 +38,8 @@ import numpy as np
 from coordinator.planning.planners import PLANAR, POPULATION
 from fleet.errors import FleetInputError
 from fleet.random_streams import Stream, stream
-from fleet.scenario import Scenario, Vehicle, build_world
+from fleet.scenario.specs import Scenario, Vehicle
+from fleet.scenario.world import build_world
 from sim_ocean.model.obstacles import Obstacles
 
 #: Sub-streams of a run's instance stream for what only fleets re-draw.

@@ -29,8 +29,10 @@ import numpy as np
 from coordinator.planning.replanning import (Replan, ReplanProblem, ReplanSettings,
                                              committed_section, follow, replan)
 from fleet.random_streams import Stream, stream
-from fleet.scenario import (ReplanningSpec, Scenario, build_world, load_replanning, 
-                            load_scenario, stream)
+from fleet.scenario.reader import load_scenario
+from fleet.scenario.specs import Scenario
+from fleet.scenario.studies import ReplanningSpec, load_replanning
+from fleet.scenario.world import build_world
 from sim_ocean.model.measurement import BlendSettings, Forecast, assimilate, hadcp_profile, snapshot
 from sim_ocean.model.obstacles import Obstacles, propagate
 from sim_ocean.model.target import MovingTarget, step

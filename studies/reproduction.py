@@ -23,7 +23,8 @@ from scipy.stats import mannwhitneyu
 
 from studies.montecarlo import (Cell, FleetVariation, RunRecord, cells_for, resize_fleet,
                               run_montecarlo, summarise, worker_pool)
-from fleet.scenario import Scenario, load_scenario
+from fleet.scenario.reader import load_scenario
+from fleet.scenario.specs import Scenario
 
 THESIS = Path(__file__).resolve().parent.parent / "scenarios" / "thesis"
 CHAPTER5 = THESIS / "chapter5"

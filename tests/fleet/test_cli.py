@@ -14,7 +14,8 @@ import pytest
 
 from coordinator.planning.cost import evaluate_points
 from fleet.cli import main
-from fleet.scenario import build_currents, build_world, load_scenario
+from fleet.scenario.reader import load_scenario
+from fleet.scenario.world import build_currents, build_world
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FLEET_EXE = Path(sys.executable).parent / "fleet"

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from fleet.offline import plan_scenario
-from fleet.scenario import build_world, load_scenario
+from fleet.scenario.reader import load_scenario
+from fleet.scenario.world import build_world
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / ".cache" / "norkyst" / "NorKyst-800m_ZDEPTHS_his_00_3Dsubset.nc"

@@ -14,7 +14,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fleet.errors import FleetInputError, ScenarioError
-from fleet.scenario import build_currents, build_world, load_scenario, parse_scenario
+from fleet.scenario.reader import load_scenario, parse_scenario
+from fleet.scenario.world import build_currents, build_world
 
 REPO = Path(__file__).resolve().parents[2]
 

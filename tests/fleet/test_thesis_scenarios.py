@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from benchmarks.planning import TABLE_3_2_2D
-from fleet.scenario import build_world, load_scenario, parse_scenario
+from fleet.scenario.reader import load_scenario, parse_scenario
+from fleet.scenario.world import build_world
 from studies.montecarlo import instance
 
 REPO = Path(__file__).resolve().parents[2]

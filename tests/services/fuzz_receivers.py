@@ -151,7 +151,8 @@ def _receivers(loop: asyncio.AbstractEventLoop) -> dict[str, tuple[Callable, str
     from agents.local_planner import LocalPlanner, LocalPlanning
     from fleet.components import agent_service, coordinator_service, sim_service
     from fleet.launcher import Launcher
-    from fleet.scenario import build_world, load_scenario
+    from fleet.scenario.reader import load_scenario
+    from fleet.scenario.world import build_world
     from protocols.bus import MemoryNetwork
     scenario = load_scenario(MINI)
     net = MemoryNetwork()

@@ -10,7 +10,8 @@ from pathlib import Path
 from agents.agent import VehicleAgent
 from coordinator.service.coordinator import Coordinator
 from fleet.components import agent_service, coordinator_service, sim_service
-from fleet.scenario import Scenario, load_scenario
+from fleet.scenario.reader import load_scenario
+from fleet.scenario.specs import Scenario
 from protocols.bus import MemoryNetwork
 from sim_ocean.service.simulator import OceanSimulator
 

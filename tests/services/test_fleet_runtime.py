@@ -7,7 +7,7 @@ import asyncio
 import numpy as np
 import pytest
 
-from fleet.scenario import load_scenario
+from fleet.scenario.reader import load_scenario
 from protocols import keys
 from protocols.messages import Clock, Command, NavSample, Plan, VehicleState, encode
 from memory_fleet import MINI, run_memory_fleet
@@ -155,7 +155,7 @@ async def test_agents_replan_locally_on_their_measured_forecast_and_still_meet()
 
 def test_an_implausible_current_measurement_is_rejected_and_the_forecast_kept():
     from agents.local_planner import LocalPlanner, LocalPlanning
-    from fleet.scenario import build_world
+    from fleet.scenario.world import build_world
     from protocols.messages import CurrentProfile
     from sim_ocean.service.simulator import forecast_message
     scenario = load_scenario(MINI)

@@ -16,7 +16,7 @@ from coordinator.planning.path import PathProblem, PathSettings
 from coordinator.planning.planners import ALGORITHMS, Budget, plan
 from coordinator.planning.pso import PSOSettings
 from fleet.cli import main
-from fleet.scenario import parse_scenario
+from fleet.scenario.reader import parse_scenario
 from sim_ocean.model.grid import uniform_grid
 from sim_ocean.model.world import World
 from studies.montecarlo import Cell, RunRecord, cells_for, run_montecarlo, summarise, wins_losses

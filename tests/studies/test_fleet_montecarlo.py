@@ -15,7 +15,8 @@ import pytest
 from fleet.cli import main
 from studies.montecarlo import (Cell, FleetVariation, fleet_cells, instance, resize_fleet,
                               run_montecarlo, run_one, summarise)
-from fleet.scenario import build_world, load_scenario, parse_scenario
+from fleet.scenario.reader import load_scenario, parse_scenario
+from fleet.scenario.world import build_world
 
 CHAPTER5 = Path(__file__).resolve().parents[2] / "scenarios" / "thesis" / "chapter5"
 FOUR = ["centroid", "mass-centre", "optimized-full-scale", "optimized-mass-centre"]

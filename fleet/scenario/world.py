@@ -1,0 +1,95 @@
+"""The world a scenario describes: currents, obstacles and terrain, as the planner and the
+simulator see them (:class:`sim_ocean.model.world.World`).
+
+Vortex oceans and fractal terrain are drawn from the seed's own random streams
+(:mod:`fleet.random_streams`), so a scenario always builds the same world.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from fleet.errors import FleetInputError, ScenarioError
+from fleet.random_streams import Stream, stream
+from fleet.scenario.specs import Scenario
+from sim_ocean.model.grid import CurrentGrid, uniform_grid
+from sim_ocean.model.ocean import vortex_ocean
+from sim_ocean.model.terrain import Terrain, fbm_terrain, flat_seabed
+from sim_ocean.model.world import World
+
+
+def build_currents(scenario: Scenario) -> CurrentGrid:
+    """The current field of the scenario (drawn from the ocean stream of the seed)."""
+    o = scenario.ocean
+    if o.file is not None:
+        return _load_netcdf(o.file, scenario)[0]
+    if o.uniform is not None:
+        return uniform_grid(o.size, o.uniform, (o.grid[0], o.grid[1]))
+    assert o.vortices is not None
+    return vortex_ocean(o.vortices, stream(scenario.seed, Stream.OCEAN))
+
+
+def _load_netcdf(path: Path, scenario: Scenario) -> tuple[CurrentGrid, Terrain | None]:
+    import xarray as xr
+
+    from sim_ocean.model.netcdf import CurrentDataError, gridded_from_dataset
+    if not path.exists():
+        raise ScenarioError(scenario.source, "ocean.file", str(path), "an existing NetCDF file")
+    try:
+        with xr.open_dataset(path) as ds:
+            grid, terrain = gridded_from_dataset(ds, scenario.origin)
+    except CurrentDataError as err:
+        raise FleetInputError(f"{path}: {err}") from err
+    except (OSError, ValueError) as err:
+        raise FleetInputError(f"{path}: cannot read as NetCDF ({err})") from err
+    if grid.dims != scenario.dims:
+        raise ScenarioError(scenario.source, "dims", scenario.dims,
+                            f"{grid.dims} to match the {grid.dims}D currents in {path.name}")
+    return grid, terrain
+
+
+def build_terrain(scenario: Scenario, currents: CurrentGrid) -> Terrain | None:
+    spec = scenario.terrain
+    if spec is None:
+        return None
+    if spec.kind == "flat":
+        return flat_seabed(currents.x, currents.y, spec.depth)
+    return fbm_terrain(currents.x, currents.y, stream(scenario.seed, Stream.TERRAIN), spec.hurst,
+                       spec.land_fraction, spec.max_depth, spec.max_height)
+
+
+def build_world(scenario: Scenario) -> World:
+    """Currents, obstacles and terrain of the scenario as the planner and simulator see them."""
+    if scenario.terrain is not None and scenario.terrain.kind == "netcdf":
+        if scenario.ocean.file is None:
+            raise ScenarioError(scenario.source, "terrain.kind", "netcdf",
+                                "'fbm' or 'flat' (netcdf takes the bathymetry of ocean.file)")
+        currents, terrain = _load_netcdf(scenario.ocean.file, scenario)
+        if terrain is None:
+            raise FleetInputError(f"{scenario.ocean.file}: no bathymetry (sea_floor_depth_below_"
+                                  "sea_level, h, bathymetry, deptho) for terrain.kind = 'netcdf'")
+    else:
+        currents = build_currents(scenario)
+        terrain = build_terrain(scenario, currents)
+    if len(scenario.obstacles) and scenario.dims == 2 and np.any(scenario.obstacles.position[:, 2]):
+        raise FleetInputError("2D obstacles must not have a z coordinate")
+    clearance = scenario.terrain.clearance if scenario.terrain is not None else 0.0
+    world = World(currents, scenario.obstacles, terrain, terrain_clearance=clearance)
+    _check_inside(scenario, world)
+    return world
+
+
+def _check_inside(scenario: Scenario, world: World) -> None:
+    """Starts and the rendezvous point must lie in the operating area (exit 2 naming the key)."""
+    places = [(f"vehicles[{i}].start", v.start) for i, v in enumerate(scenario.vehicles)]
+    if scenario.rendezvous.point is not None:
+        places.append(("rendezvous.point", scenario.rendezvous.point))
+    for key, point in places:
+        p = np.asarray(point, dtype=float)
+        if np.any(p < world.lower - 1e-9) or np.any(p > world.upper + 1e-9):
+            raise ScenarioError(scenario.source, key, list(point),
+                                f"a point inside the operating area {world.lower.tolist()} .. "
+                                f"{world.upper.tolist()}")
+
