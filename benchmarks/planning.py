@@ -279,7 +279,7 @@ def bench_replan(repeats: int = 5) -> dict:
     vehicles = (FleetVehicle("auv1", np.array([10.0, 10.0]), 3.0),
                 FleetVehicle("auv2", np.array([60.0, 480.0]), 2.0),
                 FleetVehicle("asv1", np.array([480.0, 60.0]), 2.5, "asv"))
-    fleet = RendezvousProblem(world, vehicles)
+    fleet = RendezvousProblem(world=world, vehicles=vehicles)
     path = PathSettings(12, 1152)
     first = replan_rendezvous(fleet, None, path, QPSOSettings(100, 50), np.random.default_rng(0))
     fleet_ms = cycles(lambda k: replan_rendezvous(fleet, first.state, path, QPSOSettings(100, 10),

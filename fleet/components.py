@@ -147,9 +147,8 @@ def default_time_limit(scenario: Scenario) -> float:
 def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: int = 1,
                          standby: bool = False):
     from coordinator.planning.planners import Budget, optimiser
-    from coordinator.service.coordinator import CoordinatorSettings, RendezvousSpec
+    from coordinator.service.coordinator import CoordinatorSettings
     from fleet.offline import fleet_vehicles
-    rv = scenario.rendezvous
     spec = scenario.planner
     if spec.algorithm not in ("qpso", "pso", "ga"):
         raise FleetInputError(f"{scenario.source}: planner.algorithm = {spec.algorithm!r}: the "
@@ -159,13 +158,11 @@ def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: i
     b = spec.budget
     replan = Budget(run.replan_population or b.population, run.replan_iterations or b.iterations,
                     b.stop_tolerance, b.beta, b.rrt_iterations)
-    vehicles = fleet_vehicles(scenario)
     return CoordinatorSettings(
-        vehicles, RendezvousSpec(rv.scheme, None if rv.point is None else np.asarray(rv.point, float),
-                                 rv.search_radius, rv.waiting_weight, rv.optimise_speed,
-                                 rv.separation, rv.approach_radius),
-        spec.path, optimiser(spec.algorithm, b), optimiser(spec.algorithm, replan),
-        run.replan_period, run.state_period, name, epoch, standby=standby)
+        vehicles=fleet_vehicles(scenario), rendezvous=scenario.rendezvous, path=spec.path,
+        first_plan=optimiser(spec.algorithm, b), replan=optimiser(spec.algorithm, replan),
+        replan_period=run.replan_period, state_period=run.state_period, name=name, epoch=epoch,
+        standby=standby)
 
 
 def coordinator_service(scenario: Scenario, bus, name: str = "coordinator", epoch: int = 1,

@@ -74,11 +74,7 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
     spec = scenario.planner
     rv = scenario.rendezvous
     joint = spec.algorithm in POPULATION and (len(scenario.vehicles) > 1 or rv.scheme != "fixed")
-    problem = RendezvousProblem(
-        world, fleet_vehicles(scenario),
-        rv.scheme, None if rv.point is None else np.asarray(rv.point, float), rv.search_radius,
-        rv.waiting_weight, rv.optimise_speed, separation=rv.separation,
-        approach_radius=rv.approach_radius)
+    problem = RendezvousProblem(world=world, vehicles=fleet_vehicles(scenario), terms=rv)
     if joint:
         for i, v in enumerate(scenario.vehicles):
             why = world.point_problem(np.asarray(v.start, float))

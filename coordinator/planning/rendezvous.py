@@ -22,15 +22,14 @@ the last arrival; energy (5-9), (5-10) and waiting energy (5-11) are reported.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numba
 import numpy as np
 
 from coordinator.planning.bspline import path_points, subdivision_band
-from coordinator.planning.cost import energy, evaluate_points, evaluate_polygons, fitness
-from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE, decompose
+from coordinator.planning.cost import evaluate_polygons, fitness
+from coordinator.planning.decomposition import decompose
 from coordinator.planning.path import PathPlan, PathSettings, finish_plan, infeasible_plan
 from coordinator.planning.path import PathProblem
 from coordinator.planning.population import OnIteration, OptimiserSettings
@@ -60,33 +59,39 @@ class FleetVehicle:
         if not self.speed > 0:
             raise ValueError(f"vehicle {self.id}: speed must be > 0, got {self.speed}")
         if not 0.0 < lo <= hi:
-            raise ValueError(f"vehicle {self.id}: speed window {self.speed_window} needs 0 < min <= max")
+            raise ValueError(f"vehicle {self.id}: speed window {self.speed_window} needs "
+                             "0 < min <= max")
         d_lo, d_hi = self.departure_window
         if not 0.0 <= d_lo <= d_hi:
             raise ValueError(f"vehicle {self.id}: departure window {self.departure_window} needs "
                              "0 <= earliest <= latest (seconds after t0)")
 
 
-@dataclass(frozen=True, eq=False)
-class RendezvousProblem:
-    """Bring ``vehicles`` together through ``world``: where (``scheme``) and how fast."""
+@dataclass(frozen=True, kw_only=True)
+class RendezvousTerms:
+    """Where and how the fleet meets (a scenario's ``[rendezvous]``, thesis 5.4).
 
-    world: World
-    vehicles: tuple[FleetVehicle, ...]
+    ``scheme`` chooses the point (5.4.1; ``point`` is the ``fixed`` one's), ``search_radius``
+    is R of (5-8) (None: :func:`default_search_radius`), ``waiting_weight`` is p of (5-2),
+    ``optimise_speed`` makes the speeds decision variables (5.4.2), and ``separation`` (m) is
+    kept between vehicles at the same time (5-1) outside the final approach, within
+    ``approach_radius`` of the point (None: five separations). Built by keyword only.
+    """
+
     scheme: str = "optimized-mass-centre"
-    point: np.ndarray | None = None
+    point: tuple[float, ...] | None = None
     search_radius: float | None = None
     waiting_weight: float = 1.0
     optimise_speed: bool = True
-    t0: float = 0.0
     separation: float = 0.0
     approach_radius: float | None = None
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
-            raise ValueError(f"unknown rendezvous scheme {self.scheme!r}; valid: {', '.join(SCHEMES)}")
-        if not self.vehicles:
-            raise ValueError("a rendezvous needs at least one vehicle")
+            raise ValueError(f"unknown rendezvous scheme {self.scheme!r}; "
+                             f"valid: {', '.join(SCHEMES)}")
+        if self.point is not None:
+            object.__setattr__(self, "point", tuple(float(v) for v in self.point))
         if self.scheme == "fixed" and self.point is None:
             raise ValueError("the fixed scheme needs a rendezvous point")
         if self.separation < 0:
@@ -97,6 +102,21 @@ class RendezvousProblem:
         """Within this distance of the point the separation constraint is lifted (the final
         approach); default five separations."""
         return self.approach_radius if self.approach_radius is not None else 5.0 * self.separation
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class RendezvousProblem:
+    """Bring ``vehicles`` together through ``world`` on the given ``terms``, planning at
+    ``t0`` (s). Built by keyword only."""
+
+    world: World
+    vehicles: tuple[FleetVehicle, ...]
+    terms: RendezvousTerms = field(default_factory=RendezvousTerms)
+    t0: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.vehicles:
+            raise ValueError("a rendezvous needs at least one vehicle")
 
     @property
     def dims(self) -> int:
@@ -127,9 +147,10 @@ def mass_centre(starts: np.ndarray, speeds: np.ndarray) -> np.ndarray:
 
 def base_point(problem: RendezvousProblem) -> np.ndarray:
     """The deterministic point of the scheme (the centre of the search for the optimised ones)."""
-    if problem.scheme == "fixed":
-        g = np.asarray(problem.point, dtype=float)
-    elif problem.scheme == "centroid" or problem.scheme == "optimized-full-scale":
+    scheme = problem.terms.scheme
+    if scheme == "fixed":
+        g = np.asarray(problem.terms.point, dtype=float)
+    elif scheme == "centroid" or scheme == "optimized-full-scale":
         g = centroid(problem.starts())
     else:
         g = mass_centre(problem.starts(), problem.speeds())
@@ -189,7 +210,7 @@ class DSSDEncoding:
         n_ctrl = self.n_vehicles * self.shell_lower.size
         q = particles[:, n_ctrl:n_ctrl + self.point_lower.size]
         p = len(particles)
-        scheme = self.problem.scheme
+        scheme = self.problem.terms.scheme
         if scheme in ("fixed", "centroid", "mass-centre"):
             return np.broadcast_to(self.centre, (p, self.centre.size)).copy()
         if scheme == "optimized-full-scale":
@@ -206,6 +227,7 @@ class DSSDEncoding:
             # The search ball (5-8) reaches far above the surface and below the seabed when R
             # exceeds the depth: keep the point in the water column, as the control points are.
             world = self.problem.world
+            assert world.lower is not None and world.upper is not None   # set by World
             np.clip(out[:, 2], world.lower[2], world.upper[2], out=out[:, 2])
         else:
             out[:, 0] += rho * np.cos(theta)
@@ -253,7 +275,9 @@ class DSSDEncoding:
             # open as far vertically as horizontally would leave the water column, so control
             # points are held inside it; the B-spline stays in their convex hull.
             z = out[:, :, 1:-1, 2]
-            np.clip(z, self.problem.world.lower[2], self.problem.world.upper[2], out=z)
+            world = self.problem.world
+            assert world.lower is not None and world.upper is not None   # set by World
+            np.clip(z, world.lower[2], world.upper[2], out=z)
         return out
 
 
@@ -271,14 +295,15 @@ def encode(problem: RendezvousProblem, settings: PathSettings) -> DSSDEncoding:
         upper[:, 2] -= np.pi / 2
     centre = base_point(problem)
     radius = 0.0
-    scheme = problem.scheme
+    terms = problem.terms
+    scheme = terms.scheme
     starts = problem.starts()
     if scheme == "optimized-full-scale":
         p_lo, p_hi = starts.min(axis=0), starts.max(axis=0)            # (5-7)
         if problem.surface and d == 3:
             p_lo, p_hi = p_lo[:2], p_hi[:2]
     elif scheme == "optimized-mass-centre":
-        radius = problem.search_radius if problem.search_radius is not None else \
+        radius = terms.search_radius if terms.search_radius is not None else \
             default_search_radius(problem)
         if d == 3 and not problem.surface:
             p_lo, p_hi = np.array([0.0, 0.0, 0.0]), np.array([radius, 2 * np.pi, np.pi])
@@ -287,7 +312,7 @@ def encode(problem: RendezvousProblem, settings: PathSettings) -> DSSDEncoding:
     else:
         p_lo, p_hi = np.zeros(0), np.zeros(0)
     n = len(problem.vehicles)
-    if problem.optimise_speed:
+    if terms.optimise_speed:
         s_lo = np.array([v.speed_window[0] for v in problem.vehicles])
         s_hi = np.array([v.speed_window[1] for v in problem.vehicles])
     else:
@@ -311,8 +336,8 @@ class FleetCost:
 
 
 @numba.njit(parallel=True, cache=True)
-def _separation(polygons: np.ndarray, first: np.ndarray, weights: np.ndarray,
-                clock: np.ndarray, goals: np.ndarray, separation: float,
+def _separation(polygons: np.ndarray, first: np.ndarray,  # noqa: C901 (a numba kernel)
+                weights: np.ndarray, clock: np.ndarray, goals: np.ndarray, separation: float,
                 approach: float) -> np.ndarray:
     """Metres of each vehicle's path closer than ``separation`` to another vehicle at the same
     time, outside the final approach (the constraint of 5-1). Vehicle b's position at a's
@@ -375,7 +400,8 @@ def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
     p, n = polygons.shape[:2]
     speeds = encoding.speed_fractions(particles) * problem.speeds()[None, :]
     band = subdivision_band(settings.control_points + 2, settings.order, settings.samples)
-    separate = problem.separation > 0 and n > 1
+    terms = problem.terms
+    separate = terms.separation > 0 and n > 1
     departs = encoding.departures(particles)
     costs = evaluate_polygons(polygons.reshape(p * n, *polygons.shape[2:]), band,
                               speeds.reshape(-1), problem.world,
@@ -384,10 +410,11 @@ def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
     violation = costs.violation.reshape(p, n)
     crowding = np.zeros((p, n))
     if separate:
+        assert costs.clock is not None   # recorded when separate
         crowding = _separation(np.ascontiguousarray(polygons), band.first, band.weights,
                                costs.clock.reshape(p, n, -1) + departs[:, :, None],
                                np.ascontiguousarray(goals),
-                               float(problem.separation), float(problem.approach))
+                               float(terms.separation), float(terms.approach))
         violation = violation + crowding
         costs = replace(costs, violation=violation.reshape(-1))
     length = np.linalg.norm(goals[:, None, :] - problem.starts()[None], axis=2)
@@ -395,7 +422,7 @@ def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
     per_vehicle = fitness(costs, length.reshape(-1), full.reshape(-1)).reshape(p, n)
     arrival = departs + time
     waits = arrival.max(axis=1, keepdims=True) - arrival
-    total = per_vehicle.sum(axis=1) + problem.waiting_weight * waits.sum(axis=1)   # (5-2)..(5-4)
+    total = per_vehicle.sum(axis=1) + terms.waiting_weight * waits.sum(axis=1)   # (5-2)..(5-4)
     return FleetCost(time, violation, crowding, speeds, total)
 
 
@@ -507,12 +534,13 @@ def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
                            result.evaluations)
         if crowded[i] > 0 and plan.feasible:
             plan = replace(plan, feasible=False, violation=float(crowded[i]),
-                           reason=f"{crowded[i]:.0f} m of the path within {problem.separation:g} m "
-                                  "of another vehicle at the same time")
+                           reason=f"{crowded[i]:.0f} m of the path within "
+                                  f"{problem.terms.separation:g} m of another vehicle at the "
+                                  "same time")
         plans[v.id] = plan
     return RendezvousPlan(goal, plans, float(result.best_fitness), result.history,
-                          result.iterations, result.evaluations, problem.scheme, enc.radius,
-                          problem.waiting_weight,
+                          result.iterations, result.evaluations, problem.terms.scheme,
+                          enc.radius, problem.terms.waiting_weight,
                           {v.id: float(crowded[i]) for i, v in enumerate(problem.vehicles)},
                           {v.id: float(departs[i]) for i, v in enumerate(problem.vehicles)},
                           result.pbest)
@@ -523,5 +551,5 @@ def _infeasible(problem: RendezvousProblem, reason: str) -> RendezvousPlan:
     plans = {v.id: infeasible_plan(PathProblem(problem.world, v.start, goal, v.speed,
                                                problem.t0, v.drag_constant), reason)
              for v in problem.vehicles}
-    return RendezvousPlan(goal, plans, float("inf"), np.zeros(0), 0, 0, problem.scheme, 0.0,
-                          problem.waiting_weight)
+    return RendezvousPlan(goal, plans, float("inf"), np.zeros(0), 0, 0, problem.terms.scheme,
+                          0.0, problem.terms.waiting_weight)

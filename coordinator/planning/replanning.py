@@ -423,7 +423,7 @@ def _reused_fleet(enc: DSSDEncoding, previous: FleetReplanState, count: int,
     # The rendezvous point: the previous absolute point in the new parametrisation.
     pts = previous.points[take]
     if n_point:
-        if problem.scheme == "optimized-full-scale":
+        if problem.terms.scheme == "optimized-full-scale":
             q = pts[:, :n_point]
         else:
             rel = pts - enc.centre

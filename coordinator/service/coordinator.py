@@ -28,7 +28,8 @@ import numpy as np
 
 from coordinator.planning.path import PathSettings
 from coordinator.planning.population import OptimiserSettings
-from coordinator.planning.rendezvous import FleetVehicle, RendezvousPlan, RendezvousProblem
+from coordinator.planning.rendezvous import (FleetVehicle, RendezvousPlan, RendezvousProblem,
+                                             RendezvousTerms)
 from coordinator.planning.replanning import FleetReplan, FleetReplanState, replan_rendezvous
 from coordinator.planning.replanning import follow
 from coordinator.service.fleet_view import (FleetView, plan_reason, planned, round_complete,
@@ -46,22 +47,9 @@ from sim_ocean.model.world import World
 
 
 @dataclass(frozen=True)
-class RendezvousSpec:
-    """The mission's rendezvous terms (the scenario's ``[rendezvous]``)."""
-
-    scheme: str = "optimized-mass-centre"
-    point: np.ndarray | None = None
-    search_radius: float | None = None
-    waiting_weight: float = 1.0
-    optimise_speed: bool = True
-    separation: float = 0.0
-    approach_radius: float | None = None
-
-
-@dataclass(frozen=True)
 class CoordinatorSettings:
     vehicles: tuple[FleetVehicle, ...]
-    rendezvous: RendezvousSpec
+    rendezvous: RendezvousTerms
     path: PathSettings
     first_plan: OptimiserSettings
     replan: OptimiserSettings
@@ -275,7 +263,7 @@ class Coordinator:
         task.add_done_callback(self._tasks.discard)
 
     def _problem(self, members: list[str], stamp: int) -> RendezvousProblem | None:
-        r = self.settings.rendezvous
+        terms = self.settings.rendezvous
         world = replace(self.chart, currents=self.currents, obstacles=self.obstacles)
         vehicles = []
         for vid in members:
@@ -284,14 +272,11 @@ class Coordinator:
             vehicles.append(replace(spec, start=pos, departure_window=(0.0, 0.0)))
         if not vehicles:
             return None
-        scheme, point = r.scheme, r.point
         if self.point is not None and (self.view.arrived() or len(vehicles) < 2):
-            scheme, point = "fixed", self.point[:world.dims]
-        elif len(vehicles) < 2 and scheme != "fixed":
+            terms = replace(terms, scheme="fixed", point=tuple(self.point[:world.dims]))
+        elif len(vehicles) < 2 and terms.scheme != "fixed":
             return None
-        return RendezvousProblem(world, tuple(vehicles), scheme, point, r.search_radius,
-                                 r.waiting_weight, r.optimise_speed, stamp / NS, r.separation,
-                                 r.approach_radius)
+        return RendezvousProblem(world=world, vehicles=tuple(vehicles), terms=terms, t0=stamp / NS)
 
     async def _plan(self, problem: RendezvousProblem, optimiser: OptimiserSettings,
                     rng: np.random.Generator, members: list[str], stamp: int, why: str,

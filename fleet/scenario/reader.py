@@ -18,9 +18,9 @@ from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE
 from coordinator.planning.decomposition import KINDS as DECOMPOSITIONS
 from coordinator.planning.path import PathSettings
 from coordinator.planning.planners import ALGORITHMS, PLANAR, Budget
+from coordinator.planning.rendezvous import RendezvousTerms
 from fleet.errors import _MISSING, FleetInputError, ScenarioError
-from fleet.scenario.specs import (OceanSpec, PlannerSpec, Rendezvous, RunSpec, Scenario,
-                                  TerrainSpec, Vehicle)
+from fleet.scenario.specs import OceanSpec, PlannerSpec, RunSpec, Scenario, TerrainSpec, Vehicle
 from fleet.scenario.studies import MonteCarloSpec, parse_montecarlo, parse_replanning
 from fleet.scenario.table import Table
 from protocols.geodesy import GeodeticOrigin
@@ -256,7 +256,7 @@ def _parse_run(t: Table) -> RunSpec:
     return spec
 
 
-def _parse_rendezvous(t: Table, dims: int) -> Rendezvous:
+def _parse_rendezvous(t: Table, dims: int) -> RendezvousTerms:
     scheme = t.string("scheme", "fixed", choices=SCHEMES)
     point = t.vector("point", dims) if scheme == "fixed" else (
         t.vector("point", dims, None) if t.has("point") else None)
@@ -270,7 +270,9 @@ def _parse_rendezvous(t: Table, dims: int) -> Rendezvous:
     separation = t.number("separation", 0.0, lo=0.0)
     approach = t.optional_number("approach_radius", lo=0.0, lo_open=True)
     t.done()
-    return Rendezvous(scheme, point, weight, radius, optimise, separation, approach)
+    return RendezvousTerms(scheme=scheme, point=point, search_radius=radius, waiting_weight=weight,
+                           optimise_speed=optimise, separation=separation,
+                           approach_radius=approach)
 
 
 def _parse_planner(t: Table | None, dims: int) -> PlannerSpec:

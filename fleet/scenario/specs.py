@@ -12,6 +12,7 @@ from pathlib import Path
 
 from coordinator.planning.path import PathSettings
 from coordinator.planning.planners import Budget
+from coordinator.planning.rendezvous import RendezvousTerms
 from fleet.scenario.studies import MonteCarloSpec
 from protocols.geodesy import GeodeticOrigin
 from sim_ocean.model.obstacles import Obstacles
@@ -57,17 +58,6 @@ class Vehicle:
     departure_window: tuple[float, float] = (0.0, 0.0)
     motion: str = "kinematic"
     recovery_at: float | None = None
-
-
-@dataclass(frozen=True)
-class Rendezvous:
-    scheme: str
-    point: tuple[float, ...] | None
-    waiting_weight: float = 1.0
-    search_radius: float | None = None
-    optimise_speed: bool = True
-    separation: float = 0.0
-    approach_radius: float | None = None
 
 
 @dataclass(frozen=True)
@@ -117,7 +107,7 @@ class Scenario:
     obstacles: Obstacles
     terrain: TerrainSpec | None
     vehicles: tuple[Vehicle, ...]
-    rendezvous: Rendezvous
+    rendezvous: RendezvousTerms
     planner: PlannerSpec
     origin: GeodeticOrigin | None = None
     description: str = ""

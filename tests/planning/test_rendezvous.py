@@ -7,8 +7,8 @@ import pytest
 
 from coordinator.planning.path import PathSettings
 from coordinator.planning.qpso import QPSOSettings
-from coordinator.planning.rendezvous import (FleetVehicle, RendezvousProblem, centroid, encode,
-                                             mass_centre, plan_rendezvous)
+from coordinator.planning.rendezvous import (FleetVehicle, RendezvousProblem, RendezvousTerms,
+                                             centroid, encode, mass_centre, plan_rendezvous)
 from sim_ocean.model.grid import uniform_grid
 from sim_ocean.model.ocean import VortexOcean, vortex_ocean
 from sim_ocean.model.world import World
@@ -32,7 +32,8 @@ def test_two_vehicles_in_a_uniform_current_meet_at_the_known_point_and_time():
     point = np.array([20000.0, 10000.0])
     plans = {}
     for p in (0.5, 2.0):
-        problem = RendezvousProblem(world, (a, b), "fixed", point, waiting_weight=p)
+        problem = RendezvousProblem(world=world, vehicles=(a, b), terms=RendezvousTerms(
+            scheme="fixed", point=point, waiting_weight=p))
         plans[p] = plan_rendezvous(problem, PathSettings(4, 300), QPSOSettings(200, 60),
                                    np.random.default_rng(1))
     hurry, together = plans[0.5], plans[2.0]
@@ -54,7 +55,8 @@ def test_optimised_point_makes_the_arrivals_simultaneous():
     world = World(uniform_grid((40000.0, 20000.0), (0.5, 0.0)))
     a = FleetVehicle("a", np.array([2000.0, 10000.0]), 2.0)
     b = FleetVehicle("b", np.array([38000.0, 10000.0]), 2.0)
-    problem = RendezvousProblem(world, (a, b), "optimized-full-scale", optimise_speed=False)
+    problem = RendezvousProblem(world=world, vehicles=(a, b), terms=RendezvousTerms(
+        scheme="optimized-full-scale", optimise_speed=False))
     plan = plan_rendezvous(problem, PathSettings(4, 300), QPSOSettings(300, 80),
                            np.random.default_rng(2))
     # Same speed, the current carries a: they meet where x_a / (V + c) = x_b / (V - c).
@@ -81,7 +83,8 @@ def test_optimised_mass_centre_never_worse_than_the_mass_centre(eddies, seed):
     settings = PathSettings(6, 400)
     results = {}
     for scheme in ("mass-centre", "optimized-mass-centre"):
-        problem = RendezvousProblem(world, vehicles, scheme)
+        problem = RendezvousProblem(world=world, vehicles=vehicles,
+                                    terms=RendezvousTerms(scheme=scheme))
         results[scheme] = plan_rendezvous(problem, settings, QPSOSettings(300, 60),
                                           np.random.default_rng(seed))
     assert results["optimized-mass-centre"].fitness <= results["mass-centre"].fitness
@@ -94,7 +97,8 @@ def test_optimised_mass_centre_never_worse_than_the_mass_centre(eddies, seed):
 def test_speed_module_stays_within_each_window(eddies):
     world, vehicles = eddies
     vehicles = tuple(FleetVehicle(v.id, v.start, v.speed, v.kind, (0.6, 0.8)) for v in vehicles)
-    problem = RendezvousProblem(world, vehicles, "centroid")
+    problem = RendezvousProblem(world=world, vehicles=vehicles,
+                                terms=RendezvousTerms(scheme="centroid"))
     plan = plan_rendezvous(problem, PathSettings(6, 300), QPSOSettings(100, 20),
                            np.random.default_rng(3))
     for v in vehicles:
@@ -109,7 +113,8 @@ def test_asv_stays_on_the_surface_in_3d():
     world = World(uniform_grid((10000.0, 10000.0, 300.0), (0.1, 0.0, 0.0)))
     vehicles = (FleetVehicle("auv", np.array([1000.0, 1000.0, -150.0]), 1.5),
                 FleetVehicle("asv", np.array([9000.0, 8000.0, 0.0]), 2.0, "asv"))
-    problem = RendezvousProblem(world, vehicles, "optimized-mass-centre")
+    problem = RendezvousProblem(world=world, vehicles=vehicles,
+                                terms=RendezvousTerms(scheme="optimized-mass-centre"))
     plan = plan_rendezvous(problem, PathSettings(6, 300), QPSOSettings(100, 20),
                            np.random.default_rng(5))
     assert plan.point[2] == 0.0                        # an ASV meets at the surface
@@ -171,8 +176,9 @@ def test_separation_keeps_vehicles_apart_at_equal_times():
     point = np.array([18000.0, 10000.0])
     plans = {}
     for separation in (0.0, 1500.0):
-        problem = RendezvousProblem(world, (a, b), "fixed", point, separation=separation,
-                                    approach_radius=3000.0, optimise_speed=False)
+        problem = RendezvousProblem(world=world, vehicles=(a, b), terms=RendezvousTerms(
+            scheme="fixed", point=point, separation=separation, approach_radius=3000.0,
+            optimise_speed=False))
         plans[separation] = plan_rendezvous(problem, PathSettings(6, 300), QPSOSettings(300, 80),
                                             np.random.default_rng(0))
     free, apart = plans[0.0], plans[1500.0]
@@ -196,8 +202,8 @@ def test_departure_window_waits_for_the_favourable_tide():
     a = FleetVehicle("a", np.array([2000.0, 10000.0]), 1.5, departure_window=(0.0, 5 * 3600.0))
     b = FleetVehicle("b", np.array([2000.0, 12000.0]), 1.5)
     point = np.array([30000.0, 11000.0])
-    problem = RendezvousProblem(world, (a, b), "fixed", point, waiting_weight=0.0,
-                                optimise_speed=False)
+    problem = RendezvousProblem(world=world, vehicles=(a, b), terms=RendezvousTerms(
+        scheme="fixed", point=point, waiting_weight=0.0, optimise_speed=False))
     plan = plan_rendezvous(problem, PathSettings(4, 300), QPSOSettings(200, 60),
                            np.random.default_rng(2))
     assert plan.feasible
@@ -205,3 +211,27 @@ def test_departure_window_waits_for_the_favourable_tide():
     assert plan.departures["a"] >= 4 * 3600.0 - 60.0          # after the tide has turned
     assert plan.plans["a"].travel_time == pytest.approx(28000.0 / 2.0, rel=0.01)
     assert plan.arrivals()["a"] == pytest.approx(plan.departures["a"] + plan.plans["a"].travel_time)
+
+
+def test_rendezvous_terms_are_built_by_keyword_and_checked():
+    terms = RendezvousTerms(scheme="fixed", point=np.array([1500.0, 2500.0]), separation=200.0)
+    assert terms.point == (1500.0, 2500.0) and isinstance(terms.point[0], float)
+    assert terms.approach == 1000.0                       # five separations by default
+    assert RendezvousTerms(separation=200.0, approach_radius=300.0).approach == 300.0
+    assert terms == RendezvousTerms(scheme="fixed", point=(1500.0, 2500.0), separation=200.0)
+    with pytest.raises(TypeError):
+        RendezvousTerms("fixed", (1500.0, 2500.0))        # type: ignore[misc]
+    with pytest.raises(ValueError, match="the fixed scheme needs a rendezvous point"):
+        RendezvousTerms(scheme="fixed")
+    with pytest.raises(ValueError, match="unknown rendezvous scheme 'nearest'; valid: fixed, "
+                                         "centroid, mass-centre, optimized-full-scale, "
+                                         "optimized-mass-centre"):
+        RendezvousTerms(scheme="nearest")
+    with pytest.raises(ValueError, match=r"separation must be >= 0, got -1\.0"):
+        RendezvousTerms(separation=-1.0)
+    world = World(uniform_grid((4000.0, 2000.0), (0.0, 0.0)))
+    a = FleetVehicle("a", np.array([100.0, 100.0]), 2.0)
+    problem = RendezvousProblem(world=world, vehicles=(a,), terms=terms, t0=60.0)
+    assert problem.terms is terms and problem.t0 == 60.0
+    with pytest.raises(ValueError, match="at least one vehicle"):
+        RendezvousProblem(world=world, vehicles=(), terms=terms)

@@ -11,7 +11,7 @@ import pytest
 
 from coordinator.planning.path import PathSettings
 from coordinator.planning.qpso import QPSOSettings
-from coordinator.planning.rendezvous import FleetVehicle, RendezvousProblem
+from coordinator.planning.rendezvous import FleetVehicle, RendezvousProblem, RendezvousTerms
 from coordinator.planning.replanning import (ReplanProblem, Replanner, ReplanSettings,
                                              committed_section, position_at, replan,
                                              replan_rendezvous)
@@ -189,7 +189,8 @@ def test_required_arrival_time_is_met_by_slowing_down_within_the_window(eddies):
 def test_fleet_replan_reuses_the_population_and_follows_a_moving_point(eddies):
     vehicles = (FleetVehicle("auv1", np.array([10.0, 10.0]), 3.0),
                 FleetVehicle("auv2", np.array([60.0, 480.0]), 2.0))
-    problem = RendezvousProblem(eddies, vehicles, scheme="fixed", point=np.array([400.0, 300.0]))
+    problem = RendezvousProblem(world=eddies, vehicles=vehicles, terms=RendezvousTerms(
+        scheme="fixed", point=(400.0, 300.0)))
     path = PathSettings(8, 1152)
     first = replan_rendezvous(problem, None, path, QPSOSettings(100, 50), np.random.default_rng(0))
     assert first.plan.feasible and first.kept == 0
@@ -200,7 +201,8 @@ def test_fleet_replan_reuses_the_population_and_follows_a_moving_point(eddies):
         moved.append(replace(v, start=np.array([np.interp(30.0, np.r_[0, np.cumsum(
             np.linalg.norm(np.diff(p.path, axis=0), axis=1)) / p.speed], p.path[:, k])
             for k in range(2)])))
-    nxt_problem = replace(problem, vehicles=tuple(moved), point=np.array([420.0, 300.0]), t0=30.0)
+    nxt_problem = replace(problem, vehicles=tuple(moved),
+                          terms=replace(problem.terms, point=(420.0, 300.0)), t0=30.0)
     reuse = replan_rendezvous(nxt_problem, first.state, path, QPSOSettings(100, 10),
                               np.random.default_rng(1))
     react = replan_rendezvous(nxt_problem, first.state, path, QPSOSettings(100, 10),
@@ -216,7 +218,8 @@ def test_fleet_vehicle_inside_a_keep_out_region_plans_its_way_out(eddies):
                                                   np.array([8.0]), np.zeros(1)))
     vehicles = (FleetVehicle("auv1", np.array([10.0, 10.0]), 3.0),
                 FleetVehicle("auv2", np.array([60.0, 480.0]), 2.0))
-    problem = RendezvousProblem(blocked, vehicles, scheme="fixed", point=np.array([400.0, 300.0]))
+    problem = RendezvousProblem(world=blocked, vehicles=vehicles, terms=RendezvousTerms(
+        scheme="fixed", point=(400.0, 300.0)))
     out = replan_rendezvous(problem, None, PathSettings(8, 1152), QPSOSettings(100, 20),
                             np.random.default_rng(0))
     stuck = out.plan.plans["auv1"]
