@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.guidance import GuidanceSettings, Steer, Track, keep_station, steer
+from agents.lost_link import LostLinkPolicy
 from agents.plan_book import PlanBook, due, offer
 from protocols import keys
 from protocols.bus import Bus
@@ -28,7 +29,7 @@ from protocols.messages import (Command, CurrentForecast, CurrentProfile, FleetE
                                 MessageRejected, ObstacleReport, Plan, VehicleState, decode)
 from protocols.units import NS
 
-POLICIES = ("continue", "hold", "surface")
+POLICIES = tuple(LostLinkPolicy)
 
 
 @dataclass(frozen=True)

@@ -146,14 +146,14 @@ def default_time_limit(scenario: Scenario) -> float:
 
 def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: int = 1,
                          standby: bool = False):
-    from coordinator.planning.planners import Budget, optimiser
+    from coordinator.planning.planners import Algorithm, Budget, optimiser
     from coordinator.service.coordinator import CoordinatorSettings
     from fleet.offline import fleet_vehicles
     spec = scenario.planner
-    if spec.algorithm not in ("qpso", "pso", "ga"):
-        raise FleetInputError(f"{scenario.source}: planner.algorithm = {spec.algorithm!r}: the "
-                              "coordinator plans rendezvous with a population optimiser (qpso, "
-                              "pso or ga)")
+    if spec.algorithm not in (Algorithm.QPSO, Algorithm.PSO, Algorithm.GA):
+        raise FleetInputError(f"{scenario.source}: planner.algorithm = "
+                              f"{str(spec.algorithm)!r}: the coordinator plans rendezvous with a "
+                              "population optimiser (qpso, pso or ga)")
     run = scenario.run
     b = spec.budget
     replan = Budget(run.replan_population or b.population, run.replan_iterations or b.iterations,

@@ -20,7 +20,7 @@ import numpy as np
 from coordinator.planning.path import PathPlan, PathProblem
 from coordinator.planning.planners import POPULATION, optimiser, plan
 from coordinator.planning.rendezvous import (FleetFigures, FleetVehicle, RendezvousProblem,
-                                             base_point, plan_rendezvous)
+                                             RendezvousScheme, base_point, plan_rendezvous)
 from fleet.errors import ScenarioError
 from fleet.random_streams import Stream, stream
 from fleet.scenario.specs import Scenario
@@ -73,7 +73,8 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
     world = world or build_world(scenario)
     spec = scenario.planner
     rv = scenario.rendezvous
-    joint = spec.algorithm in POPULATION and (len(scenario.vehicles) > 1 or rv.scheme != "fixed")
+    joint = spec.algorithm in POPULATION and (len(scenario.vehicles) > 1
+                                              or rv.scheme != RendezvousScheme.FIXED)
     problem = RendezvousProblem(world=world, vehicles=fleet_vehicles(scenario), terms=rv)
     if joint:
         for i, v in enumerate(scenario.vehicles):

@@ -70,14 +70,14 @@ def draw_fleet_shells(ax, fleet) -> None:
 
 def draw_search_region(ax, fleet) -> None:
     """Where the optimised schemes may put the point: the ball of (5-8) or the box of (5-7)."""
-    from coordinator.planning.rendezvous import mass_centre
+    from coordinator.planning.rendezvous import RendezvousScheme, mass_centre
     scheme = fleet.scenario.rendezvous.scheme
     starts = np.array([v.start for v in fleet.scenario.vehicles], dtype=float)
-    if scheme == "optimized-mass-centre" and fleet.search_radius:
+    if scheme == RendezvousScheme.OPTIMIZED_MASS_CENTRE and fleet.search_radius:
         c = mass_centre(starts, np.array([v.speed for v in fleet.scenario.vehicles]))
         ax.add_patch(Circle((c[0] / 1e3, c[1] / 1e3), fleet.search_radius / 1e3, fill=False,
                             ec="purple", ls=":", lw=1.5, label="rendezvous search region"))
-    elif scheme == "optimized-full-scale":
+    elif scheme == RendezvousScheme.OPTIMIZED_FULL_SCALE:
         lo, hi = starts.min(axis=0) / 1e3, starts.max(axis=0) / 1e3
         ax.add_patch(Rectangle((lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], fill=False,
                                ec="purple", ls=":", lw=1.5, label="rendezvous search region"))
@@ -102,6 +102,7 @@ def draw_timeline(ax, fleet, colours) -> None:
 def plot_fleet(fleet, out: Path) -> Path:
     """Write a PNG: paths over the current field with obstacles and shells, and convergence;
     for a fleet also the rendezvous search region and an arrival timeline; in 3D the depth."""
+    from coordinator.planning.planners import Algorithm
     world = fleet.world
     joint = fleet.joint_fitness is not None
     extra = [name for name, wanted in (("timeline", len(fleet.plans) > 1), ("depth", world.dims == 3))
@@ -154,7 +155,7 @@ def plot_fleet(fleet, out: Path) -> Path:
     ax.set_ylabel("y north (km)")
     spec = fleet.scenario.planner
     ax.set_title(f"{fleet.scenario.name}: {spec.algorithm}"
-                 + (f"-{spec.path.decomposition}" if spec.algorithm == "qpso" else ""))
+                 + (f"-{spec.path.decomposition}" if spec.algorithm == Algorithm.QPSO else ""))
     ax.legend(loc="upper left", fontsize=8)
     cx.set_xlabel("iteration")
     cx.set_ylabel("best fitness (s)")

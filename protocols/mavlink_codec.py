@@ -31,6 +31,7 @@ from pymavlink.dialects.v20 import common as mav  # noqa: E402
 
 from protocols.geodesy import GeodeticOrigin  # noqa: E402
 from protocols.messages import MODES  # noqa: E402
+from protocols.vehicles import VehicleKind
 
 DEFAULT_ORIGIN = GeodeticOrigin(0.0, 0.0)
 SIGNING_EPOCH = 1420070400  # 2015-01-01 00:00 UTC, MAVLink's signing timestamp origin
@@ -99,7 +100,8 @@ class MavlinkSender:
         course = (math.degrees(math.atan2(vx, vy)) + 360.0) % 360.0
         status = {"following": mav.MAV_STATE_ACTIVE, "arrived": mav.MAV_STATE_STANDBY,
                   "lost-link": mav.MAV_STATE_CRITICAL}.get(s.mode, mav.MAV_STATE_STANDBY)
-        vehicle_type = mav.MAV_TYPE_SUBMARINE if s.kind == "auv" else mav.MAV_TYPE_SURFACE_BOAT
+        vehicle_type = mav.MAV_TYPE_SUBMARINE if s.kind == VehicleKind.AUV \
+            else mav.MAV_TYPE_SURFACE_BOAT
         base = mav.MAV_MODE_FLAG_AUTO_ENABLED | mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         depth = max(0.0, -z)
         return [

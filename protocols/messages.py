@@ -23,6 +23,7 @@ import msgpack
 import numpy as np
 
 from protocols.errors import MessageRejected, ProtocolError  # noqa: F401  (re-exported)
+from protocols.vehicles import VehicleKind
 
 SCHEMA_VERSION = 1
 MAX_PAYLOAD = 64 * 1024 * 1024          # bytes: a forecast of 4 M float32 values fits
@@ -133,7 +134,7 @@ VEC3 = Spec("array", -1e9, 1e9, (3,))
 STAMP_NS = Spec("int", 0, MAX_NS)
 MODES = ("idle", "surveying", "waiting-plan", "following", "holding", "surfacing", "arrived",
          "lost-link")
-KINDS = ("auv", "asv")
+KINDS = tuple(VehicleKind)
 EVENTS = ("vehicle-joined", "vehicle-lost", "replanned", "recovery-request", "arrived",
           "mission-complete", "leader", "plan-rejected")
 

@@ -17,6 +17,8 @@ EXIT_OK = 0
 
 
 def _names(text: str, valid: tuple[str, ...], what: str, aliases: dict | None = None) -> list[str]:
+    """The comma-separated names in ``text``, each as its entry of ``valid`` (an enum member
+    where ``valid`` lists an enum's), aliases resolved, duplicates dropped."""
     names = [n.strip() for n in text.split(",") if n.strip()]
     if not names:
         raise FleetInputError(f"--{what} needs at least one name; valid: {', '.join(valid)}")
@@ -25,6 +27,7 @@ def _names(text: str, valid: tuple[str, ...], what: str, aliases: dict | None = 
         n = (aliases or {}).get(n, n)
         if n not in valid:
             raise FleetInputError(f"unknown {what[:-1]} {n!r}; valid: {', '.join(valid)}")
+        n = valid[valid.index(n)]
         if n not in out:
             out.append(n)
     return out
@@ -33,19 +36,22 @@ def _names(text: str, valid: tuple[str, ...], what: str, aliases: dict | None = 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     import time as _time
 
-    from coordinator.planning.decomposition import KINDS
-    from coordinator.planning.planners import ALGORITHMS, PLANAR
+    from coordinator.planning.decomposition import KIND_ALIASES, DecompositionKind
+    from coordinator.planning.planners import PLANAR, Algorithm
+    from coordinator.planning.rendezvous import RendezvousScheme
     from studies.montecarlo import (SPEED_ALIASES, SPEED_MODES, fleet_cells, markdown_table,
                                   overrides, plot_summary, progress_bar, run_montecarlo,
                                   summarise, vary_options)
-    from fleet.scenario.reader import DECOMPOSITION_ALIASES, SCHEMES, load_scenario
+    from fleet.scenario.reader import load_scenario
     if args.runs < 1:
         raise FleetInputError(f"--runs must be >= 1, got {args.runs}")
     if args.jobs is not None and args.jobs < 1:
         raise FleetInputError(f"--jobs must be >= 1, got {args.jobs}")
-    algorithms = _names(args.algorithms, ALGORITHMS, "algorithms")
-    decompositions = _names(args.decompositions, KINDS, "decompositions", DECOMPOSITION_ALIASES)
-    schemes = _names(args.schemes, SCHEMES, "schemes") if args.schemes is not None else None
+    algorithms = _names(args.algorithms, tuple(Algorithm), "algorithms")
+    decompositions = _names(args.decompositions, tuple(DecompositionKind), "decompositions",
+                            KIND_ALIASES)
+    schemes = _names(args.schemes, tuple(RendezvousScheme), "schemes") \
+        if args.schemes is not None else None
     speeds = _names(args.speed, SPEED_MODES, "speeds", SPEED_ALIASES) if args.speed is not None else None
     variation = vary_options(args.vary_speeds, args.vary_starts)
     scenario = load_scenario(args.scenario)

@@ -36,9 +36,11 @@ import multiprocessing
 import numpy as np
 
 from coordinator.planning.planners import PLANAR, POPULATION
+from coordinator.planning.rendezvous import RendezvousScheme
 from fleet.errors import FleetInputError
 from fleet.random_streams import Stream, stream
 from fleet.scenario.specs import Scenario, Vehicle
+from fleet.scenario.studies import Variation
 from fleet.scenario.world import build_world
 from sim_ocean.model.obstacles import Obstacles
 
@@ -101,7 +103,7 @@ class RunRecord:
 
 def is_fleet(scenario: Scenario) -> bool:
     """Two or more vehicles, or a scheme that chooses the point: the problem of chapter 5."""
-    return len(scenario.vehicles) > 1 or scenario.rendezvous.scheme != "fixed"
+    return len(scenario.vehicles) > 1 or scenario.rendezvous.scheme != RendezvousScheme.FIXED
 
 
 def instance(scenario: Scenario, run: int, variation: FleetVariation | None = None) -> Scenario:
@@ -116,15 +118,15 @@ def instance(scenario: Scenario, run: int, variation: FleetVariation | None = No
     rng = stream(scenario.seed, Stream.INSTANCE, run)
     out = scenario
     lo, hi = _extent(scenario)
-    if "currents" in spec.vary:
+    if Variation.CURRENTS in spec.vary:
         # A new ocean stream: the scenario seed of this run's field.
         out = replace(out, seed=int(rng.integers(2 ** 31)))
     if fleet:
         sigma = variation.start_sigma
-        if sigma is None and "start-goal" in spec.vary:
+        if sigma is None and Variation.START_GOAL in spec.vary:
             sigma = 0.1 * float(np.max(hi[:2] - lo[:2]))
         out = _vary_fleet(out, run, sigma, variation.speeds, lo, hi)
-    elif "start-goal" in spec.vary:
+    elif Variation.START_GOAL in spec.vary:
         span = hi - lo
         s_box = spec.start_region or (tuple(lo + 0.05 * span), tuple(lo + 0.25 * span))
         g_box = spec.goal_region or (tuple(lo + 0.60 * span), tuple(lo + 0.90 * span))
@@ -136,7 +138,7 @@ def instance(scenario: Scenario, run: int, variation: FleetVariation | None = No
         vehicle = replace(out.vehicles[0], start=tuple(float(v) for v in start))
         out = replace(out, vehicles=(vehicle,) + out.vehicles[1:],
                       rendezvous=replace(out.rendezvous, point=tuple(float(v) for v in goal)))
-    if "obstacles" in spec.vary:
+    if Variation.OBSTACLES in spec.vary:
         box = spec.obstacle_region or (tuple(lo), tuple(hi))
         count = int(rng.integers(spec.obstacles[0], spec.obstacles[1] + 1))
         position = rng.uniform(box[0], box[1], size=(count, scenario.dims))
@@ -275,7 +277,7 @@ def fleet_case(case: Scenario, cell: Cell) -> Scenario:
     scheme = cell.scheme or rv.scheme
     optimise = rv.optimise_speed if cell.speed is None else cell.speed == "optimised"
     rv = replace(rv, scheme=scheme, optimise_speed=optimise,
-                 point=rv.point if scheme == "fixed" else None)
+                 point=rv.point if scheme == RendezvousScheme.FIXED else None)
     spec = case.planner
     path = spec.path if cell.decomposition is None else replace(spec.path,
                                                                 decomposition=cell.decomposition)
@@ -348,11 +350,11 @@ def fleet_cells(scenario: Scenario, algorithms: list[str], decompositions: list[
     rv = scenario.rendezvous
     schemes = schemes or [rv.scheme]
     speeds = speeds or ["optimised" if rv.optimise_speed else "deterministic"]
-    if "fixed" in schemes and rv.point is None:
+    if RendezvousScheme.FIXED in schemes and rv.point is None:
         raise FleetInputError(f"the fixed scheme needs rendezvous.point, which {scenario.source} "
                               "does not give")
     planar = [a for a in algorithms if a in PLANAR]
-    chosen = [s for s in schemes if s.startswith("optimized")]
+    chosen = [s for s in schemes if RendezvousScheme(s).optimised]
     if planar and chosen:
         raise FleetInputError(f"{', '.join(planar)} cannot choose the point of "
                               f"{', '.join(chosen)} (a population optimiser is needed)")

@@ -19,11 +19,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numba
 import numpy as np
 
-KINDS = ("fs", "cc", "ssd")
+
+
+class DecompositionKind(StrEnum):
+    """The decompositions of the module docstring."""
+
+    FS = "fs"
+    CC = "cc"     # CS in 3D
+    SSD = "ssd"   # ASD in 2D
+
+
+#: The thesis's other names for two of them: ASD is SSD in 2D, CS is CC in 3D.
+KIND_ALIASES = {"asd": DecompositionKind.SSD, "cs": DecompositionKind.CC}
 FS_HALF_ANGLE = np.pi / 4.0
 #: Half-angle of the ASD/SSD shells about the goal heading. The thesis gives no value; pi/3
 #: finds the reference planner's route more often than pi/4 or pi/2 (docs/planner.md).
@@ -34,7 +46,7 @@ DEFAULT_OPENING_ANGLE = np.pi / 3.0
 class Decomposition:
     """Per-control-point bounds (m, k) in (s, theta[, phi]); see the module docstring."""
 
-    kind: str
+    kind: DecompositionKind
     start: np.ndarray
     goal: np.ndarray
     lower: np.ndarray
@@ -136,7 +148,7 @@ def _polygons(particles: np.ndarray, m: int, start: np.ndarray, goal: np.ndarray
     return out
 
 
-def decompose(kind: str, start: np.ndarray, goal: np.ndarray, control_points: int,
+def decompose(kind: DecompositionKind, start: np.ndarray, goal: np.ndarray, control_points: int,
               per_shell: int = 1, opening_angle: float = DEFAULT_OPENING_ANGLE) -> Decomposition:
     """Build the decomposition ``kind`` (fs | cc | ssd) from start to goal.
 
@@ -145,8 +157,10 @@ def decompose(kind: str, start: np.ndarray, goal: np.ndarray, control_points: in
     """
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
-    if kind not in KINDS:
-        raise ValueError(f"unknown decomposition {kind!r}; valid: {', '.join(KINDS)}")
+    if kind not in tuple(DecompositionKind):
+        raise ValueError(f"unknown decomposition {kind!r}; "
+                         f"valid: {', '.join(DecompositionKind)}")
+    kind = DecompositionKind(kind)
     if start.shape != goal.shape or start.size not in (2, 3):
         raise ValueError("start and goal must both be 2D or both 3D points")
     m = int(control_points)
@@ -161,12 +175,12 @@ def decompose(kind: str, start: np.ndarray, goal: np.ndarray, control_points: in
     if length == 0.0:
         raise ValueError("start and goal coincide")
     theta_goal = float(np.arctan2(delta[1], delta[0]))              # (3-13), (3-19)
-    half = FS_HALF_ANGLE if kind == "fs" else opening_angle
-    if kind == "fs":
+    half = FS_HALF_ANGLE if kind == DecompositionKind.FS else opening_angle
+    if kind == DecompositionKind.FS:
         s_lo = np.zeros(m)
         s_hi = np.full(m, length)                                     # (3-4)
         radii = np.array([0.0, length])
-    elif kind == "cc":
+    elif kind == DecompositionKind.CC:
         r = np.arange(1, m + 1) / (m + 1) * length                     # (3-6)
         s_lo, s_hi = r, r.copy()                                      # (3-7)
         radii = np.concatenate([[0.0], r, [length]])

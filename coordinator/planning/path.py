@@ -15,7 +15,8 @@ import numpy as np
 from coordinator.planning.bspline import path_points, subdivision_band
 from coordinator.planning.cost import (Bound, PathCosts, energy, evaluate_points,
                                        evaluate_polygons, fitness, polyline_length)
-from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE, Decomposition, decompose
+from coordinator.planning.decomposition import (DEFAULT_OPENING_ANGLE, Decomposition,
+                                                DecompositionKind, decompose)
 from coordinator.planning.population import OptimiserSettings
 from sim_ocean.model.world import World
 
@@ -27,7 +28,7 @@ class PathSettings:
     control_points: int = 6
     samples: int = 1152
     order: int = 4
-    decomposition: str = "ssd"
+    decomposition: DecompositionKind = DecompositionKind.SSD
     per_shell: int = 1
     opening_angle: float = DEFAULT_OPENING_ANGLE
     split_small_swarms: bool = False   # cut swarms of 64-128 paths in two for both cores

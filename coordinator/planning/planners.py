@@ -9,6 +9,7 @@ All of them score paths with the same cost (:mod:`coordinator.planning.cost`) an
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -18,10 +19,26 @@ from coordinator.planning.population import OnIteration, OptimiserSettings
 from coordinator.planning.pso import PSOSettings
 from coordinator.planning.qpso import QPSOSettings
 
-POPULATION = ("qpso", "pso", "ga", "pyswarms", "cmaes")
-SAMPLING = ("rrt", "rrtstar")
-GRAPH = ("astar", "grid8", "reference")
-ALGORITHMS = POPULATION + SAMPLING + GRAPH
+
+class Algorithm(StrEnum):
+    """Every planner by name (the module docstring)."""
+
+    QPSO = "qpso"
+    PSO = "pso"
+    GA = "ga"
+    PYSWARMS = "pyswarms"
+    CMAES = "cmaes"
+    RRT = "rrt"
+    RRTSTAR = "rrtstar"
+    ASTAR = "astar"
+    GRID8 = "grid8"
+    REFERENCE = "reference"
+
+
+#: Optimisers of B-spline control points.
+POPULATION = (Algorithm.QPSO, Algorithm.PSO, Algorithm.GA, Algorithm.PYSWARMS, Algorithm.CMAES)
+SAMPLING = (Algorithm.RRT, Algorithm.RRTSTAR)
+GRAPH = (Algorithm.ASTAR, Algorithm.GRID8, Algorithm.REFERENCE)
 #: Planners that search 2D grids or trees only.
 PLANAR = SAMPLING + GRAPH
 
@@ -38,39 +55,71 @@ class Budget:
     rrt_iterations: int = 200
 
 
-def optimiser(name: str, budget: Budget) -> OptimiserSettings:
-    """The settings object of the population optimiser ``name`` at ``budget``."""
-    common = dict(population=budget.population, iterations=budget.iterations,
-                  stop_tolerance=budget.stop_tolerance)
-    if name == "qpso":
-        return QPSOSettings(beta_start=budget.beta[0], beta_end=budget.beta[1], **common)
-    if name == "pso":
-        return PSOSettings(**common)
-    if name == "ga":
-        return GASettings(**common)
-    if name == "pyswarms":
+def optimiser(name: Algorithm, budget: Budget) -> OptimiserSettings:
+    """The settings of the population optimiser ``name`` at ``budget``.
+
+    Parameters
+    ----------
+    name : one of :data:`POPULATION`
+    budget : particles, iterations, the stopping rule and QPSO's beta schedule
+
+    Returns
+    -------
+    OptimiserSettings
+        Settings whose ``minimise`` runs that optimiser.
+    """
+    population, iterations = budget.population, budget.iterations
+    tolerance = budget.stop_tolerance
+    if name == Algorithm.QPSO:
+        return QPSOSettings(population=population, iterations=iterations,
+                            stop_tolerance=tolerance, beta_start=budget.beta[0],
+                            beta_end=budget.beta[1])
+    if name == Algorithm.PSO:
+        return PSOSettings(population=population, iterations=iterations,
+                           stop_tolerance=tolerance)
+    if name == Algorithm.GA:
+        return GASettings(population=population, iterations=iterations, stop_tolerance=tolerance)
+    if name == Algorithm.PYSWARMS:
         from coordinator.planning.external import PySwarmsSettings
-        return PySwarmsSettings(**common)
-    if name == "cmaes":
+        return PySwarmsSettings(population=population, iterations=iterations,
+                                stop_tolerance=tolerance)
+    if name == Algorithm.CMAES:
         from coordinator.planning.external import CMAESSettings
-        return CMAESSettings(**common)
-    raise ValueError(f"{name!r} is not a population optimiser; valid: {', '.join(POPULATION)}")
+        return CMAESSettings(population=population, iterations=iterations,
+                             stop_tolerance=tolerance)
+    shown = str(name) if isinstance(name, str) else name
+    raise ValueError(f"{shown!r} is not a population optimiser; valid: {', '.join(POPULATION)}")
 
 
-def plan(name: str, problem: PathProblem, path: PathSettings, budget: Budget,
+def plan(name: Algorithm, problem: PathProblem, path: PathSettings, budget: Budget,
          rng: np.random.Generator, on_iteration: OnIteration | None = None) -> PathPlan:
-    """Plan ``problem`` with the planner ``name`` (one of :data:`ALGORITHMS`)."""
+    """Plan ``problem`` with the planner ``name``.
+
+    Parameters
+    ----------
+    name : any :class:`Algorithm`
+    problem : start, goal, speed and world
+    path : the B-spline representation (population optimisers)
+    budget : the optimiser's budget, or the RRT iteration count
+    rng : the planner's random stream
+    on_iteration : called with (iteration, best fitness) by the population optimisers
+
+    Returns
+    -------
+    PathPlan
+        The path, its costs and whether it is feasible.
+    """
     if name in POPULATION:
         return plan_path(problem, path, optimiser(name, budget), rng, on_iteration)
     if name in SAMPLING:
         from coordinator.planning.sampling import RRTSettings, rrt_plan
         return rrt_plan(problem, RRTSettings(iterations=budget.rrt_iterations,
-                                             star=name == "rrtstar"), rng)
+                                             star=name == Algorithm.RRTSTAR), rng)
     from coordinator.planning import graph
-    if name == "astar":
+    if name == Algorithm.ASTAR:
         return graph.astar_plan(problem)
-    if name == "grid8":
+    if name == Algorithm.GRID8:
         return graph.grid8_plan(problem)
-    if name == "reference":
+    if name == Algorithm.REFERENCE:
         return graph.reference_plan(problem)
-    raise ValueError(f"unknown algorithm {name!r}; valid: {', '.join(ALGORITHMS)}")
+    raise ValueError(f"unknown algorithm {name!r}; valid: {', '.join(Algorithm)}")

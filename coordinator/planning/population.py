@@ -40,9 +40,14 @@ class PopulationResult:
 
 
 class OptimiserSettings(Protocol):
-    population: int
-    iterations: int
-    stop_tolerance: float | None
+    @property
+    def population(self) -> int: ...
+
+    @property
+    def iterations(self) -> int: ...
+
+    @property
+    def stop_tolerance(self) -> float | None: ...
 
     def minimise(self, objective: Objective, lower: np.ndarray, upper: np.ndarray,
                  initial: np.ndarray, rng: np.random.Generator,

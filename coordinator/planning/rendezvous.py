@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from enum import StrEnum
 
 import numba
 import numpy as np
@@ -33,10 +34,28 @@ from coordinator.planning.decomposition import decompose
 from coordinator.planning.path import PathPlan, PathSettings, finish_plan, infeasible_plan
 from coordinator.planning.path import PathProblem
 from coordinator.planning.population import OnIteration, OptimiserSettings
+from protocols.vehicles import VehicleKind
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.world import World
 
-SCHEMES = ("fixed", "centroid", "mass-centre", "optimized-full-scale", "optimized-mass-centre")
+
+
+class RendezvousScheme(StrEnum):
+    """Where the fleet meets (5.4.1; the module docstring)."""
+
+    FIXED = "fixed"
+    CENTROID = "centroid"                               # (5-5)
+    MASS_CENTRE = "mass-centre"                         # (5-6)
+    OPTIMIZED_FULL_SCALE = "optimized-full-scale"       # (5-7)
+    OPTIMIZED_MASS_CENTRE = "optimized-mass-centre"     # (5-8)
+
+    @property
+    def optimised(self) -> bool:
+        """The point is a decision variable of the optimiser."""
+        return self in (RendezvousScheme.OPTIMIZED_FULL_SCALE,
+                        RendezvousScheme.OPTIMIZED_MASS_CENTRE)
+
+
 DEFAULT_SPEED_WINDOW = (0.9, 1.0)
 
 
@@ -48,7 +67,7 @@ class FleetVehicle:
     id: str
     start: np.ndarray
     speed: float
-    kind: str = "auv"
+    kind: VehicleKind = VehicleKind.AUV
     speed_window: tuple[float, float] = DEFAULT_SPEED_WINDOW
     drag_constant: float = 1.0
     departure_window: tuple[float, float] = (0.0, 0.0)
@@ -78,7 +97,7 @@ class RendezvousTerms:
     ``approach_radius`` of the point (None: five separations). Built by keyword only.
     """
 
-    scheme: str = "optimized-mass-centre"
+    scheme: RendezvousScheme = RendezvousScheme.OPTIMIZED_MASS_CENTRE
     point: tuple[float, ...] | None = None
     search_radius: float | None = None
     waiting_weight: float = 1.0
@@ -87,12 +106,13 @@ class RendezvousTerms:
     approach_radius: float | None = None
 
     def __post_init__(self) -> None:
-        if self.scheme not in SCHEMES:
+        if self.scheme not in tuple(RendezvousScheme):
             raise ValueError(f"unknown rendezvous scheme {self.scheme!r}; "
-                             f"valid: {', '.join(SCHEMES)}")
+                             f"valid: {', '.join(RendezvousScheme)}")
+        object.__setattr__(self, "scheme", RendezvousScheme(self.scheme))
         if self.point is not None:
             object.__setattr__(self, "point", tuple(float(v) for v in self.point))
-        if self.scheme == "fixed" and self.point is None:
+        if self.scheme == RendezvousScheme.FIXED and self.point is None:
             raise ValueError("the fixed scheme needs a rendezvous point")
         if self.separation < 0:
             raise ValueError(f"separation must be >= 0, got {self.separation}")
@@ -125,7 +145,7 @@ class RendezvousProblem:
     @property
     def surface(self) -> bool:
         """True when the point must be at the surface (an ASV takes part, or the world is 2D)."""
-        return self.dims == 2 or any(v.kind == "asv" for v in self.vehicles)
+        return self.dims == 2 or any(v.kind == VehicleKind.ASV for v in self.vehicles)
 
     def starts(self) -> np.ndarray:
         return np.stack([v.start for v in self.vehicles])
@@ -148,9 +168,9 @@ def mass_centre(starts: np.ndarray, speeds: np.ndarray) -> np.ndarray:
 def base_point(problem: RendezvousProblem) -> np.ndarray:
     """The deterministic point of the scheme (the centre of the search for the optimised ones)."""
     scheme = problem.terms.scheme
-    if scheme == "fixed":
+    if scheme == RendezvousScheme.FIXED:
         g = np.asarray(problem.terms.point, dtype=float)
-    elif scheme == "centroid" or scheme == "optimized-full-scale":
+    elif scheme in (RendezvousScheme.CENTROID, RendezvousScheme.OPTIMIZED_FULL_SCALE):
         g = centroid(problem.starts())
     else:
         g = mass_centre(problem.starts(), problem.speeds())
@@ -211,9 +231,9 @@ class DSSDEncoding:
         q = particles[:, n_ctrl:n_ctrl + self.point_lower.size]
         p = len(particles)
         scheme = self.problem.terms.scheme
-        if scheme in ("fixed", "centroid", "mass-centre"):
+        if not scheme.optimised:
             return np.broadcast_to(self.centre, (p, self.centre.size)).copy()
-        if scheme == "optimized-full-scale":
+        if scheme == RendezvousScheme.OPTIMIZED_FULL_SCALE:
             out = np.broadcast_to(self.centre, (p, self.centre.size)).copy()
             out[:, :q.shape[1]] = q
             return out
@@ -260,7 +280,7 @@ class DSSDEncoding:
             else:
                 polar = np.arccos(np.clip(np.divide(delta[:, 2], dist, out=np.zeros_like(dist),
                                                     where=dist > 0), -1.0, 1.0))
-                if vehicle.kind == "asv":    # horizontal shells: the ASV stays at z = 0
+                if vehicle.kind == VehicleKind.ASV:    # horizontal shells: the ASV stays at z = 0
                     offset = np.stack([s * np.cos(theta), s * np.sin(theta), np.zeros_like(s)],
                                       axis=2)
                 else:
@@ -298,11 +318,11 @@ def encode(problem: RendezvousProblem, settings: PathSettings) -> DSSDEncoding:
     terms = problem.terms
     scheme = terms.scheme
     starts = problem.starts()
-    if scheme == "optimized-full-scale":
+    if scheme == RendezvousScheme.OPTIMIZED_FULL_SCALE:
         p_lo, p_hi = starts.min(axis=0), starts.max(axis=0)            # (5-7)
         if problem.surface and d == 3:
             p_lo, p_hi = p_lo[:2], p_hi[:2]
-    elif scheme == "optimized-mass-centre":
+    elif scheme == RendezvousScheme.OPTIMIZED_MASS_CENTRE:
         radius = terms.search_radius if terms.search_radius is not None else \
             default_search_radius(problem)
         if d == 3 and not problem.surface:
@@ -480,7 +500,7 @@ class RendezvousPlan(FleetFigures):
     history: np.ndarray
     iterations: int
     evaluations: int
-    scheme: str
+    scheme: RendezvousScheme
     search_radius: float
     waiting_weight: float
     crowding: dict[str, float] | None = None

@@ -31,7 +31,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE, Decomposition
+from coordinator.planning.decomposition import (DEFAULT_OPENING_ANGLE, Decomposition,
+                                                DecompositionKind)
 
 #: A trimmed shell thinner than this fraction of the shell width is removed.
 MIN_SHELL_FRACTION = 0.1
@@ -100,8 +101,8 @@ class DynamicShells:
         lower, upper = self.bounds()
         for a in (lower, upper):
             a.setflags(write=False)
-        return Decomposition("ssd", np.asarray(start, dtype=float), self.goal, lower, upper,
-                             self.radii, self.origin)
+        return Decomposition(DecompositionKind.SSD, np.asarray(start, dtype=float), self.goal,
+                             lower, upper, self.radii, self.origin)
 
 
 def initial_shells(start: np.ndarray, goal: np.ndarray, control_points: int, per_shell: int = 1,

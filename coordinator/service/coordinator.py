@@ -29,7 +29,7 @@ import numpy as np
 from coordinator.planning.path import PathSettings
 from coordinator.planning.population import OptimiserSettings
 from coordinator.planning.rendezvous import (FleetVehicle, RendezvousPlan, RendezvousProblem,
-                                             RendezvousTerms)
+                                             RendezvousScheme, RendezvousTerms)
 from coordinator.planning.replanning import FleetReplan, FleetReplanState, replan_rendezvous
 from coordinator.planning.replanning import follow
 from coordinator.service.fleet_view import (FleetView, plan_reason, planned, round_complete,
@@ -273,8 +273,9 @@ class Coordinator:
         if not vehicles:
             return None
         if self.point is not None and (self.view.arrived() or len(vehicles) < 2):
-            terms = replace(terms, scheme="fixed", point=tuple(self.point[:world.dims]))
-        elif len(vehicles) < 2 and terms.scheme != "fixed":
+            terms = replace(terms, scheme=RendezvousScheme.FIXED,
+                            point=tuple(self.point[:world.dims]))
+        elif len(vehicles) < 2 and terms.scheme != RendezvousScheme.FIXED:
             return None
         return RendezvousProblem(world=world, vehicles=tuple(vehicles), terms=terms, t0=stamp / NS)
 

@@ -14,26 +14,25 @@ from pathlib import Path
 
 import numpy as np
 
-from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE
-from coordinator.planning.decomposition import KINDS as DECOMPOSITIONS
+from agents.lost_link import LostLinkPolicy
+from coordinator.planning.decomposition import (DEFAULT_OPENING_ANGLE, KIND_ALIASES,
+                                                DecompositionKind)
 from coordinator.planning.path import PathSettings
-from coordinator.planning.planners import ALGORITHMS, PLANAR, Budget
-from coordinator.planning.rendezvous import RendezvousTerms
+from coordinator.planning.planners import PLANAR, Algorithm, Budget
+from coordinator.planning.rendezvous import RendezvousScheme, RendezvousTerms
 from fleet.errors import _MISSING, FleetInputError, ScenarioError
-from fleet.scenario.specs import OceanSpec, PlannerSpec, RunSpec, Scenario, TerrainSpec, Vehicle
+from fleet.scenario.specs import (OceanSpec, PlannerSpec, RunSpec, Scenario, TerrainKind,
+                                  TerrainSpec, Vehicle)
 from fleet.scenario.studies import MonteCarloSpec, parse_montecarlo, parse_replanning
 from fleet.scenario.table import Table
 from protocols.geodesy import GeodeticOrigin
+from protocols.vehicles import VehicleKind
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.ocean import VortexOcean
-from sim_ocean.model.vessel import MOTIONS
+from sim_ocean.model.vessel import MotionModel
 from sim_ocean.model.vortices import LayerProfile, VortexDrift
+from sim_ocean.service.simulator import ForecastKind
 
-SCHEMES = ("fixed", "centroid", "mass-centre", "optimized-full-scale", "optimized-mass-centre")
-DECOMPOSITION_ALIASES = {"asd": "ssd", "cs": "cc"}
-VEHICLE_KINDS = ("auv", "asv")
-LOST_LINK_POLICIES = ("continue", "hold", "surface")
-FORECASTS = ("truth", "initial")
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$")
 
 
@@ -79,21 +78,23 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
     montecarlo = parse_montecarlo(mc_table, dims) if mc_table is not None else MonteCarloSpec()
     run_table = top.table("run")
     run = _parse_run(run_table) if run_table is not None else RunSpec()
-    if rendezvous.scheme != "fixed" and len(vehicles) < 2:
-        raise ScenarioError(source, "rendezvous.scheme", rendezvous.scheme,
+    if rendezvous.scheme != RendezvousScheme.FIXED and len(vehicles) < 2:
+        raise ScenarioError(source, "rendezvous.scheme", rendezvous.scheme.value,
                             "'fixed' for a single vehicle (the other schemes choose a meeting "
                             "point for two or more)")
-    if rendezvous.scheme.startswith("optimized") and planner.algorithm in PLANAR:
-        raise ScenarioError(source, "planner.algorithm", planner.algorithm,
+    if rendezvous.scheme.optimised and planner.algorithm in PLANAR:
+        raise ScenarioError(source, "planner.algorithm", planner.algorithm.value,
                             f"a population optimiser for the {rendezvous.scheme} scheme (the "
                             "point is a decision variable)")
     if dims == 3 and planner.algorithm in PLANAR:
-        raise ScenarioError(source, "planner.algorithm", planner.algorithm,
+        raise ScenarioError(source, "planner.algorithm", planner.algorithm.value,
                             "a population optimiser for a 3D scenario (the graph and sampling "
                             "planners search 2D grids and trees)")
     top.done()
-    return Scenario(name, seed, dims, source, ocean, obstacles, terrain, vehicles, rendezvous,
-                    planner, origin, description, montecarlo, run)
+    return Scenario(name=name, seed=seed, dims=dims, source=source, ocean=ocean,
+                    obstacles=obstacles, terrain=terrain, vehicles=vehicles,
+                    rendezvous=rendezvous, planner=planner, origin=origin,
+                    description=description, montecarlo=montecarlo, run=run)
 
 
 def _parse_ocean(t: Table, dims: int, base: Path) -> OceanSpec:
@@ -146,12 +147,12 @@ def _parse_obstacles(tables: list[Table], dims: int) -> Obstacles:
 
 
 def _parse_terrain(t: Table) -> TerrainSpec:
-    kind = t.string("kind", "fbm", choices=("fbm", "flat", "netcdf"))
+    kind = t.choice("kind", TerrainKind, "fbm")
     clearance = t.number("clearance", 0.0, lo=0.0)
-    if kind == "netcdf":
-        spec = TerrainSpec("netcdf", clearance=clearance)
-    elif kind == "flat":
-        spec = TerrainSpec("flat", depth=t.number("depth", lo=0.0, lo_open=True),
+    if kind == TerrainKind.NETCDF:
+        spec = TerrainSpec(TerrainKind.NETCDF, clearance=clearance)
+    elif kind == TerrainKind.FLAT:
+        spec = TerrainSpec(TerrainKind.FLAT, depth=t.number("depth", lo=0.0, lo_open=True),
                            clearance=clearance)
     else:
         hurst = t.number("hurst", 0.8, lo=0.0, lo_open=True)
@@ -160,8 +161,10 @@ def _parse_terrain(t: Table) -> TerrainSpec:
         land = t.number("land_fraction", 0.1, lo=0.0)
         if land >= 1.0:
             raise t.error("land_fraction", land, "a number in [0, 1)")
-        spec = TerrainSpec("fbm", hurst, land, t.number("max_depth", 200.0, lo=0.0, lo_open=True),
-                           t.number("max_height", 20.0, lo=0.0, lo_open=True), clearance=clearance)
+        spec = TerrainSpec(TerrainKind.FBM, hurst=hurst, land_fraction=land,
+                           max_depth=t.number("max_depth", 200.0, lo=0.0, lo_open=True),
+                           max_height=t.number("max_height", 20.0, lo=0.0, lo_open=True),
+                           clearance=clearance)
     t.done()
     return spec
 
@@ -186,9 +189,9 @@ def _parse_vehicles(top: Table, dims: int) -> tuple[Vehicle, ...]:
 
 def _parse_vehicle(t: Table, vid: str, dims: int, others: list[Vehicle]) -> Vehicle:
     """The ``[[vehicles]]`` entry ``vid`` (its id checked), starting apart from ``others``."""
-    kind = t.string("kind", "auv", choices=VEHICLE_KINDS)
+    kind = t.choice("kind", VehicleKind, "auv")
     start = t.vector("start", dims)
-    if kind == "asv" and dims == 3 and start[2] != 0.0:
+    if kind == VehicleKind.ASV and dims == 3 and start[2] != 0.0:
         raise t.error("start[2]", start[2], "0.0 (an ASV stays at the surface)")
     if dims == 3 and start[2] > 0.0:
         raise t.error("start[2]", start[2], "z <= 0 (z is up; depth = -z)")
@@ -209,9 +212,9 @@ def _parse_vehicle(t: Table, vid: str, dims: int, others: list[Vehicle]) -> Vehi
         if np.allclose(other.start, start):
             raise t.error("start", list(start), f"a start of its own ({other.id} starts "
                           "there too)")
-    motion = t.string("motion", "kinematic", choices=MOTIONS)
+    motion = t.choice("motion", MotionModel, "kinematic")
     recovery = t.optional_number("recovery_at", lo=0.0)
-    if recovery is not None and kind != "auv":
+    if recovery is not None and kind != VehicleKind.AUV:
         raise t.error("recovery_at", recovery, f"no recovery_at for the {kind} {vid} (an AUV "
                       "on its own survey asks for recovery)")
     t.done()
@@ -231,10 +234,10 @@ def _parse_run(t: Table) -> RunSpec:
         dt=dt, lockstep=t.flag("lockstep", d.lockstep), warp=t.number("warp", d.warp, lo=0.0),
         time_limit=limit, state_period=t.number("state_period", d.state_period, lo=dt),
         acceptance_radius=t.number("acceptance_radius", d.acceptance_radius, lo=0.0, lo_open=True),
-        forecast=t.string("forecast", d.forecast, choices=FORECASTS),
+        forecast=t.choice("forecast", ForecastKind, d.forecast),
         replan_period=t.number("replan_period", d.replan_period, lo=0.0),
         replan_population=pop, replan_iterations=its,
-        lost_link=t.string("lost_link", d.lost_link, choices=LOST_LINK_POLICIES),
+        lost_link=t.choice("lost_link", LostLinkPolicy, d.lost_link),
         lost_link_after=t.number("lost_link_after", d.lost_link_after, lo=0.0, lo_open=True),
         adcp_range=t.number("adcp_range", d.adcp_range, lo=0.0, lo_open=True),
         adcp_bins=t.integer("adcp_bins", d.adcp_bins, lo=1, hi=1000),
@@ -257,10 +260,10 @@ def _parse_run(t: Table) -> RunSpec:
 
 
 def _parse_rendezvous(t: Table, dims: int) -> RendezvousTerms:
-    scheme = t.string("scheme", "fixed", choices=SCHEMES)
-    point = t.vector("point", dims) if scheme == "fixed" else (
+    scheme = t.choice("scheme", RendezvousScheme, "fixed")
+    point = t.vector("point", dims) if scheme == RendezvousScheme.FIXED else (
         t.vector("point", dims, None) if t.has("point") else None)
-    if point is not None and scheme != "fixed":
+    if point is not None and scheme != RendezvousScheme.FIXED:
         raise t.error("point", list(point), f"no point: the {scheme} scheme chooses it")
     if dims == 3 and point is not None and point[2] > 0.0:
         raise t.error("point[2]", point[2], "z <= 0 (z is up; depth = -z)")
@@ -277,10 +280,11 @@ def _parse_rendezvous(t: Table, dims: int) -> RendezvousTerms:
 
 def _parse_planner(t: Table | None, dims: int) -> PlannerSpec:
     if t is None:
-        return PlannerSpec("qpso", PathSettings(), Budget())
-    algorithm = t.string("algorithm", "qpso", choices=ALGORITHMS)
-    raw = t.string("decomposition", "ssd", choices=DECOMPOSITIONS + tuple(DECOMPOSITION_ALIASES))
-    decomposition = DECOMPOSITION_ALIASES.get(raw, raw)
+        return PlannerSpec(Algorithm.QPSO, PathSettings(), Budget())
+    algorithm = t.choice("algorithm", Algorithm, "qpso")
+    names = tuple(k.value for k in DecompositionKind) + tuple(KIND_ALIASES)
+    raw = t.string("decomposition", "ssd", choices=names)
+    decomposition = KIND_ALIASES.get(raw) or DecompositionKind(raw)
     population = t.integer("population", 1000, lo=2)
     iterations = t.integer("iterations", 100, lo=1)
     control = t.integer("control_points", 6, lo=1, hi=64)

@@ -8,15 +8,20 @@ TOML and :mod:`fleet.scenario.world` builds the world it describes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 
+from agents.lost_link import LostLinkPolicy
 from coordinator.planning.path import PathSettings
-from coordinator.planning.planners import Budget
+from coordinator.planning.planners import Algorithm, Budget
 from coordinator.planning.rendezvous import RendezvousTerms
 from fleet.scenario.studies import MonteCarloSpec
 from protocols.geodesy import GeodeticOrigin
+from protocols.vehicles import VehicleKind
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.ocean import VortexOcean
+from sim_ocean.model.vessel import MotionModel
+from sim_ocean.service.simulator import ForecastKind
 
 
 @dataclass(frozen=True)
@@ -30,12 +35,20 @@ class OceanSpec:
     file: Path | None = None
 
 
+class TerrainKind(StrEnum):
+    """Where the seabed comes from (``[terrain] kind``)."""
+
+    FBM = "fbm"          # fractal, drawn from the seed
+    FLAT = "flat"
+    NETCDF = "netcdf"    # the bathymetry of the NetCDF ocean file
+
+
 @dataclass(frozen=True)
 class TerrainSpec:
     """The seabed: fractal (``fbm``), ``flat`` at ``depth``, or the bathymetry of the NetCDF
     ocean file (``netcdf``); paths keep ``clearance`` metres above it."""
 
-    kind: str
+    kind: TerrainKind
     hurst: float = 0.8
     land_fraction: float = 0.1
     max_depth: float = 200.0
@@ -50,13 +63,13 @@ class Vehicle:
     departure delays (s) the planner may choose in, the drag constant K of (5-9)."""
 
     id: str
-    kind: str
+    kind: VehicleKind
     start: tuple[float, ...]
     speed: float
     drag_constant: float = 1.0
     speed_window: tuple[float, float] = (0.9, 1.0)
     departure_window: tuple[float, float] = (0.0, 0.0)
-    motion: str = "kinematic"
+    motion: MotionModel = MotionModel.KINEMATIC
     recovery_at: float | None = None
 
 
@@ -64,7 +77,7 @@ class Vehicle:
 class PlannerSpec:
     """The ``[planner]`` table: the algorithm, the path representation and the budget."""
 
-    algorithm: str
+    algorithm: Algorithm
     path: PathSettings
     budget: Budget
 
@@ -79,11 +92,11 @@ class RunSpec:
     time_limit: float | None = None
     state_period: float = 10.0
     acceptance_radius: float = 100.0
-    forecast: str = "truth"
+    forecast: ForecastKind = ForecastKind.TRUTH
     replan_period: float = 1800.0
     replan_population: int | None = None
     replan_iterations: int | None = None
-    lost_link: str = "continue"
+    lost_link: LostLinkPolicy = LostLinkPolicy.CONTINUE
     lost_link_after: float = 120.0
     adcp_range: float = 300.0
     adcp_bins: int = 10

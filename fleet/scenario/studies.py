@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 
 from fleet.scenario.table import Table
@@ -18,7 +19,13 @@ from fleet.scenario.table import Table
 #: A box [[lo x, lo y(, lo z)], [hi x, hi y(, hi z)]] in metres.
 Box = tuple[tuple[float, ...], tuple[float, ...]]
 
-VARIATIONS = ("start-goal", "currents", "obstacles")
+
+class Variation(StrEnum):
+    """What a Monte Carlo run re-draws from its own seed stream (``[montecarlo] vary``)."""
+
+    START_GOAL = "start-goal"
+    CURRENTS = "currents"
+    OBSTACLES = "obstacles"
 
 
 @dataclass(frozen=True)
@@ -28,7 +35,7 @@ class MonteCarloSpec:
     Regions are boxes [[lo...], [hi...]] in metres; obstacle counts and sigmas are ranges.
     """
 
-    vary: tuple[str, ...] = ()
+    vary: tuple[Variation, ...] = ()
     start_region: Box | None = None
     goal_region: Box | None = None
     obstacle_region: Box | None = None
@@ -40,8 +47,9 @@ class MonteCarloSpec:
 def parse_montecarlo(t: Table, dims: int) -> MonteCarloSpec:
     """The ``[montecarlo]`` table of a ``dims``-dimensional scenario."""
     vary = t.raw("vary", [])
-    if not isinstance(vary, list) or any(v not in VARIATIONS for v in vary):
-        raise t.error("vary", vary, "a list drawn from " + ", ".join(repr(v) for v in VARIATIONS))
+    if not isinstance(vary, list) or any(v not in tuple(Variation) for v in vary):
+        raise t.error("vary", vary, "a list drawn from " + ", ".join(repr(v.value)
+                                                                     for v in Variation))
     start_region = _box(t, "start_region", dims)
     goal_region = _box(t, "goal_region", dims)
     obstacle_region = _box(t, "obstacle_region", dims)
@@ -51,9 +59,10 @@ def parse_montecarlo(t: Table, dims: int) -> MonteCarloSpec:
     sigma = t.interval("obstacle_sigma", [500.0, 2000.0], lo=0.0, lo_open=True)
     tol = t.number("stop_tolerance", 1e-6, lo=0.0, lo_open=True)
     t.done()
-    return MonteCarloSpec(vary=tuple(vary), start_region=start_region, goal_region=goal_region,
-                          obstacle_region=obstacle_region, obstacles=(count[0], count[1]),
-                          obstacle_sigma=sigma, stop_tolerance=tol)
+    return MonteCarloSpec(vary=tuple(Variation(v) for v in vary), start_region=start_region,
+                          goal_region=goal_region, obstacle_region=obstacle_region,
+                          obstacles=(count[0], count[1]), obstacle_sigma=sigma,
+                          stop_tolerance=tol)
 
 
 def _box(t: Table, name: str, dims: int) -> Box | None:

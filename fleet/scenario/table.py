@@ -8,9 +8,12 @@ when the table is :meth:`Table.done` is an unknown key, and an error too.
 from __future__ import annotations
 
 import math
-from typing import Any
+from enum import StrEnum
+from typing import Any, TypeVar
 
 from fleet.errors import _MISSING, ScenarioError
+
+Kind = TypeVar("Kind", bound=StrEnum)
 
 class Table:
     """A TOML table read key by key; what is left unread at :meth:`done` is an unknown key."""
@@ -49,6 +52,10 @@ class Table:
         if choices is not None and v not in choices:
             raise self.error(name, v, "one of " + ", ".join(repr(c) for c in choices))
         return v
+
+    def choice(self, name: str, kinds: type[Kind], default: Any = _MISSING) -> Kind:
+        """The string at ``name`` as the member of ``kinds`` it names."""
+        return kinds(self.string(name, default, choices=tuple(k.value for k in kinds)))
 
     def integer(self, name: str, default: Any = _MISSING, lo: int | None = None,
                 hi: int | None = None) -> int:

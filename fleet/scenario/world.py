@@ -13,7 +13,7 @@ import numpy as np
 
 from fleet.errors import FleetInputError, ScenarioError
 from fleet.random_streams import Stream, stream
-from fleet.scenario.specs import Scenario
+from fleet.scenario.specs import Scenario, TerrainKind
 from sim_ocean.model.grid import CurrentGrid, uniform_grid
 from sim_ocean.model.ocean import vortex_ocean
 from sim_ocean.model.terrain import Terrain, fbm_terrain, flat_seabed
@@ -54,7 +54,7 @@ def build_terrain(scenario: Scenario, currents: CurrentGrid) -> Terrain | None:
     spec = scenario.terrain
     if spec is None:
         return None
-    if spec.kind == "flat":
+    if spec.kind == TerrainKind.FLAT:
         return flat_seabed(currents.x, currents.y, spec.depth)
     return fbm_terrain(currents.x, currents.y, stream(scenario.seed, Stream.TERRAIN), spec.hurst,
                        spec.land_fraction, spec.max_depth, spec.max_height)
@@ -62,7 +62,7 @@ def build_terrain(scenario: Scenario, currents: CurrentGrid) -> Terrain | None:
 
 def build_world(scenario: Scenario) -> World:
     """Currents, obstacles and terrain of the scenario as the planner and simulator see them."""
-    if scenario.terrain is not None and scenario.terrain.kind == "netcdf":
+    if scenario.terrain is not None and scenario.terrain.kind == TerrainKind.NETCDF:
         if scenario.ocean.file is None:
             raise ScenarioError(scenario.source, "terrain.kind", "netcdf",
                                 "'fbm' or 'flat' (netcdf takes the bathymetry of ocean.file)")

@@ -13,7 +13,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sim_ocean.model.obstacles import propagate
-from sim_ocean.model.vessel import DynamicParams, VesselState, step_vessel
+from protocols.vehicles import VehicleKind
+from sim_ocean.model.vessel import DynamicParams, MotionModel, VesselState, step_vessel
 from sim_ocean.model.world import World
 
 
@@ -22,15 +23,15 @@ class Hull:
     """What the simulator needs to know of one vehicle."""
 
     id: str
-    kind: str
+    kind: VehicleKind
     speed: float
     drag_constant: float = 1.0
-    motion: str = "kinematic"
+    motion: MotionModel = MotionModel.KINEMATIC
     dynamics: DynamicParams = DynamicParams()
 
     @property
     def surface(self) -> bool:
-        return self.kind == "asv"
+        return self.kind == VehicleKind.ASV
 
 
 @dataclass(frozen=True, eq=False)

@@ -20,13 +20,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numba
 import numpy as np
 
 from sim_ocean.model.grid import CurrentGrid, sample_current
 
-MOTIONS = ("kinematic", "dynamic")
+
+class MotionModel(StrEnum):
+    """How a vehicle answers its command (the module docstring)."""
+
+    KINEMATIC = "kinematic"
+    DYNAMIC = "dynamic"
 
 
 @dataclass(frozen=True)
@@ -151,15 +157,15 @@ def step_dynamic(state: VesselState, command: np.ndarray, full_speed: float,
     return VesselState(np.array([x, y, z]), psi, u, v, heave, state.energy + used)
 
 
-def step_vessel(motion: str, state: VesselState, command: np.ndarray, full_speed: float,
+def step_vessel(motion: MotionModel, state: VesselState, command: np.ndarray, full_speed: float,
                 currents: CurrentGrid, t: float, dt: float, drag_constant: float = 1.0,
                 surface: bool = False, params: DynamicParams = DynamicParams()) -> VesselState:
     """One tick of the chosen motion model."""
-    if motion == "dynamic":
+    if motion == MotionModel.DYNAMIC:
         return step_dynamic(state, command, full_speed, currents, t, dt, drag_constant, surface,
                             params)
-    if motion != "kinematic":
-        raise ValueError(f"unknown motion model {motion!r}; valid: {', '.join(MOTIONS)}")
+    if motion != MotionModel.KINEMATIC:
+        raise ValueError(f"unknown motion model {motion!r}; valid: {', '.join(MotionModel)}")
     return step_kinematic(state, command, full_speed, currents, t, dt, drag_constant, surface)
 
 

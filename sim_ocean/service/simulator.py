@@ -17,6 +17,7 @@ import asyncio
 import logging
 import time
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -35,13 +36,21 @@ from sim_ocean.model.vessel import ground_velocity, current_at
 log = logging.getLogger("sim")
 
 
+class ForecastKind(StrEnum):
+    """The current forecast the simulator gives the fleet: the true field, or its t = 0
+    snapshot held constant."""
+
+    TRUTH = "truth"
+    INITIAL = "initial"
+
+
 @dataclass(frozen=True)
 class SimSettings:
     dt: float = 5.0
     lockstep: bool = True
     warp: float = 0.0
     time_limit: float = 86400.0
-    forecast: str = "truth"               # "truth" or "initial" (the t = 0 snapshot)
+    forecast: ForecastKind = ForecastKind.TRUTH
     adcp_range: float = 300.0
     adcp_bins: int = 10
     adcp_period: float = 60.0
@@ -104,7 +113,7 @@ class OceanSimulator:
         self.wall_started = 0.0
         self.stopping = asyncio.Event()
         self._progress = asyncio.Event()
-        forecast = sea.world.currents if settings.forecast == "truth" else \
+        forecast = sea.world.currents if settings.forecast == ForecastKind.TRUTH else \
             sea.world.currents.at_time_index(0)
         self._forecast = forecast_message(forecast, 0.0)
         self._forecast_bytes = encode(self._forecast, "sim", 0, 0)

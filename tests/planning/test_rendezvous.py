@@ -7,8 +7,9 @@ import pytest
 
 from coordinator.planning.path import PathSettings
 from coordinator.planning.qpso import QPSOSettings
-from coordinator.planning.rendezvous import (FleetVehicle, RendezvousProblem, RendezvousTerms,
-                                             centroid, encode, mass_centre, plan_rendezvous)
+from coordinator.planning.rendezvous import (FleetVehicle, RendezvousProblem, RendezvousScheme,
+                                             RendezvousTerms, centroid, encode, mass_centre,
+                                             plan_rendezvous)
 from sim_ocean.model.grid import uniform_grid
 from sim_ocean.model.ocean import VortexOcean, vortex_ocean
 from sim_ocean.model.world import World
@@ -215,6 +216,7 @@ def test_departure_window_waits_for_the_favourable_tide():
 
 def test_rendezvous_terms_are_built_by_keyword_and_checked():
     terms = RendezvousTerms(scheme="fixed", point=np.array([1500.0, 2500.0]), separation=200.0)
+    assert terms.scheme is RendezvousScheme.FIXED and terms.scheme == "fixed"
     assert terms.point == (1500.0, 2500.0) and isinstance(terms.point[0], float)
     assert terms.approach == 1000.0                       # five separations by default
     assert RendezvousTerms(separation=200.0, approach_radius=300.0).approach == 300.0
@@ -235,3 +237,12 @@ def test_rendezvous_terms_are_built_by_keyword_and_checked():
     assert problem.terms is terms and problem.t0 == 60.0
     with pytest.raises(ValueError, match="at least one vehicle"):
         RendezvousProblem(world=world, vehicles=(), terms=terms)
+
+
+def test_rendezvous_schemes_are_their_names():
+    assert [s.value for s in RendezvousScheme] == [
+        "fixed", "centroid", "mass-centre", "optimized-full-scale", "optimized-mass-centre"]
+    assert [s for s in RendezvousScheme if s.optimised] == [
+        RendezvousScheme.OPTIMIZED_FULL_SCALE, RendezvousScheme.OPTIMIZED_MASS_CENTRE]
+    assert f"{RendezvousScheme.MASS_CENTRE}" == "mass-centre"
+    assert RendezvousTerms(scheme=RendezvousScheme.CENTROID) == RendezvousTerms(scheme="centroid")

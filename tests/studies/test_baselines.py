@@ -13,7 +13,7 @@ from coordinator.planning.external import baseline_available
 from coordinator.planning.ga import GASettings, heuristic_crossover, roulette, uniform_mutation
 from coordinator.planning.graph import astar_plan, grid8_plan
 from coordinator.planning.path import PathProblem, PathSettings
-from coordinator.planning.planners import ALGORITHMS, Budget, plan
+from coordinator.planning.planners import Algorithm, Budget, plan
 from coordinator.planning.pso import PSOSettings
 from fleet.cli import main
 from fleet.scenario.reader import parse_scenario
@@ -81,7 +81,7 @@ def test_every_named_planner_plans_a_calm_crossing():
     problem = PathProblem(world, np.array([1000.0, 2000.0]), np.array([8500.0, 7000.0]), 2.0)
     best = problem.length / 2.0
     budget = Budget(population=40, iterations=20, rrt_iterations=300)
-    for name in ALGORITHMS:
+    for name in Algorithm:
         if name in ("pyswarms", "cmaes") and not baseline_available(name):
             pytest.skip(f"{name} is not installed (the baselines extra)")
         p = plan(name, problem, PathSettings(4, 200), budget, np.random.default_rng(0))
