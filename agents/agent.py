@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 from agents.guidance import GuidanceSettings, Steer, Track
 from agents.local_planner import LocalPlanner
+from agents.lost_link import LostLinkPolicy
 from agents.mission import (Action, Arrived, LinkLost, PlanApplied, RecoveryRequested,
                             ReportState, SendCommand, Tick, VehicleMode, adopt_local, decide,
                             initial_state, link_changed, offer_plan)
@@ -30,7 +31,7 @@ from protocols.messages import (Command, CurrentForecast, CurrentProfile, FleetE
                                 MessageRejected, ObstacleReport, Plan, VehicleState, decode)
 from protocols.units import NS
 
-POLICIES = ("continue", "hold", "surface")
+POLICIES = tuple(LostLinkPolicy)
 
 
 @dataclass(frozen=True)

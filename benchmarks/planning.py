@@ -23,7 +23,8 @@ from coordinator.planning.path import PathProblem, plan_path
 from coordinator.planning.planners import optimiser
 from fleet.errors import FleetInputError
 from fleet.random_streams import Stream, stream
-from fleet.scenario import build_world, parse_scenario
+from fleet.scenario.reader import parse_scenario
+from fleet.scenario.world import build_world
 
 #: Seven static obstacles around the straight line (km): x, y, sigma.
 _TABLE_3_2_OBSTACLES = [(12.0, 18.0, 1.5), (20.0, 24.0, 1.0), (27.0, 38.0, 2.0), (36.0, 44.0, 1.2),
@@ -279,7 +280,7 @@ def bench_replan(repeats: int = 5) -> dict:
     vehicles = (FleetVehicle("auv1", np.array([10.0, 10.0]), 3.0),
                 FleetVehicle("auv2", np.array([60.0, 480.0]), 2.0),
                 FleetVehicle("asv1", np.array([480.0, 60.0]), 2.5, "asv"))
-    fleet = RendezvousProblem(world, vehicles)
+    fleet = RendezvousProblem(world=world, vehicles=vehicles)
     path = PathSettings(12, 1152)
     first = replan_rendezvous(fleet, None, path, QPSOSettings(100, 50), np.random.default_rng(0))
     fleet_ms = cycles(lambda k: replan_rendezvous(fleet, first.state, path, QPSOSettings(100, 10),

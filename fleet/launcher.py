@@ -28,7 +28,7 @@ from fleet.components import LAUNCHER_PID_ENV
 from fleet.faults import Drill, FaultSpec
 from fleet.mission_figures import newest_plan
 from fleet.run_summary import BusObservations, ChildRecord, RunRecord, summarise
-from fleet.scenario import Scenario
+from fleet.scenario.specs import Scenario
 from protocols import keys
 from protocols.inbox import Inbox, Outbox
 from protocols.messages import Clock, FleetEvent, Plan, VehicleState

@@ -20,10 +20,11 @@ import numpy as np
 from coordinator.planning.path import PathPlan, PathProblem
 from coordinator.planning.planners import POPULATION, optimiser, plan
 from coordinator.planning.rendezvous import (FleetFigures, FleetVehicle, RendezvousProblem,
-                                             base_point, plan_rendezvous)
+                                             RendezvousScheme, base_point, plan_rendezvous)
 from fleet.errors import ScenarioError
 from fleet.random_streams import Stream, stream
-from fleet.scenario import Scenario, build_world
+from fleet.scenario.specs import Scenario
+from fleet.scenario.world import build_world
 from sim_ocean.model.world import World
 
 Progress = Callable[[str, int, int, float], None]
@@ -72,12 +73,9 @@ def plan_scenario(scenario: Scenario, progress: Progress | None = None,
     world = world or build_world(scenario)
     spec = scenario.planner
     rv = scenario.rendezvous
-    joint = spec.algorithm in POPULATION and (len(scenario.vehicles) > 1 or rv.scheme != "fixed")
-    problem = RendezvousProblem(
-        world, fleet_vehicles(scenario),
-        rv.scheme, None if rv.point is None else np.asarray(rv.point, float), rv.search_radius,
-        rv.waiting_weight, rv.optimise_speed, separation=rv.separation,
-        approach_radius=rv.approach_radius)
+    joint = spec.algorithm in POPULATION and (len(scenario.vehicles) > 1
+                                              or rv.scheme != RendezvousScheme.FIXED)
+    problem = RendezvousProblem(world=world, vehicles=fleet_vehicles(scenario), terms=rv)
     if joint:
         for i, v in enumerate(scenario.vehicles):
             why = world.point_problem(np.asarray(v.start, float))

@@ -89,7 +89,7 @@ def _reused_points(enc: DSSDEncoding, points: np.ndarray, fresh: np.ndarray,
     n_point = enc.point_lower.size
     if not n_point:
         return
-    if enc.problem.scheme == "optimized-full-scale":
+    if enc.problem.terms.scheme == "optimized-full-scale":
         q = points[:, :n_point]
     else:
         rel = points - enc.centre

@@ -22,8 +22,8 @@ the last arrival; energy (5-9), (5-10) and waiting energy (5-11) are reported.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from enum import StrEnum
 
 import numba
 import numpy as np
@@ -34,10 +34,28 @@ from coordinator.planning.decomposition import decompose
 from coordinator.planning.path import PathPlan, PathSettings, finish_plan, infeasible_plan
 from coordinator.planning.path import PathProblem
 from coordinator.planning.population import OnIteration, OptimiserSettings
+from protocols.vehicles import VehicleKind
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.world import World
 
-SCHEMES = ("fixed", "centroid", "mass-centre", "optimized-full-scale", "optimized-mass-centre")
+
+
+class RendezvousScheme(StrEnum):
+    """Where the fleet meets (5.4.1; the module docstring)."""
+
+    FIXED = "fixed"
+    CENTROID = "centroid"                               # (5-5)
+    MASS_CENTRE = "mass-centre"                         # (5-6)
+    OPTIMIZED_FULL_SCALE = "optimized-full-scale"       # (5-7)
+    OPTIMIZED_MASS_CENTRE = "optimized-mass-centre"     # (5-8)
+
+    @property
+    def optimised(self) -> bool:
+        """The point is a decision variable of the optimiser."""
+        return self in (RendezvousScheme.OPTIMIZED_FULL_SCALE,
+                        RendezvousScheme.OPTIMIZED_MASS_CENTRE)
+
+
 DEFAULT_SPEED_WINDOW = (0.9, 1.0)
 
 
@@ -66,7 +84,7 @@ class FleetVehicle:
     id: str
     start: np.ndarray
     speed: float
-    kind: str = "auv"
+    kind: VehicleKind = VehicleKind.AUV
     speed_window: tuple[float, float] = DEFAULT_SPEED_WINDOW
     drag_constant: float = 1.0
     departure_window: tuple[float, float] = (0.0, 0.0)
@@ -85,27 +103,33 @@ class FleetVehicle:
                              "0 <= earliest <= latest (seconds after t0)")
 
 
-@dataclass(frozen=True, eq=False)
-class RendezvousProblem:
-    """Bring ``vehicles`` together through ``world``: where (``scheme``) and how fast."""
+@dataclass(frozen=True, kw_only=True)
+class RendezvousTerms:
+    """Where and how the fleet meets (a scenario's ``[rendezvous]``, thesis 5.4).
 
-    world: World
-    vehicles: tuple[FleetVehicle, ...]
-    scheme: str = "optimized-mass-centre"
-    point: np.ndarray | None = None
+    ``scheme`` chooses the point (5.4.1; ``point`` is the ``fixed`` one's), ``search_radius``
+    is R of (5-8) (None: :func:`default_search_radius`), ``waiting_weight`` is p of (5-2),
+    ``optimise_speed`` makes the speeds decision variables (5.4.2), and ``separation`` (m) is
+    kept between vehicles at the same time (5-1) outside the final approach, within
+    ``approach_radius`` of the point (None: five separations). Built by keyword only.
+    """
+
+    scheme: RendezvousScheme = RendezvousScheme.OPTIMIZED_MASS_CENTRE
+    point: tuple[float, ...] | None = None
     search_radius: float | None = None
     waiting_weight: float = 1.0
     optimise_speed: bool = True
-    t0: float = 0.0
     separation: float = 0.0
     approach_radius: float | None = None
 
     def __post_init__(self) -> None:
-        if self.scheme not in SCHEMES:
-            raise ValueError(f"unknown rendezvous scheme {self.scheme!r}; valid: {', '.join(SCHEMES)}")
-        if not self.vehicles:
-            raise ValueError("a rendezvous needs at least one vehicle")
-        if self.scheme == "fixed" and self.point is None:
+        if self.scheme not in tuple(RendezvousScheme):
+            raise ValueError(f"unknown rendezvous scheme {self.scheme!r}; "
+                             f"valid: {', '.join(RendezvousScheme)}")
+        object.__setattr__(self, "scheme", RendezvousScheme(self.scheme))
+        if self.point is not None:
+            object.__setattr__(self, "point", tuple(float(v) for v in self.point))
+        if self.scheme == RendezvousScheme.FIXED and self.point is None:
             raise ValueError("the fixed scheme needs a rendezvous point")
         if self.separation < 0:
             raise ValueError(f"separation must be >= 0, got {self.separation}")
@@ -116,6 +140,21 @@ class RendezvousProblem:
         approach); default five separations."""
         return self.approach_radius if self.approach_radius is not None else 5.0 * self.separation
 
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class RendezvousProblem:
+    """Bring ``vehicles`` together through ``world`` on the given ``terms``, planning at
+    ``t0`` (s). Built by keyword only."""
+
+    world: World
+    vehicles: tuple[FleetVehicle, ...]
+    terms: RendezvousTerms = field(default_factory=RendezvousTerms)
+    t0: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.vehicles:
+            raise ValueError("a rendezvous needs at least one vehicle")
+
     @property
     def dims(self) -> int:
         return self.world.dims
@@ -123,7 +162,7 @@ class RendezvousProblem:
     @property
     def surface(self) -> bool:
         """True when the point must be at the surface (an ASV takes part, or the world is 2D)."""
-        return self.dims == 2 or any(v.kind == "asv" for v in self.vehicles)
+        return self.dims == 2 or any(v.kind == VehicleKind.ASV for v in self.vehicles)
 
     def starts(self) -> np.ndarray:
         return np.stack([v.start for v in self.vehicles])
@@ -169,9 +208,10 @@ def mass_centre(starts: np.ndarray, speeds: np.ndarray) -> np.ndarray:
 
 def base_point(problem: RendezvousProblem) -> np.ndarray:
     """The deterministic point of the scheme (the centre of the search for the optimised ones)."""
-    if problem.scheme == "fixed":
-        g = np.asarray(problem.point, dtype=float)
-    elif problem.scheme == "centroid" or problem.scheme == "optimized-full-scale":
+    scheme = problem.terms.scheme
+    if scheme == RendezvousScheme.FIXED:
+        g = np.asarray(problem.terms.point, dtype=float)
+    elif scheme in (RendezvousScheme.CENTROID, RendezvousScheme.OPTIMIZED_FULL_SCALE):
         g = centroid(problem.starts())
     else:
         g = mass_centre(problem.starts(), problem.speeds())
@@ -329,10 +369,10 @@ class DSSDEncoding:
         """
         q = particles[:, self.point_block]
         p = len(particles)
-        scheme = self.problem.scheme
-        if scheme in ("fixed", "centroid", "mass-centre"):
+        scheme = self.problem.terms.scheme
+        if not scheme.optimised:
             return np.broadcast_to(self.centre, (p, self.centre.size)).copy()
-        if scheme == "optimized-full-scale":
+        if scheme == RendezvousScheme.OPTIMIZED_FULL_SCALE:
             out = np.broadcast_to(self.centre, (p, self.centre.size)).copy()
             out[:, :q.shape[1]] = q
             return out
@@ -414,7 +454,7 @@ class DSSDEncoding:
             else:
                 polar = np.arccos(np.clip(np.divide(delta[:, 2], dist, out=np.zeros_like(dist),
                                                     where=dist > 0), -1.0, 1.0))
-                if vehicle.kind == "asv":    # horizontal shells: the ASV stays at z = 0
+                if vehicle.kind == VehicleKind.ASV:    # horizontal shells: the ASV stays at z = 0
                     offset = np.stack([s * np.cos(theta), s * np.sin(theta), np.zeros_like(s)],
                                       axis=2)
                 else:
@@ -463,14 +503,15 @@ def encode(problem: RendezvousProblem, settings: PathSettings) -> DSSDEncoding:
         upper[:, 2] -= np.pi / 2
     centre = base_point(problem)
     radius = 0.0
-    scheme = problem.scheme
+    terms = problem.terms
+    scheme = terms.scheme
     starts = problem.starts()
-    if scheme == "optimized-full-scale":
+    if scheme == RendezvousScheme.OPTIMIZED_FULL_SCALE:
         p_lo, p_hi = starts.min(axis=0), starts.max(axis=0)            # (5-7)
         if problem.surface and d == 3:
             p_lo, p_hi = p_lo[:2], p_hi[:2]
-    elif scheme == "optimized-mass-centre":
-        radius = problem.search_radius if problem.search_radius is not None else \
+    elif scheme == RendezvousScheme.OPTIMIZED_MASS_CENTRE:
+        radius = terms.search_radius if terms.search_radius is not None else \
             default_search_radius(problem)
         if d == 3 and not problem.surface:
             p_lo, p_hi = np.array([0.0, 0.0, 0.0]), np.array([radius, 2 * np.pi, np.pi])
@@ -479,7 +520,7 @@ def encode(problem: RendezvousProblem, settings: PathSettings) -> DSSDEncoding:
     else:
         p_lo, p_hi = np.zeros(0), np.zeros(0)
     n = len(problem.vehicles)
-    if problem.optimise_speed:
+    if terms.optimise_speed:
         s_lo = np.array([v.speed_window[0] for v in problem.vehicles])
         s_hi = np.array([v.speed_window[1] for v in problem.vehicles])
     else:
@@ -593,7 +634,8 @@ def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
     p, n = polygons.shape[:2]
     speeds = encoding.speed_fractions(particles) * problem.speeds()[None, :]
     band = subdivision_band(settings.control_points + 2, settings.order, settings.samples)
-    separate = problem.separation > 0 and n > 1
+    terms = problem.terms
+    separate = terms.separation > 0 and n > 1
     departs = encoding.departures(particles)
     costs = evaluate_polygons(polygons.reshape(p * n, *polygons.shape[2:]), band,
                               speeds.reshape(-1), problem.world,
@@ -606,7 +648,7 @@ def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
         crowding = _separation(np.ascontiguousarray(polygons), band.first, band.weights,
                                costs.clock.reshape(p, n, -1) + departs[:, :, None],
                                np.ascontiguousarray(goals),
-                               float(problem.separation), float(problem.approach))
+                               float(terms.separation), float(terms.approach))
         violation = violation + crowding
         costs = replace(costs, violation=violation.reshape(-1))
     length = np.linalg.norm(goals[:, None, :] - problem.starts()[None], axis=2)
@@ -614,7 +656,7 @@ def fleet_cost(encoding: DSSDEncoding, particles: np.ndarray) -> FleetCost:
     per_vehicle = fitness(costs, length.reshape(-1), full.reshape(-1)).reshape(p, n)
     arrival = departs + time
     waits = arrival.max(axis=1, keepdims=True) - arrival
-    total = per_vehicle.sum(axis=1) + problem.waiting_weight * waits.sum(axis=1)   # (5-2)..(5-4)
+    total = per_vehicle.sum(axis=1) + terms.waiting_weight * waits.sum(axis=1)   # (5-2)..(5-4)
     return FleetCost(time, violation, crowding, speeds, total)
 
 
@@ -698,7 +740,7 @@ class RendezvousPlan(FleetFigures):
     history: np.ndarray
     iterations: int
     evaluations: int
-    scheme: str
+    scheme: RendezvousScheme
     search_radius: float
     waiting_weight: float
     crowding: dict[str, float] | None = None
@@ -772,12 +814,13 @@ def plan_rendezvous(problem: RendezvousProblem, settings: PathSettings,
                            result.evaluations)
         if crowded[i] > 0 and plan.feasible:
             plan = replace(plan, feasible=False, violation=float(crowded[i]),
-                           reason=f"{crowded[i]:.0f} m of the path within {problem.separation:g} m "
-                                  "of another vehicle at the same time")
+                           reason=f"{crowded[i]:.0f} m of the path within "
+                                  f"{problem.terms.separation:g} m of another vehicle at the "
+                                  "same time")
         plans[v.id] = plan
     return RendezvousPlan(goal, plans, float(result.best_fitness), result.history,
-                          result.iterations, result.evaluations, problem.scheme, enc.radius,
-                          problem.waiting_weight,
+                          result.iterations, result.evaluations, problem.terms.scheme,
+                          enc.radius, problem.terms.waiting_weight,
                           {v.id: float(crowded[i]) for i, v in enumerate(problem.vehicles)},
                           {v.id: float(departs[i]) for i, v in enumerate(problem.vehicles)},
                           result.pbest)
@@ -788,5 +831,5 @@ def _infeasible(problem: RendezvousProblem, reason: str) -> RendezvousPlan:
     plans = {v.id: infeasible_plan(PathProblem(problem.world, v.start, goal, v.speed,
                                                problem.t0, v.drag_constant), reason)
              for v in problem.vehicles}
-    return RendezvousPlan(goal, plans, float("inf"), np.zeros(0), 0, 0, problem.scheme, 0.0,
-                          problem.waiting_weight)
+    return RendezvousPlan(goal, plans, float("inf"), np.zeros(0), 0, 0, problem.terms.scheme,
+                          0.0, problem.terms.waiting_weight)

@@ -31,7 +31,8 @@ import numpy as np
 
 from coordinator.planning.bspline import path_points
 from coordinator.planning.cost import PathCosts, evaluate_paths, fitness
-from coordinator.planning.decomposition import DEFAULT_OPENING_ANGLE, Decomposition
+from coordinator.planning.decomposition import (DEFAULT_OPENING_ANGLE, Decomposition,
+                                               DecompositionKind)
 from coordinator.planning.path import PathProblem, PathSettings, path_objective
 from coordinator.planning.qpso import QPSOSettings
 from coordinator.planning.shells import (MIN_SHELL_FRACTION, DynamicShells, adaptive_angle,
@@ -115,7 +116,8 @@ class ReplanSettings:
 
     def path_settings(self, control_points: int) -> PathSettings:
         """The SSD path representation with ``control_points`` control points."""
-        return PathSettings(control_points, self.samples, self.order, "ssd", self.per_shell,
+        return PathSettings(control_points, self.samples, self.order, DecompositionKind.SSD,
+                            self.per_shell,
                             self.opening_angle, self.parallel)
 
 
