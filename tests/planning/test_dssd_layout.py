@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from coordinator.planning.path import PathSettings
-from coordinator.planning.rendezvous import FleetVehicle, RendezvousProblem, encode
+from coordinator.planning.rendezvous import (FleetVehicle, RendezvousProblem, RendezvousTerms,
+                                             encode)
 from sim_ocean.model.grid import uniform_grid
 from sim_ocean.model.world import World
 
@@ -18,7 +19,7 @@ VEHICLES = (FleetVehicle("a", np.array([10.0, 10.0]), 3.0, departure_window=(0.0
 def test_blocks_follow_figure_5_3_controls_then_point_then_speeds_then_departures():
     # 3 vehicles x 6 control points x (s / l, theta) = 36 columns, then (rho, theta) of 5-8,
     # 3 speed fractions and 3 departures: 44 in all.
-    enc = encode(RendezvousProblem(WORLD_2D, VEHICLES), PathSettings(6, 64))
+    enc = encode(RendezvousProblem(world=WORLD_2D, vehicles=VEHICLES), PathSettings(6, 64))
     assert enc.control_size == 12
     assert [enc.control_block(i) for i in range(3)] == [slice(0, 12), slice(12, 24),
                                                         slice(24, 36)]
@@ -37,8 +38,8 @@ def test_blocks_follow_figure_5_3_controls_then_point_then_speeds_then_departure
 
 
 def test_a_fixed_point_has_an_empty_point_block_and_the_readers_use_the_blocks():
-    problem = RendezvousProblem(WORLD_2D, VEHICLES[:2], scheme="fixed",
-                                point=np.array([500.0, 500.0]))
+    problem = RendezvousProblem(world=WORLD_2D, vehicles=VEHICLES[:2],
+                                terms=RendezvousTerms(scheme="fixed", point=(500.0, 500.0)))
     enc = encode(problem, PathSettings(4, 64))
     assert enc.point_block == slice(16, 16)
     assert enc.speed_block == slice(16, 18) and enc.departure_block == slice(18, 20)
