@@ -20,10 +20,10 @@ from agents.guidance import Track
 from coordinator.planning.replanning import (Replan, Replanner, ReplanProblem, ReplanSettings,
                                              ReplanState, follow)
 from protocols.messages import CurrentForecast, CurrentProfile, ObstacleReport
-from sim_ocean.model.measurement import CurrentProfile as Measurement
-from sim_ocean.model.measurement import Forecast, assimilate, refresh_forecast
+from sim_ocean.model.measurement import Forecast, assimilate
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.world import World
+from sim_ocean.wire import measured_profile, obstacles_of, refreshed_forecast, to_3d
 
 
 @dataclass(frozen=True)
@@ -55,20 +55,16 @@ class LocalPlanner:
     # ---- inputs ------------------------------------------------------------------------------
     def take_forecast(self, msg: CurrentForecast) -> None:
         base = self.forecast or Forecast(self.chart.currents)
-        self.forecast = refresh_forecast(base, msg.x, msg.y, msg.z, msg.t, msg.u.astype(float),
-                                         msg.v.astype(float), msg.w.astype(float))
+        self.forecast = refreshed_forecast(base, msg)
 
     def take_profile(self, msg: CurrentProfile, t: float) -> None:
         if self.forecast is None:
             return
-        d = self.chart.dims
-        self.forecast = assimilate(self.forecast, Measurement(t, msg.points[:, :d],
-                                                              msg.velocities[:, :d]))
+        self.forecast = assimilate(self.forecast, measured_profile(msg, t, self.chart.dims))
 
     def take_detections(self, msg: ObstacleReport, t: float) -> None:
         try:
-            self.obstacles = Obstacles(msg.positions, msg.velocities, msg.sigmas,
-                                       msg.sigma_growth, t)
+            self.obstacles = obstacles_of(msg, t)
         except ValueError:
             pass
 
@@ -118,8 +114,7 @@ class LocalPlanner:
             self.kept += 1
             return None
         self.applied += 1
-        pts = np.zeros((len(result.path), 3))
-        pts[:, :d] = result.path
+        pts = to_3d(result.path)
         meet = old.rendezvous_time
         times, speed = new_full, self.full_speed
         if meet > new_full[-1] > t:

@@ -14,15 +14,13 @@ from matplotlib.patches import Circle  # noqa: E402
 
 from fleet.analysis import RunLog  # noqa: E402
 from fleet.plot import draw_currents  # noqa: E402
-from sim_ocean.model.grid import CurrentGrid  # noqa: E402
 from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS  # noqa: E402
+from sim_ocean.wire import current_grid  # noqa: E402
 
 
 def _draw_run(ax_map, ax_time, run: RunLog, figures: dict) -> None:
     if run.forecast is not None:
-        f = run.forecast
-        draw_currents(ax_map, CurrentGrid(f.x, f.y, f.z, f.t, f.u.astype(float),
-                                          f.v.astype(float), f.w.astype(float)))
+        draw_currents(ax_map, current_grid(run.forecast))
     colours = plt.cm.tab10(np.linspace(0, 1, 10))
     if run.obstacles:
         picks = sorted({0, len(run.obstacles) // 2, len(run.obstacles) - 1})

@@ -36,12 +36,13 @@ from coordinator.service.fleet_view import (FleetView, plan_reason, planned, rou
 from protocols import keys
 from protocols.bus import Bus
 from protocols.inbox import Inbox, Outbox
-from protocols.messages import (Ack, Clock, CurrentForecast, FleetEvent, ObstacleReport, Plan,
+from protocols.messages import (Ack, Clock, CurrentForecast, FleetEvent, ObstacleReport,
                                 VehicleState, decode, MessageRejected)
 from protocols.units import NS
 from sim_ocean.model.grid import CurrentGrid
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.world import World
+from sim_ocean.wire import current_grid, obstacles_of, plan_message, to_3d
 
 
 
@@ -71,21 +72,6 @@ class CoordinatorSettings:
     epoch: int = 1
     round_timeout: float = 5.0          # wall s to wait for a state round to complete
     standby: bool = False               # follow until no other coordinator is alive
-
-
-def forecast_grid(msg: CurrentForecast) -> CurrentGrid:
-    return CurrentGrid(msg.x, msg.y, msg.z, msg.t, msg.u.astype(float), msg.v.astype(float),
-                       msg.w.astype(float))
-
-
-def obstacles_of(msg: ObstacleReport, stamp_ns: int) -> Obstacles:
-    return Obstacles(msg.positions, msg.velocities, msg.sigmas, msg.sigma_growth, stamp_ns / NS)
-
-
-def _pad3(path: np.ndarray) -> np.ndarray:
-    out = np.zeros((len(path), 3))
-    out[:, :path.shape[1]] = path
-    return out
 
 
 class Coordinator:
@@ -184,7 +170,7 @@ class Coordinator:
 
     def _take_forecast(self, msg: CurrentForecast) -> None:
         try:
-            self.currents = forecast_grid(msg)
+            self.currents = current_grid(msg)
         except ValueError as exc:
             self.inbox.reject("invalid", keys.CURRENTS, f"forecast: {exc}")
 
@@ -192,7 +178,7 @@ class Coordinator:
         env = self.inbox.accept(key, payload, ObstacleReport)
         if env is not None:
             try:
-                self.obstacles = obstacles_of(env.message, env.stamp_ns)
+                self.obstacles = obstacles_of(env.message, env.stamp_ns / NS)
             except ValueError as exc:
                 self.inbox.reject("invalid", key, f"obstacles: {exc}")
 
@@ -332,15 +318,14 @@ class Coordinator:
         schedules = {vid: follow(p.path, p.speed, world, t0 + departures.get(vid, 0.0))[0]
                      for vid, p in result.plans.items()}
         meet = max(float(s[-1]) for s in schedules.values())
-        self.point = _pad3(result.point[None])[0]
+        self.point = to_3d(result.point[None])[0]
         self.last_plan = result
         plan_id = f"{self.settings.name}-{self.settings.epoch}-{self.plans_made}"
         fleet = tuple(sorted(result.plans))
         for vid, p in result.plans.items():
             self.plan_seq += 1
-            times = np.round(schedules[vid] * NS).astype(np.int64)
-            msg = Plan(vid, plan_id, self.settings.epoch, self.plan_seq, stamp, _pad3(p.path),
-                       times, float(p.speed), self.point, int(round(meet * NS)), fleet)
+            msg = plan_message(vid, plan_id, self.settings.epoch, self.plan_seq, stamp, p.path,
+                               schedules[vid], p.speed, self.point, meet, fleet)
             self.out.send(keys.plan(vid), msg, stamp)
         record.update({"M": result.M, "S": result.S, "E": result.E,
                        "rendezvous_point": self.point.tolist(), "rendezvous_time_s": meet,

@@ -23,14 +23,12 @@ import numpy as np
 from protocols import keys
 from protocols.bus import Bus
 from protocols.inbox import Inbox, Outbox
-from protocols.messages import (Ack, Clock, Command, CurrentForecast, CurrentProfile, FleetEvent,
-                                NavSample, ObstacleReport, encode)
+from protocols.messages import Ack, Clock, Command, FleetEvent, encode
 from protocols.units import NS
-from sim_ocean.model.grid import CurrentGrid
-from sim_ocean.model.obstacles import Obstacles
+from sim_ocean.model.measurement import CurrentProfile as Measurement
 from sim_ocean.model.sea import Hull, SeaState, advance
 from sim_ocean.model.sensors import current_profile, visible_obstacles
-from sim_ocean.model.vessel import ground_velocity, current_at
+from sim_ocean.wire import forecast_message, nav_sample, obstacle_report, profile_message
 
 log = logging.getLogger("sim")
 
@@ -56,19 +54,6 @@ class SimSettings:
     answer_timeout: float = 120.0         # wall seconds to wait for a lockstep answer
     resend_after: float = 0.5             # wall seconds before the tick is published again
     stop_on_complete: bool = True         # stop when the fleet reports mission complete
-
-
-def forecast_message(currents: CurrentGrid, issued: float) -> CurrentForecast:
-    f32 = np.float32
-    return CurrentForecast(int(issued * NS), currents.x, currents.y, currents.z, currents.t,
-                           currents.u.astype(f32), currents.v.astype(f32), currents.w.astype(f32))
-
-
-def obstacle_message(obstacles: Obstacles, index: np.ndarray | None = None) -> ObstacleReport:
-    idx = np.arange(len(obstacles)) if index is None else index
-    return ObstacleReport(tuple(f"obstacle{k}" for k in idx), obstacles.position[idx],
-                          obstacles.velocity[idx], obstacles.sigma[idx],
-                          obstacles.sigma_growth[idx])
 
 
 def _percentiles(values: list[float]) -> dict:
@@ -184,20 +169,18 @@ class OceanSimulator:
         every_obs = max(1, int(round(s.obstacle_period / s.dt)))
         for vid, vessel in sea.vessels.items():
             hull = self.hulls[vid]
-            nav = NavSample(vid, sea.tick, vessel.position, ground_velocity(vessel, currents, sea.t),
-                            vessel.heading, current_at(currents, vessel.position, sea.t),
-                            vessel.energy, float(np.linalg.norm(vessel.water_velocity())))
-            self.out.send(keys.nav(vid), nav, stamp)
+            self.out.send(keys.nav(vid), nav_sample(vid, sea.tick, vessel, currents, sea.t), stamp)
             if sea.tick % every_adcp == 0 and s.adcp_bins > 0:
                 points, vel = current_profile(currents, vessel.position, vessel.heading, sea.t,
                                               s.adcp_range, s.adcp_bins)
-                self.out.send(keys.adcp(vid), CurrentProfile(vid, points, vel), stamp)
+                self.out.send(keys.adcp(vid),
+                              profile_message(vid, Measurement(sea.t, points, vel)), stamp)
             obstacles = sea.world.obstacles
             if sea.tick % every_obs == 0 and len(obstacles) and hull is not None:
                 seen = visible_obstacles(obstacles, vessel.position, sea.t, s.sensor_range)
-                self.out.send(keys.detections(vid), obstacle_message(obstacles, seen), stamp)
+                self.out.send(keys.detections(vid), obstacle_report(obstacles, seen), stamp)
         if sea.tick % every_obs == 0 and len(sea.world.obstacles):
-            self.out.send(keys.OBSTACLES, obstacle_message(sea.world.obstacles), stamp)
+            self.out.send(keys.OBSTACLES, obstacle_report(sea.world.obstacles), stamp)
 
     def publish_forecast(self) -> None:
         """Publish the forecast (a new sequence number each time); queries get the latest."""

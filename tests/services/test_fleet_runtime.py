@@ -157,7 +157,7 @@ def test_an_implausible_current_measurement_is_rejected_and_the_forecast_kept():
     from agents.local_planner import LocalPlanner, LocalPlanning
     from fleet.scenario import build_world
     from protocols.messages import CurrentProfile
-    from sim_ocean.service.simulator import forecast_message
+    from sim_ocean.wire import forecast_message
     scenario = load_scenario(MINI)
     world = build_world(scenario)
     local = LocalPlanner(world, 1.5, LocalPlanning(), lambda k: np.random.default_rng(k))
