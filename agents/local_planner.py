@@ -11,6 +11,7 @@ reports (4.4.5). The first local cycle plans afresh; later ones reuse the popula
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -24,6 +25,8 @@ from sim_ocean.model.measurement import Forecast, assimilate
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.world import World
 from sim_ocean.wire import measured_profile, obstacles_of, refreshed_forecast, to_3d
+
+log = logging.getLogger("agent.local")
 
 
 @dataclass(frozen=True)
@@ -65,8 +68,8 @@ class LocalPlanner:
     def take_detections(self, msg: ObstacleReport, t: float) -> None:
         try:
             self.obstacles = obstacles_of(msg, t)
-        except ValueError:
-            pass
+        except ValueError as exc:   # the last good detections stay
+            log.warning("detections at t = %.0f s rejected: %s", t, exc)
 
     @property
     def rejected(self) -> int:

@@ -66,8 +66,9 @@ def state_latency(count: int = PROBE_MESSAGES, rate: float = PROBE_RATE) -> dict
                                 str(rate)])
         try:
             await asyncio.wait_for(done.wait(), timeout=30 + count / rate)
-        except asyncio.TimeoutError:
-            pass
+        except TimeoutError:   # reported as received < sent
+            print(f"state latency probe: {len(got)} of {count} messages arrived",
+                  file=sys.stderr)
         finally:
             pub.wait(timeout=30)
             sub.close()

@@ -15,7 +15,6 @@ import os
 import signal
 import socket
 import sys
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ from fleet import lifecycle
 from fleet.errors import FleetInputError
 from fleet.random_streams import Stream, stream
 from fleet.scenario import Scenario, build_world
+from protocols.executor import DaemonExecutor
 from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, open_session
 
 MAVLINK_KEY_ENV = "FLEET_MAVLINK_KEY"   # passphrase of the fleet's MAVLink signing key
@@ -41,7 +41,8 @@ def follow_launcher() -> None:
     try:
         import ctypes
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
+    except (OSError, AttributeError) as exc:
+        logging.getLogger("components").warning("cannot follow the launcher (%s)", exc)
         return
     if os.getppid() != int(parent):    # it died before the request took effect
         os.kill(os.getpid(), signal.SIGTERM)
@@ -69,6 +70,9 @@ def serve(name: str, edge: Edge, build: Callable[[ZenohBus], object]) -> int:
 
     async def main() -> dict:
         loop = asyncio.get_running_loop()
+        # Calls still running when the component stops (a local plan) are abandoned, so the
+        # process exits at once; the coordinator's planner has its own DaemonExecutor.
+        loop.set_default_executor(DaemonExecutor(8, thread_name_prefix="executor"))
         stop = asyncio.Event()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
@@ -94,13 +98,6 @@ def serve(name: str, edge: Edge, build: Callable[[ZenohBus], object]) -> int:
         edge.stats.parent.mkdir(parents=True, exist_ok=True)
         edge.stats.write_text(json.dumps(stats, indent=1, default=_jsonable))
     log.info("stopped")
-    busy = [t for t in threading.enumerate()
-            if t is not threading.main_thread() and t.is_alive() and not t.daemon]
-    if busy:   # a plan still computing in an executor: its result is moot, do not wait for it
-        logging.shutdown()
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(0)
     return 0
 
 

@@ -58,7 +58,7 @@ class Recorder:
             return
         try:
             env = decode(payload)
-        except MessageRejected:
+        except MessageRejected:   # kept raw by the writer, which counts it
             return
         msg, stamp = env.message, env.stamp_ns
         if isinstance(msg, VehicleState):
@@ -81,7 +81,8 @@ class Recorder:
             return
         try:
             data = json.loads(self.metadata_file.read_text())
-        except (OSError, ValueError):
+        except (OSError, ValueError) as exc:
+            log.warning("components not recorded: cannot read %s (%s)", self.metadata_file, exc)
             return
         if isinstance(data.get("components_started"), dict):
             self.writer.metadata("components", {k: json.dumps(v) for k, v in
@@ -104,6 +105,7 @@ class Recorder:
             token.close()
             self._components()
             self.writer.finish()
-        log.info("recorded %d messages (%d bytes) to %s", self.received, self.bytes, self.path)
+        log.info("recorded %d messages (%d bytes, %d undecodable) to %s", self.received,
+                 self.bytes, self.writer.undecodable, self.path)
         return {"messages": self.received, "bytes": self.bytes, "mirrored": self.mirrored,
                 "path": str(self.path)}

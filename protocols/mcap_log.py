@@ -47,6 +47,7 @@ class LogWriter:
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self.messages = 0
+        self.undecodable = 0    # payloads kept raw on a schema-less channel
         self.finished = False
 
     def _schema(self, kind: str | None) -> int:
@@ -76,6 +77,7 @@ class LogWriter:
             kind, stamp, seq = env.message.KIND, env.stamp_ns, env.seq
         except MessageRejected:
             kind, stamp, seq = None, 0, 0
+            self.undecodable += 1
         cid = self._channel(key, kind, MESSAGE_ENCODING)
         self._writer.add_message(cid, log_time_ns, payload, stamp, seq & 0xFFFFFFFF)
         self.messages += 1

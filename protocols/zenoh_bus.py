@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import collections
 import json
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -20,6 +21,8 @@ from protocols.bus import Handler, Subscription, TokenHandler
 from protocols.errors import TransportError
 
 MODES = ("peer", "client", "router")
+
+log = logging.getLogger("bus")
 
 
 @dataclass(frozen=True)
@@ -81,8 +84,8 @@ class _Undeclare:
             entity, self._entity = self._entity, None
             try:
                 entity.undeclare()
-            except Exception:  # already gone with its session
-                pass
+            except zenoh.ZError as exc:  # already gone with its session
+                log.debug("undeclare %s: %s", type(entity).__name__, exc)
 
 
 class ZenohBus:
@@ -132,7 +135,8 @@ class ZenohBus:
             try:
                 self.loop.call_soon_threadsafe(self._drain)
             except RuntimeError:  # the loop is closed: the process is shutting down
-                pass
+                log.debug("%s: event loop closed, %d samples not delivered", self.name,
+                          len(self._pending))
 
     def _drain(self) -> None:
         self._scheduled = False
@@ -181,5 +185,5 @@ class ZenohBus:
         self.closed = True
         try:
             self.session.close()
-        except Exception:
-            pass
+        except zenoh.ZError as exc:
+            log.warning("%s: closing the Zenoh session failed: %s", self.name, exc)

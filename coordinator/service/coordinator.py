@@ -18,7 +18,6 @@ others are re-planned to it.
 from __future__ import annotations
 
 import asyncio
-import concurrent.futures
 import logging
 import time
 from collections.abc import Callable
@@ -35,6 +34,7 @@ from coordinator.service.fleet_view import (FleetView, plan_reason, planned, rou
                                             with_change, with_liveliness, with_state)
 from protocols import keys
 from protocols.bus import Bus
+from protocols.executor import DaemonExecutor
 from protocols.inbox import Inbox, Outbox
 from protocols.messages import (Ack, Clock, CurrentForecast, FleetEvent, ObstacleReport,
                                 VehicleState, decode, MessageRejected)
@@ -107,7 +107,7 @@ class Coordinator:
         self.history: list[dict] = []
         self.unknown_vehicles = 0
         self.round_timeouts = 0
-        self.pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="planner")
+        self.pool = DaemonExecutor(1, thread_name_prefix="planner")   # abandoned at stop
         self._tasks: set[asyncio.Task] = set()
 
     # ---- intake ------------------------------------------------------------------------------

@@ -246,19 +246,19 @@ class OceanSimulator:
             while not self.stopping.is_set():
                 try:
                     await asyncio.wait_for(self._progress.wait(), s.resend_after)
+                except TimeoutError:        # not everyone has answered yet
+                    if time.monotonic() - started >= s.answer_timeout:
+                        self.late_ticks += 1
+                        log.warning("tick %d: no answer from %s within %.0f s; going on",
+                                    self.sea.tick, ", ".join(sorted(self._waiting_for())),
+                                    s.answer_timeout)
+                        return
+                    # An answer may have been lost (a link that dropped, a peer that joined
+                    # late): publish the tick again; whoever already answered answers again.
+                    self.resent_ticks += 1
+                    self._publish_tick()
+                else:
                     return
-                except asyncio.TimeoutError:
-                    pass
-                if time.monotonic() - started >= s.answer_timeout:
-                    self.late_ticks += 1
-                    log.warning("tick %d: no answer from %s within %.0f s; going on",
-                                self.sea.tick, ", ".join(sorted(self._waiting_for())),
-                                s.answer_timeout)
-                    return
-                # An answer may have been lost (a link that dropped, a peer that joined late):
-                # publish the tick again; whoever already answered answers again, harmlessly.
-                self.resent_ticks += 1
-                self._publish_tick()
         else:
             due = self.wall_started + (self.sea.tick + 1) * s.dt / s.warp
             await asyncio.sleep(max(0.0, due - time.monotonic()))
