@@ -59,8 +59,10 @@ def intersects(a: str, b: str) -> bool:
 
 
 class _Closer:
-    def __init__(self, action: Callable[[], None]) -> None:
-        self._action: Callable[[], None] | None = action
+    """A subscription whose ``close`` runs ``action`` once (its result ignored)."""
+
+    def __init__(self, action: Callable[[], object]) -> None:
+        self._action: Callable[[], object] | None = action
 
     def close(self) -> None:
         if self._action is not None:
@@ -87,7 +89,7 @@ class MemoryNetwork:
         self.delay: dict[str, float] = {}   # wall seconds added to a participant's messages
         self._rng = random.Random(seed)
 
-    def _cut(self, a: "MemoryBus", b: "MemoryBus", key: str) -> bool:
+    def _cut(self, a: MemoryBus, b: MemoryBus, key: str) -> bool:
         """True when a message on ``key`` from ``a`` does not reach ``b``."""
         if a is b:
             return False
@@ -102,7 +104,7 @@ class MemoryNetwork:
                 return True
         return False
 
-    def _sees(self, watcher: "MemoryBus", owner: "MemoryBus") -> bool:
+    def _sees(self, watcher: MemoryBus, owner: MemoryBus) -> bool:
         if watcher is owner:
             return True
         for inside, outside in ((owner, watcher), (watcher, owner)):
@@ -128,12 +130,12 @@ class MemoryNetwork:
                         if intersects(expr, key):
                             w.loop.call_soon(handler, key, now)
 
-    def bus(self, name: str) -> "MemoryBus":
+    def bus(self, name: str) -> MemoryBus:
         b = MemoryBus(self, name)
         self.buses.append(b)
         return b
 
-    def _deliver(self, sender: "MemoryBus", key: str, payload: bytes) -> None:
+    def _deliver(self, sender: MemoryBus, key: str, payload: bytes) -> None:
         for b in list(self.buses):
             for expr, handler in list(b.subscriptions):
                 if intersects(expr, key):

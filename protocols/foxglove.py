@@ -84,7 +84,7 @@ def plan_poses(plan: Plan, stamp_ns: int) -> bytes:
 def obstacle_scene(report: ObstacleReport, stamp_ns: int, keep_out_sigmas: float) -> bytes:
     """Spheres of radius ``keep_out_sigmas`` sigma (the world model's keep-out rule)."""
     entities = []
-    for oid, p, s in zip(report.ids, report.positions, report.sigmas):
+    for oid, p, s in zip(report.ids, report.positions, report.sigmas, strict=False):
         d = 2.0 * keep_out_sigmas * float(s)
         entities.append({"timestamp": _time(stamp_ns), "frame_id": "map", "id": oid,
                          "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False,

@@ -27,10 +27,10 @@ from dataclasses import dataclass
 import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mav  # noqa: E402
+from pymavlink.dialects.v20 import common as mav
 
-from protocols.geodesy import GeodeticOrigin  # noqa: E402
-from protocols.messages import MODES  # noqa: E402
+from protocols.geodesy import GeodeticOrigin
+from protocols.messages import MODES
 
 DEFAULT_ORIGIN = GeodeticOrigin(0.0, 0.0)
 SIGNING_EPOCH = 1420070400  # 2015-01-01 00:00 UTC, MAVLink's signing timestamp origin

@@ -41,7 +41,8 @@ class LogWriter:
     """Append bus messages to an MCAP file; ``finish()`` writes the index and summary."""
 
     def __init__(self, output: str | Path | IO[bytes], chunk_size: int = 64 * 1024) -> None:
-        self._file = open(output, "wb") if isinstance(output, (str, Path)) else output
+        # The writer owns the file it opens until finish() closes it.
+        self._file = open(output, "wb") if isinstance(output, (str, Path)) else output  # noqa: SIM115
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(PROFILE, "fleet-rendezvous")
         self._schemas: dict[str, int] = {}
@@ -117,6 +118,14 @@ class LogWriter:
             self._file.close()
 
 
+def _open(path: str | Path) -> IO[bytes]:
+    """``path`` opened for reading; :class:`LogError` naming why it cannot be."""
+    try:
+        return open(path, "rb")
+    except OSError as exc:
+        raise LogError(f"{path}: cannot open ({exc.strerror})") from None
+
+
 @dataclass(frozen=True)
 class LoggedMessage:
     key: str
@@ -133,11 +142,7 @@ def read_log(path: str | Path, topics: Callable[[str], bool] | None = None,
     """The messages of a log (those whose topic ``topics`` accepts), in file order: the
     recorder writes in receive order, which is log-time order, and file order is several times
     faster to read than the reader's merge by log time."""
-    try:
-        f = open(path, "rb")
-    except OSError as exc:
-        raise LogError(f"{path}: cannot open ({exc.strerror})") from None
-    with f:
+    with _open(path) as f:
         try:
             reader = make_reader(f)
             wanted = None
@@ -179,18 +184,13 @@ def recover(source: str | Path, target: str | Path) -> Recovery:
     """Stream-read every record of ``source`` that is readable, in file order, and write them
     to ``target`` as a valid, indexed MCAP file. Reading stops at the first damaged record (a
     file cut short by a crash ends in a partial chunk)."""
-    try:
-        f = open(source, "rb")
-    except OSError as exc:
-        raise LogError(f"{source}: cannot open ({exc.strerror})") from None
-    out = open(target, "wb")
-    writer = Writer(out, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
-    writer.start(PROFILE, "fleet-rendezvous (recovered)")
-    schemas: dict[int, int] = {}
-    channels: dict[int, int] = {}
-    counts = {"messages": 0, "metadata": 0}
-    damage = None
-    with f:
+    with _open(source) as f, open(target, "wb") as out:
+        writer = Writer(out, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+        writer.start(PROFILE, "fleet-rendezvous (recovered)")
+        schemas: dict[int, int] = {}
+        channels: dict[int, int] = {}
+        counts = {"messages": 0, "metadata": 0}
+        damage = None
         try:
             for record in StreamReader(f, validate_crcs=True).records:
                 if isinstance(record, Schema) and record.id not in schemas:
@@ -209,8 +209,7 @@ def recover(source: str | Path, target: str | Path) -> Recovery:
                     counts["metadata"] += 1
         except Exception as exc:  # the damaged tail: a truncated or corrupt record
             damage = f"unreadable after byte {f.tell()}: {type(exc).__name__}: {exc}"[:300]
-    writer.finish()
-    out.close()
+        writer.finish()
     return Recovery(counts["messages"], len(channels), counts["metadata"], damage)
 
 

@@ -87,7 +87,7 @@ def _check_array(name: str, value: Any, spec: Spec) -> np.ndarray:
     if (not isinstance(shape, list) or len(shape) != len(spec.shape)
             or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape)):
         raise MessageRejected(f"{name}: shape {shape!r} does not have {len(spec.shape)} dimensions")
-    for n, want in zip(shape, spec.shape):
+    for n, want in zip(shape, spec.shape, strict=True):
         if want is not None and n != want:
             raise MessageRejected(f"{name}: shape {shape} does not match {list(spec.shape)}")
     count = math.prod(shape)
@@ -146,7 +146,8 @@ class Message:
     SPECS: ClassVar[dict[str, Spec]] = {}
 
     def body(self) -> dict:
-        out = {}
+        """The body map to encode: arrays packed, numbers as Python int or float."""
+        out: dict[str, Any] = {}
         for f in fields(self):
             value = getattr(self, f.name)
             spec = self.SPECS[f.name]
@@ -216,7 +217,8 @@ class Command(Message):
 
     KIND: ClassVar[str] = "command"
     SPECS: ClassVar[dict[str, Spec]] = {
-        "vehicle": ID, "tick": Spec("int", 0, MAX_NS), "water_velocity": Spec("array", -100.0, 100.0, (3,))}
+        "vehicle": ID, "tick": Spec("int", 0, MAX_NS),
+        "water_velocity": Spec("array", -100.0, 100.0, (3,))}
     vehicle: str
     tick: int
     water_velocity: np.ndarray
@@ -373,8 +375,8 @@ def encode(message: Message, sender: str, seq: int, stamp_ns: int) -> bytes:
                          use_bin_type=True)
 
 
-def decode(payload: bytes, expect: type[Message] | None = None) -> Envelope:
-    """Validate and decode ``payload``; raise :class:`MessageRejected` naming what was wrong."""
+def _unpacked(payload: bytes) -> dict:
+    """The top-level map of a payload, with exactly the header keys."""
     if not isinstance(payload, (bytes, bytearray, memoryview)):
         raise MessageRejected(f"payload is {type(payload).__name__}, not bytes")
     if len(payload) > MAX_PAYLOAD:
@@ -390,6 +392,11 @@ def decode(payload: bytes, expect: type[Message] | None = None) -> Envelope:
     if set(raw) != {"v", "kind", "sender", "seq", "stamp_ns", "body"}:
         raise MessageRejected(f"header keys {sorted(map(str, raw))} are not "
                               "v, kind, sender, seq, stamp_ns, body")
+    return raw
+
+
+def _message_type(raw: dict, expect: type[Message] | None) -> type[Message]:
+    """The message class a header names, checked against the schema version and ``expect``."""
     if raw["v"] != SCHEMA_VERSION or isinstance(raw["v"], bool):
         raise MessageRejected(f"schema version {raw['v']!r}, this build speaks {SCHEMA_VERSION}")
     kind = raw["kind"]
@@ -398,10 +405,12 @@ def decode(payload: bytes, expect: type[Message] | None = None) -> Envelope:
         raise MessageRejected(f"unknown message kind {kind!r}")
     if expect is not None and cls is not expect:
         raise MessageRejected(f"a {kind!r} message where {expect.KIND!r} was expected")
-    sender = _check_text("sender", raw["sender"], ID)
-    seq = _check_number("seq", raw["seq"], Spec("int", 0, MAX_NS))
-    stamp = _check_number("stamp_ns", raw["stamp_ns"], STAMP_NS)
-    body = raw["body"]
+    return cls
+
+
+def _message(cls: type[Message], body: Any) -> Message:
+    """The message of class ``cls`` a body map holds, every field checked."""
+    kind = cls.KIND
     if not isinstance(body, dict):
         raise MessageRejected("body is not a map")
     unknown = set(body) - set(cls.SPECS)
@@ -414,10 +423,37 @@ def decode(payload: bytes, expect: type[Message] | None = None) -> Envelope:
         elif f.default is MISSING:
             raise MessageRejected(f"{kind}: missing field {f.name!r}")
     try:
-        message = cls(**values)
+        return cls(**values)
     except (TypeError, ValueError) as exc:
         raise MessageRejected(f"{kind}: {exc}") from None
-    return Envelope(message, sender, seq, stamp)
+
+
+def decode(payload: bytes, expect: type[Message] | None = None) -> Envelope:
+    """Validate and decode one message.
+
+    Parameters
+    ----------
+    payload : bytes
+        What arrived on the bus.
+    expect : type of Message, optional
+        The only message class accepted (any when None).
+
+    Returns
+    -------
+    Envelope
+        The message with its sender, sequence number and stamp.
+
+    Raises
+    ------
+    MessageRejected
+        Naming what was wrong; never any other exception.
+    """
+    raw = _unpacked(payload)
+    cls = _message_type(raw, expect)
+    sender = _check_text("sender", raw["sender"], ID)
+    seq = int(_check_number("seq", raw["seq"], Spec("int", 0, MAX_NS)))
+    stamp = int(_check_number("stamp_ns", raw["stamp_ns"], STAMP_NS))
+    return Envelope(_message(cls, raw["body"]), sender, seq, stamp)
 
 
 def readable(payload: bytes) -> dict:

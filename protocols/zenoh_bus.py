@@ -41,7 +41,8 @@ class Endpoints:
             raise ValueError(f"zenoh mode {self.mode!r}: expected one of {', '.join(MODES)}")
         for ep in self.listen + self.connect:
             if "/" not in ep:
-                raise ValueError(f"endpoint {ep!r}: expected PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447")
+                raise ValueError(f"endpoint {ep!r}: expected PROTOCOL/ADDRESS, "
+                                 "e.g. tcp/127.0.0.1:7447")
 
 
 def zenoh_config(ep: Endpoints) -> zenoh.Config:
@@ -57,7 +58,8 @@ def zenoh_config(ep: Endpoints) -> zenoh.Config:
     conf.insert_json5("transport/link/tx/keep_alive", "4")
     if ep.connect:
         ms = int(ep.connect_timeout_s * 1000)
-        conf.insert_json5("connect/timeout_ms", json.dumps({"router": ms, "peer": ms, "client": ms}))
+        conf.insert_json5("connect/timeout_ms",
+                          json.dumps({"router": ms, "peer": ms, "client": ms}))
         conf.insert_json5("connect/exit_on_failure", json.dumps({"router": True, "peer": True,
                                                                  "client": True}))
     return conf
@@ -103,7 +105,7 @@ class ZenohBus:
         self._scheduled = False
 
     @classmethod
-    def open(cls, name: str, ep: Endpoints) -> "ZenohBus":
+    def open(cls, name: str, ep: Endpoints) -> ZenohBus:
         return cls(name, open_session(ep))
 
     def publish(self, key: str, payload: bytes) -> None:

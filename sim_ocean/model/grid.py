@@ -1,4 +1,5 @@
-"""Gridded currents and their interpolation: bilinear (2D) / trilinear (3D) in space, linear in time.
+"""Gridded currents and their interpolation: bilinear (2D) / trilinear (3D) in space, linear in
+time.
 
 A :class:`CurrentGrid` is the one representation of currents the planner and the simulator
 consume, whatever produced it (Lamb vortices, a NetCDF forecast, measurements blended in).
@@ -46,7 +47,8 @@ class CurrentGrid:
                 raise ValueError(f"axis {name} needs at least 2 points")
             step = np.diff(axis)
             if not np.allclose(step, step[0], rtol=1e-6, atol=1e-9 * abs(step[0])):
-                raise ValueError(f"axis {name} must be regularly spaced (regrid irregular data first)")
+                raise ValueError(f"axis {name} must be regularly spaced "
+                                 "(regrid irregular data first)")
         shape = (self.t.size, self.z.size, self.y.size, self.x.size)
         for name in ("u", "v", "w"):
             a = np.ascontiguousarray(getattr(self, name), dtype=float)
@@ -105,7 +107,7 @@ class CurrentGrid:
             object.__setattr__(self, "_max_speed", cached)
         return cached
 
-    def at_time_index(self, k: int) -> "CurrentGrid":
+    def at_time_index(self, k: int) -> CurrentGrid:
         """The single snapshot k as a static field."""
         sl = slice(k, k + 1)
         return CurrentGrid(self.x, self.y, self.z, self.t[sl] * 0.0, self.u[sl], self.v[sl],
@@ -164,7 +166,7 @@ def is_static_2d(field: tuple) -> bool:
 def locate_cell(field: tuple, x: float, y: float) -> tuple[int, int, float, float]:
     """The horizontal cell (iy, ix) holding (x, y), held at the edges, and the fractions
     (fy, fx) within it."""
-    coef, x0, idx, nx, y0, idy, ny, zs, ts = field
+    _coef, x0, idx, nx, y0, idy, ny, _zs, _ts = field
     ix, fx = _regular_cell(x, x0, idx, nx)
     iy, fy = _regular_cell(y, y0, idy, ny)
     return iy, ix, fy, fx
@@ -186,7 +188,8 @@ def sample_static_2d(field: tuple, x: float, y: float) -> tuple[float, float]:
 
 
 @numba.njit(cache=True, inline="always")
-def sample_current(field: tuple, x: float, y: float, z: float, t: float) -> tuple[float, float, float]:
+def sample_current(field: tuple, x: float, y: float, z: float,
+                   t: float) -> tuple[float, float, float]:
     """Current (u, v, w) at (x, y, z, t): bilinear/trilinear in space, linear in time.
 
     ``field`` is :meth:`CurrentGrid.kernel_args`. Callable from compiled code and Python.
@@ -244,7 +247,8 @@ def static_grid(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray) -> C
                        np.asarray(v, dtype=float)[None, None], np.zeros_like(u4))
 
 
-def uniform_grid(extent: tuple[float, ...], current: tuple[float, ...], shape=(3, 3)) -> CurrentGrid:
+def uniform_grid(extent: tuple[float, ...], current: tuple[float, ...],
+                 shape: tuple[int, int] = (3, 3)) -> CurrentGrid:
     """A spatially uniform current over [0, extent] (2D or 3D; for tests and calm-water runs)."""
     nx, ny = shape[0], shape[1]
     x = np.linspace(0.0, extent[0], nx)

@@ -59,7 +59,7 @@ class Forecast:
     rejected: int = 0
     warnings: tuple[str, ...] = ()
 
-    def reject(self, why: str) -> "Forecast":
+    def reject(self, why: str) -> Forecast:
         """The same forecast with one more rejection counted."""
         return replace(self, rejected=self.rejected + 1, warnings=self.warnings + (why,))
 
@@ -129,7 +129,8 @@ def blend_profile(currents: CurrentGrid, profile: CurrentProfile,
     dx, dy = currents.spacing
     length = settings.length_scale
     if length is None:
-        bin_step = float(np.linalg.norm(np.diff(pts[:, :2], axis=0), axis=1).mean()) if len(pts) > 1 else 0.0
+        bin_step = (float(np.linalg.norm(np.diff(pts[:, :2], axis=0), axis=1).mean())
+                    if len(pts) > 1 else 0.0)
         length = 2.0 * max(bin_step, dx, dy)
     # Only nodes within 4 L of a bin are touched.
     lo = pts[:, :2].min(axis=0) - 4 * length
@@ -190,5 +191,6 @@ def snapshot(currents: CurrentGrid, t: float) -> CurrentGrid:
         return currents
     k = int(np.clip(np.searchsorted(ts, t, side="right") - 1, 0, ts.size - 2))
     f = float(np.clip((t - ts[k]) / (ts[k + 1] - ts[k]), 0.0, 1.0))
-    mix = [(1.0 - f) * a[k:k + 1] + f * a[k + 1:k + 2] for a in (currents.u, currents.v, currents.w)]
+    mix = [(1.0 - f) * a[k:k + 1] + f * a[k + 1:k + 2]
+           for a in (currents.u, currents.v, currents.w)]
     return CurrentGrid(currents.x, currents.y, currents.z, np.zeros(1), *mix)

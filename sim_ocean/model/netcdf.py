@@ -10,6 +10,8 @@ regular grid with the same number of points.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import xarray as xr
 
@@ -21,9 +23,11 @@ U_NAMES = ("u", "uo", "water_u", "ucur", "u_eastward", "eastward_velocity", "eas
 V_NAMES = ("v", "vo", "water_v", "vcur", "v_northward", "northward_velocity", "north_vel")
 W_NAMES = ("w", "wo", "water_w", "upward_velocity")
 U_STANDARD = ("eastward_sea_water_velocity", "surface_eastward_sea_water_velocity",
-              "x_sea_water_velocity", "sea_water_x_velocity", "baroclinic_eastward_sea_water_velocity")
+              "x_sea_water_velocity", "sea_water_x_velocity",
+              "baroclinic_eastward_sea_water_velocity")
 V_STANDARD = ("northward_sea_water_velocity", "surface_northward_sea_water_velocity",
-              "y_sea_water_velocity", "sea_water_y_velocity", "baroclinic_northward_sea_water_velocity")
+              "y_sea_water_velocity", "sea_water_y_velocity",
+              "baroclinic_northward_sea_water_velocity")
 W_STANDARD = ("upward_sea_water_velocity",)
 X_NAMES = ("x", "X", "xc", "easting")
 Y_NAMES = ("y", "Y", "yc", "northing")
@@ -68,8 +72,145 @@ def _axis_name(ds: xr.Dataset, var: xr.DataArray, names: tuple[str, ...],
 
 
 def currents_from_dataset(ds: xr.Dataset, origin: GeodeticOrigin | None = None) -> CurrentGrid:
-    """A :class:`CurrentGrid` from an opened CF dataset (see :func:`gridded_from_dataset`)."""
+    """A current field from an opened CF dataset.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The opened file.
+    origin : GeodeticOrigin, optional
+        The scenario's geodetic origin (see :func:`gridded_from_dataset`).
+
+    Returns
+    -------
+    CurrentGrid
+        The currents on a regular grid, in local metres.
+
+    Raises
+    ------
+    CurrentDataError
+        When the dataset holds no recognisable currents or they cannot be gridded.
+    """
     return gridded_from_dataset(ds, origin)[0]
+
+
+@dataclass(frozen=True)
+class _Dims:
+    """The dataset dimensions of the current variables: x, y and optional depth and time."""
+
+    x: str
+    y: str
+    z: str | None
+    t: str | None
+
+    def arrange(self, da: xr.DataArray, keep_nan: bool = False) -> np.ndarray:
+        """``da`` as a float array (nt, nz, ny, nx), missing values 0 unless ``keep_nan``."""
+        order = [d for d in (self.t, self.z, self.y, self.x) if d in da.dims]
+        a = da.transpose(*order).values.astype(float)
+        if self.t is None or self.t not in da.dims:
+            a = a[None]
+        if self.z is None or self.z not in da.dims:
+            a = a[:, None]
+        return a if keep_nan else np.where(np.isfinite(a), a, 0.0)
+
+
+def _current_names(ds: xr.Dataset) -> tuple[str, str]:
+    """The names of the eastward and northward current variables."""
+    u_name = _find(ds, U_NAMES, U_STANDARD)
+    v_name = _find(ds, V_NAMES, V_STANDARD)
+    if u_name is None or v_name is None:
+        found = ", ".join(f"{n} ({ds[n].attrs.get('standard_name', 'no standard_name')})"
+                          for n in ds.data_vars) or "no data variables"
+        raise CurrentDataError(
+            "no recognisable current variables (expected u/v, uo/vo, water_u/water_v or CF "
+            f"standard names such as eastward_sea_water_velocity); found: {found}")
+    if ds[u_name].dims != ds[v_name].dims:
+        raise CurrentDataError(f"{u_name} has dims {ds[u_name].dims} but {v_name} has "
+                               f"{ds[v_name].dims}")
+    return u_name, v_name
+
+
+def _dims_of(ds: xr.Dataset, u_name: str) -> _Dims:
+    """Which of the eastward current's dimensions is x, y, depth and time."""
+    u = ds[u_name]
+    x_dim = _axis_name(ds, u, X_NAMES + LON_NAMES,
+                       ("projection_x_coordinate", "longitude", "grid_longitude"), "X")
+    y_dim = _axis_name(ds, u, Y_NAMES + LAT_NAMES,
+                       ("projection_y_coordinate", "latitude", "grid_latitude"), "Y")
+    if x_dim is None or y_dim is None:
+        raise CurrentDataError(f"cannot tell the horizontal axes of {u_name} from its dims "
+                               f"{u.dims} (expected x/y or lon/lat)")
+    z_dim = _axis_name(ds, u, DEPTH_NAMES, ("depth", "height", "altitude"), "Z")
+    t_dim = _axis_name(ds, u, TIME_NAMES, ("time",), "T")
+    extra = set(u.dims) - {d for d in (x_dim, y_dim, z_dim, t_dim) if d}
+    if extra:
+        raise CurrentDataError(f"{u_name} has dimensions {sorted(map(str, extra))} that are "
+                               "not x, y, depth or time")
+    return _Dims(x_dim, y_dim, z_dim, t_dim)
+
+
+def _relief(ds: xr.Dataset, dims: _Dims) -> np.ndarray | None:
+    """Terrain elevation (1, 1, ny, nx): minus the sea-floor depth, or an elevation as it is."""
+    bathy_name = _find(ds, BATHY_NAMES, BATHY_STANDARD)
+    elev_name = None if bathy_name else _find(ds, ELEVATION_NAMES, ELEVATION_STANDARD)
+    relief_var = bathy_name or elev_name
+    if relief_var is None or set(ds[relief_var].dims) != {dims.y, dims.x}:
+        return None
+    return dims.arrange(ds[relief_var]) * (-1.0 if bathy_name else 1.0)
+
+
+def _horizontal_axes(ds: xr.Dataset, u: xr.DataArray, dims: _Dims,
+                     origin: GeodeticOrigin | None) -> tuple[np.ndarray, np.ndarray]:
+    """The x and y axes in local metres (module docstring of :func:`gridded_from_dataset`)."""
+    def values(dim: str) -> np.ndarray:
+        if dim in ds.variables:
+            return np.asarray(ds[dim].values, dtype=float)
+        return np.arange(u.sizes[dim], dtype=float)
+
+    xs, ys = values(dims.x), values(dims.y)
+    attrs = ds[dims.x].attrs
+    geographic = (dims.x in LON_NAMES or attrs.get("standard_name") == "longitude"
+                  or str(attrs.get("units", "")).startswith("degree"))
+    if geographic:
+        o = origin or GeodeticOrigin(float(ys.min()), float(xs.min()))
+        lat_mid = np.full_like(xs, o.lat_deg)
+        xs, _ = o.to_local(lat_mid, xs)
+        _, ys = o.to_local(ys, np.full_like(ys, o.lon_deg))
+        return xs, ys
+    units = str(attrs.get("units", "m")).lower()
+    kilometres = units in ("km", "kilometre", "kilometer", "kilometres", "kilometers")
+    scale = 1000.0 if kilometres else 1.0
+    xs = xs * scale
+    ys = ys * scale
+    if origin is None:
+        xs = xs - xs.min()
+        ys = ys - ys.min()
+    return xs, ys
+
+
+def _depth_axis(ds: xr.Dataset, z_dim: str | None,
+                fields: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
+    """z (m, up, increasing) and the first four fields reordered to match."""
+    if z_dim is None:
+        return np.zeros(1), fields
+    zc = ds[z_dim]
+    zs = np.asarray(zc.values, dtype=float)
+    down = zc.attrs.get("standard_name") == "depth" or z_dim in ("depth", "deptht", "Depth")
+    positive = str(zc.attrs.get("positive", "down" if down else "up")).lower()
+    if positive == "down":
+        zs = -zs
+    order = np.argsort(zs)
+    return zs[order], [a[:, order] for a in fields[:4]] + fields[4:]
+
+
+def _time_axis(ds: xr.Dataset, t_dim: str | None) -> np.ndarray:
+    """Forecast times, s after the first."""
+    if t_dim is None:
+        return np.zeros(1)
+    tv = ds[t_dim].values
+    if np.issubdtype(tv.dtype, np.datetime64):
+        return (tv - tv[0]).astype("timedelta64[ns]").astype(np.int64) / 1e9
+    return np.asarray(tv, dtype=float) - float(tv[0])
 
 
 def gridded_from_dataset(ds: xr.Dataset, origin: GeodeticOrigin | None = None
@@ -84,116 +225,62 @@ def gridded_from_dataset(ds: xr.Dataset, origin: GeodeticOrigin | None = None
     south-west corner of the data is used. Projected x/y axes keep their metres, shifted so that
     the first grid point is x = y = 0 unless ``origin`` is given, in which case they are used
     as they are.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The opened file.
+    origin : GeodeticOrigin, optional
+        The scenario's geodetic origin.
+
+    Returns
+    -------
+    tuple of (CurrentGrid, Terrain or None)
+        The currents on a regular grid in local metres, and the terrain on the same x/y axes.
+
+    Raises
+    ------
+    CurrentDataError
+        When the dataset holds no recognisable currents or they cannot be gridded.
     """
-    u_name = _find(ds, U_NAMES, U_STANDARD)
-    v_name = _find(ds, V_NAMES, V_STANDARD)
-    if u_name is None or v_name is None:
-        found = ", ".join(f"{n} ({ds[n].attrs.get('standard_name', 'no standard_name')})"
-                          for n in ds.data_vars) or "no data variables"
-        raise CurrentDataError(
-            "no recognisable current variables (expected u/v, uo/vo, water_u/water_v or CF "
-            f"standard names such as eastward_sea_water_velocity); found: {found}")
+    u_name, v_name = _current_names(ds)
     u = ds[u_name]
-    v = ds[v_name]
-    if u.dims != v.dims:
-        raise CurrentDataError(f"{u_name} has dims {u.dims} but {v_name} has {v.dims}")
+    dims = _dims_of(ds, u_name)
     w_name = _find(ds, W_NAMES, W_STANDARD)
-    x_dim = _axis_name(ds, u, X_NAMES + LON_NAMES,
-                       ("projection_x_coordinate", "longitude", "grid_longitude"), "X")
-    y_dim = _axis_name(ds, u, Y_NAMES + LAT_NAMES,
-                       ("projection_y_coordinate", "latitude", "grid_latitude"), "Y")
-    if x_dim is None or y_dim is None:
-        raise CurrentDataError(f"cannot tell the horizontal axes of {u_name} from its dims {u.dims} "
-                               "(expected x/y or lon/lat)")
-    z_dim = _axis_name(ds, u, DEPTH_NAMES, ("depth", "height", "altitude"), "Z")
-    t_dim = _axis_name(ds, u, TIME_NAMES, ("time",), "T")
-    extra = set(u.dims) - {d for d in (x_dim, y_dim, z_dim, t_dim) if d}
-    if extra:
-        raise CurrentDataError(f"{u_name} has dimensions {sorted(extra)} that are not x, y, depth or time")
-
-    def arrange(da: xr.DataArray, keep_nan: bool = False) -> np.ndarray:
-        order = [d for d in (t_dim, z_dim, y_dim, x_dim) if d in da.dims]
-        a = da.transpose(*order).values.astype(float)
-        if t_dim is None or t_dim not in da.dims:
-            a = a[None]
-        if z_dim is None or z_dim not in da.dims:
-            a = a[:, None]
-        return a if keep_nan else np.where(np.isfinite(a), a, 0.0)
-
-    ua = arrange(u)
-    va = arrange(v)
-    wa = arrange(ds[w_name]) if w_name and ds[w_name].dims == u.dims else np.zeros_like(ua)
+    ua = dims.arrange(u)
+    va = dims.arrange(ds[v_name])
+    wa = dims.arrange(ds[w_name]) if w_name and ds[w_name].dims == u.dims else np.zeros_like(ua)
     # The land mask (missing surface currents at the first time) and the bathymetry travel
     # with the currents through every flip and resampling below.
-    missing = (~np.isfinite(arrange(u, keep_nan=True))).astype(float)
-    bathy_name = _find(ds, BATHY_NAMES, BATHY_STANDARD)
-    elev_name = None if bathy_name else _find(ds, ELEVATION_NAMES, ELEVATION_STANDARD)
-    relief_var = bathy_name or elev_name
-    if relief_var is not None and set(ds[relief_var].dims) == {y_dim, x_dim}:
-        relief = arrange(ds[relief_var]) * (-1.0 if bathy_name else 1.0)
-    else:
-        relief = None
+    missing = (~np.isfinite(dims.arrange(u, keep_nan=True))).astype(float)
+    relief = _relief(ds, dims)
 
-    xs = np.asarray(ds[x_dim].values, dtype=float) if x_dim in ds.variables else np.arange(u.sizes[x_dim], dtype=float)
-    ys = np.asarray(ds[y_dim].values, dtype=float) if y_dim in ds.variables else np.arange(u.sizes[y_dim], dtype=float)
-    geographic = x_dim in LON_NAMES or ds[x_dim].attrs.get("standard_name") == "longitude" or \
-        str(ds[x_dim].attrs.get("units", "")).startswith("degree")
-    if geographic:
-        o = origin or GeodeticOrigin(float(ys.min()), float(xs.min()))
-        lat_mid = np.full_like(xs, o.lat_deg)
-        xs, _ = o.to_local(lat_mid, xs)
-        _, ys = o.to_local(ys, np.full_like(ys, o.lon_deg))
-    else:
-        units = str(ds[x_dim].attrs.get("units", "m")).lower()
-        scale = 1000.0 if units in ("km", "kilometre", "kilometer", "kilometres", "kilometers") else 1.0
-        xs = xs * scale
-        ys = ys * scale
-        if origin is None:
-            xs = xs - xs.min()
-            ys = ys - ys.min()
+    xs, ys = _horizontal_axes(ds, u, dims, origin)
     fields = [ua, va, wa, missing] + ([relief] if relief is not None else [])
     if xs[0] > xs[-1]:
         xs, fields = xs[::-1], [a[..., ::-1] for a in fields]
     if ys[0] > ys[-1]:
         ys, fields = ys[::-1], [a[..., ::-1, :] for a in fields]
+    zs, fields = _depth_axis(ds, dims.z, fields)
+    ts = _time_axis(ds, dims.t)
 
-    if z_dim is not None:
-        zc = ds[z_dim]
-        zs = np.asarray(zc.values, dtype=float)
-        positive = str(zc.attrs.get("positive", "down" if zc.attrs.get("standard_name") == "depth"
-                                    or z_dim in ("depth", "deptht", "Depth") else "up")).lower()
-        if positive == "down":
-            zs = -zs
-        order = np.argsort(zs)
-        zs = zs[order]
-        fields[:4] = [a[:, order] for a in fields[:4]]
-    else:
-        zs = np.zeros(1)
-
-    if t_dim is not None:
-        tv = ds[t_dim].values
-        if np.issubdtype(tv.dtype, np.datetime64):
-            ts = (tv - tv[0]).astype("timedelta64[ns]").astype(np.int64) / 1e9
-        else:
-            ts = np.asarray(tv, dtype=float) - float(tv[0])
-    else:
-        ts = np.zeros(1)
-
-    xs, fields = _regularise(xs, tuple(fields), axis=3)
-    ys, fields = _regularise(ys, tuple(fields), axis=2)
-    ua, va, wa, missing = fields[:4]
+    xs, regular = _regularise(xs, tuple(fields), axis=3)
+    ys, regular = _regularise(ys, regular, axis=2)
+    ua, va, wa, missing = regular[:4]
     try:
         grid = CurrentGrid(xs, ys, zs, ts, ua, va, wa)
     except ValueError as err:
         raise CurrentDataError(str(err)) from err
     terrain = None
     if relief is not None:
-        elevation = np.where(missing[0, -1] > 0.5, np.maximum(fields[4][0, 0], 1.0), fields[4][0, 0])
+        floor = regular[4][0, 0]
+        elevation = np.where(missing[0, -1] > 0.5, np.maximum(floor, 1.0), floor)
         terrain = Terrain(xs, ys, elevation)
     return grid, terrain
 
 
-def _regularise(coords: np.ndarray, arrays: tuple[np.ndarray, ...], axis: int):
+def _regularise(coords: np.ndarray, arrays: tuple[np.ndarray, ...],
+                axis: int) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
     """Resample arrays onto a regular axis with the same count when ``coords`` is irregular."""
     step = np.diff(coords)
     if step.size == 0 or np.allclose(step, step[0], rtol=1e-6):

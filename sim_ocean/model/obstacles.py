@@ -45,7 +45,7 @@ class Obstacles:
         object.__setattr__(self, "sigma_growth", growth)
 
     @classmethod
-    def none(cls) -> "Obstacles":
+    def none(cls) -> Obstacles:
         return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
 
     def __len__(self) -> int:

@@ -74,6 +74,6 @@ def vortex_ocean(ocean: VortexOcean, rng: np.random.Generator) -> CurrentGrid:
     current = layers
     for _ in times[1:]:
         current = [evolve(v, ref, ocean.drift, ocean.time_step, rng)
-                   for v, ref in zip(current, layers)]
+                   for v, ref in zip(current, layers, strict=True)]
         snapshots.append(current)
     return grid_vortices(snapshots, x, y, z, times, gamma)

@@ -8,7 +8,7 @@ the same kinematics the planner uses) and the obstacles take one step of their r
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -26,7 +26,7 @@ class Hull:
     speed: float
     drag_constant: float = 1.0
     motion: str = "kinematic"
-    dynamics: DynamicParams = DynamicParams()
+    dynamics: DynamicParams = field(default_factory=DynamicParams)
 
     @property
     def surface(self) -> bool:

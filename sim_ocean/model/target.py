@@ -42,6 +42,7 @@ def step(target: MovingTarget, dt: float, rng: np.random.Generator) -> MovingTar
     position = (x0 + dt * target.speed * np.cos(target.heading),
                 y0 + dt * target.speed * np.sin(target.heading))
     speed = max(0.0, target.speed + rng.normal(0.0, target.speed_noise) * np.sqrt(dt))
-    heading = target.heading + dt * target.turn_rate + rng.normal(0.0, target.heading_noise) * np.sqrt(dt)
+    heading = (target.heading + dt * target.turn_rate
+               + rng.normal(0.0, target.heading_noise) * np.sqrt(dt))
     return replace(target, position=(float(position[0]), float(position[1])), speed=float(speed),
                    heading=float(heading), t0=target.t0 + dt)

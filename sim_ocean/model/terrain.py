@@ -30,7 +30,8 @@ class Terrain:
         y = np.asarray(self.y, dtype=float)
         h = np.ascontiguousarray(self.elevation, dtype=float)
         if h.shape != (y.size, x.size):
-            raise ValueError(f"elevation has shape {h.shape}, expected (ny, nx) = {(y.size, x.size)}")
+            raise ValueError(f"elevation has shape {h.shape}, "
+                             f"expected (ny, nx) = {(y.size, x.size)}")
         if x.size < 2 or y.size < 2:
             raise ValueError("terrain needs at least 2 x 2 samples")
         if not np.all(np.isfinite(h)):

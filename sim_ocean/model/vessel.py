@@ -56,7 +56,8 @@ class VesselState:
 
     def water_velocity(self) -> np.ndarray:
         c, s = math.cos(self.heading), math.sin(self.heading)
-        return np.array([self.surge * c - self.sway * s, self.surge * s + self.sway * c, self.heave])
+        return np.array([self.surge * c - self.sway * s, self.surge * s + self.sway * c,
+                         self.heave])
 
 
 def current_at(currents: CurrentGrid, position: np.ndarray, t: float) -> np.ndarray:

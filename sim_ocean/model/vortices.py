@@ -52,7 +52,8 @@ class LambVortices:
         y = np.asarray(y, dtype=float)
         u = np.zeros(np.broadcast(x, y).shape)
         v = np.zeros_like(u)
-        for (x0, y0), eta, zeta in zip(self.centres, self.circulation, self.core_radius):
+        vortices = zip(self.centres, self.circulation, self.core_radius, strict=True)
+        for (x0, y0), eta, zeta in vortices:
             dx = x - x0
             dy = y - y0
             r2 = dx * dx + dy * dy
@@ -75,7 +76,8 @@ class LambVortices:
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         w = np.zeros(np.broadcast(x, y).shape)
-        for (x0, y0), eta, zeta in zip(self.centres, self.circulation, self.core_radius):
+        vortices = zip(self.centres, self.circulation, self.core_radius, strict=True)
+        for (x0, y0), eta, zeta in vortices:
             r2 = (x - x0) ** 2 + (y - y0) ** 2
             w += gamma * zeta * eta * np.exp(-0.5 * r2 / zeta ** 2) / (2.0 * np.pi * zeta ** 2)
         return w

@@ -89,9 +89,11 @@ class World:
         p = np.asarray(point, dtype=float)
         if p.shape != (self.dims,):
             return f"point {p.tolist()} must have {self.dims} coordinates"
-        if np.any(p < self.lower - 1e-9) or np.any(p > self.upper + 1e-9):
+        lower = np.asarray(self.lower, dtype=float)     # set by __post_init__
+        upper = np.asarray(self.upper, dtype=float)
+        if np.any(p < lower - 1e-9) or np.any(p > upper + 1e-9):
             return (f"point {p.tolist()} is outside the operating area "
-                    f"{self.lower.tolist()}..{self.upper.tolist()}")
+                    f"{lower.tolist()}..{upper.tolist()}")
         if self.terrain is not None:
             h = float(self.terrain.height(p[0], p[1]))
             z = p[2] if self.dims == 3 else 0.0
