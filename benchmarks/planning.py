@@ -122,7 +122,7 @@ FLEET_3AMV = {
 
 
 def bench_rendezvous(repeats: int = 5) -> dict:
-    """3 vehicles, population 1000, 100 iterations, 6 control points, 1152 samples (issue 4)."""
+    """3 vehicles, population 1000, 100 iterations, 6 control points, 1152 samples."""
     from fleet.offline import plan_scenario
     scenario = parse_scenario(FLEET_3AMV, "bench:fleet-3amv")
     world = build_world(scenario)
@@ -145,7 +145,7 @@ def bench_rendezvous(repeats: int = 5) -> dict:
 
 
 def bench_scaling(sizes: tuple[int, ...] = (2, 5, 10, 20)) -> dict:
-    """Rendezvous planning time against fleet size (issue 4: about linear).
+    """Rendezvous planning time against fleet size (expected about linear).
 
     Fleets of n vehicles start evenly on a 40 km circle in the Table 3.2 field (speeds 1.5 to
     2.5 m/s in turn) and meet at an optimised mass-centre point; 1000 particles x 100
@@ -236,7 +236,7 @@ def _percentiles(ms: list[float]) -> dict:
 
 
 def bench_replan(repeats: int = 5) -> dict:
-    """One on-line re-planning cycle (issue 5): population 100, 10 iterations, 12 control
+    """One on-line re-planning cycle: population 100, 10 iterations, 12 control
     points, 1152 samples, in the thesis 4.4 setting (500 m, 100 x 100 grid, 50 vortices,
     V = 3 m/s), from the predicted position after the first 64 s committed section, reusing
     the off-line population (Algorithm 4.1). ``cycle_ms`` is the median over 20 x ``repeats``

@@ -1,1 +1,2 @@
-"""The fleet coordinator: pure planning (``coordinator.planning``) and, later, its process shell."""
+"""The fleet coordinator: pure planning (``coordinator.planning``) and its process shell
+(``coordinator.service``)."""

@@ -20,32 +20,123 @@ TokenHandler = Callable[[str, bool], None]
 
 
 class Subscription(Protocol):
-    def close(self) -> None: ...
+    """A subscription, token, token watch or queryable: ``close()`` ends it (idempotent)."""
+
+    def close(self) -> None:
+        """End it; closing twice does nothing."""
+        ...
 
 
 class Bus(Protocol):
-    """Publish/subscribe with key expressions, liveliness tokens and one-shot queries."""
+    """Publish/subscribe with key expressions, liveliness tokens and one-shot queries.
+
+    Attributes
+    ----------
+    name : str
+        The participant's name (the sender of what it publishes).
+    """
 
     name: str
 
-    def publish(self, key: str, payload: bytes) -> None: ...
+    def publish(self, key: str, payload: bytes) -> None:
+        """Send ``payload`` to every subscriber of a key expression matching ``key``.
 
-    def subscribe(self, key_expr: str, handler: Handler) -> Subscription: ...
+        Parameters
+        ----------
+        key : str
+            A concrete key, e.g. ``fleet/auv1/state``.
+        payload : bytes
+            An encoded message (:func:`protocols.messages.encode`) or a MAVLink frame.
+        """
+        ...
 
-    def declare_token(self, key: str) -> Subscription: ...
+    def subscribe(self, key_expr: str, handler: Handler) -> Subscription:
+        """Call ``handler(key, payload)`` on the event loop for every sample on ``key_expr``.
+
+        Parameters
+        ----------
+        key_expr : str
+            A key expression, wildcards allowed (``fleet/*/state``).
+        handler : callable
+            ``handler(key, payload)``; it must not block.
+
+        Returns
+        -------
+        Subscription
+            Close it to stop receiving.
+        """
+        ...
+
+    def declare_token(self, key: str) -> Subscription:
+        """Declare a liveliness token: alive until closed or until this participant is gone.
+
+        Parameters
+        ----------
+        key : str
+            The token's key, :func:`protocols.keys.alive`.
+
+        Returns
+        -------
+        Subscription
+            Close it to withdraw the token.
+        """
+        ...
 
     def watch_tokens(self, key_expr: str, handler: TokenHandler) -> Subscription:
-        """``handler(key, alive)`` for every token matching, the ones alive now included."""
+        """Call ``handler(key, alive)`` for every token matching, the ones alive now included.
+
+        Parameters
+        ----------
+        key_expr : str
+            The tokens to watch, e.g. ``fleet/alive/**``.
+        handler : callable
+            ``handler(key, alive)`` on the event loop.
+
+        Returns
+        -------
+        Subscription
+            Close it to stop watching.
+        """
         ...
 
     def serve(self, key: str, current: Callable[[], bytes | None]) -> Subscription:
-        """Answer queries on ``key`` with ``current()`` (called on a transport thread: it must
-        only read an immutable value)."""
+        """Answer queries on ``key`` with ``current()``.
+
+        Parameters
+        ----------
+        key : str
+            The key answered.
+        current : callable
+            Returns the reply (None: no reply). It is called on a transport thread, so it must
+            only read an immutable value.
+
+        Returns
+        -------
+        Subscription
+            Close it to stop answering.
+        """
         ...
 
-    async def fetch(self, key: str, timeout: float = 2.0) -> list[bytes]: ...
+    async def fetch(self, key: str, timeout: float = 2.0) -> list[bytes]:
+        """Query ``key`` once.
 
-    def close(self) -> None: ...
+        Parameters
+        ----------
+        key : str
+            The key expression queried.
+        timeout : float
+            Seconds to wait for replies.
+
+        Returns
+        -------
+        list of bytes
+            Every reply received, possibly none.
+        """
+        ...
+
+    def close(self) -> None:
+        """Leave the bus: subscriptions end and tokens are withdrawn, as in a crash."""
+        ...
 
 
 def _discard(items: list, entry) -> None:
@@ -54,7 +145,18 @@ def _discard(items: list, entry) -> None:
 
 
 def intersects(a: str, b: str) -> bool:
-    """True when key expressions ``a`` and ``b`` share a key (Zenoh's own rule)."""
+    """Whether two key expressions share a key (Zenoh's own rule).
+
+    Parameters
+    ----------
+    a, b : str
+        Key expressions.
+
+    Returns
+    -------
+    bool
+        True when some key matches both.
+    """
     return zenoh.KeyExpr(a).intersects(zenoh.KeyExpr(b))
 
 
@@ -113,10 +215,23 @@ class MemoryNetwork:
         return True
 
     def partition(self, name: str) -> None:
-        """Cut ``name`` off from everyone but its own simulator link."""
+        """Cut a participant off from everyone but its own simulator link.
+
+        Parameters
+        ----------
+        name : str
+            The participant's bus name.
+        """
         self._changing(lambda: self.partitioned.add(name))
 
     def heal(self, name: str) -> None:
+        """End a :meth:`partition`: the participant and the others see each other again.
+
+        Parameters
+        ----------
+        name : str
+            The participant's bus name.
+        """
         self._changing(lambda: self.partitioned.discard(name))
 
     def _changing(self, change: Callable[[], None]) -> None:
@@ -131,6 +246,18 @@ class MemoryNetwork:
                             w.loop.call_soon(handler, key, now)
 
     def bus(self, name: str) -> MemoryBus:
+        """A new participant on this network, on the running event loop.
+
+        Parameters
+        ----------
+        name : str
+            Its name (``sim``, ``coordinator``, a vehicle id).
+
+        Returns
+        -------
+        MemoryBus
+            Its bus.
+        """
         b = MemoryBus(self, name)
         self.buses.append(b)
         return b
@@ -160,8 +287,16 @@ class MemoryNetwork:
 
 
 class MemoryBus:
-    """One participant on a :class:`MemoryNetwork`; ``close()`` drops its tokens, as a crash
-    or a lost link would."""
+    """One participant on a :class:`MemoryNetwork`: a :class:`Bus`; ``close()`` drops its
+    tokens, as a crash or a lost link would.
+
+    Parameters
+    ----------
+    network : MemoryNetwork
+        The network it joins (use :meth:`MemoryNetwork.bus`).
+    name : str
+        Its name.
+    """
 
     def __init__(self, network: MemoryNetwork, name: str) -> None:
         self.network = network
@@ -174,17 +309,20 @@ class MemoryBus:
         self.closed = False
 
     def publish(self, key: str, payload: bytes) -> None:
+        """See :meth:`Bus.publish`."""
         if self.closed:
             return
         self.published += 1
         self.network._deliver(self, key, bytes(payload))
 
     def subscribe(self, key_expr: str, handler: Handler) -> Subscription:
+        """See :meth:`Bus.subscribe`."""
         entry = (key_expr, handler)
         self.subscriptions.append(entry)
         return _Closer(lambda: _discard(self.subscriptions, entry))
 
     def declare_token(self, key: str) -> Subscription:
+        """See :meth:`Bus.declare_token`."""
         self.network.tokens[key] = self
         self.network._token_changed(key, True)
 
@@ -195,6 +333,7 @@ class MemoryBus:
         return _Closer(drop)
 
     def watch_tokens(self, key_expr: str, handler: TokenHandler) -> Subscription:
+        """See :meth:`Bus.watch_tokens`."""
         entry = (key_expr, handler)
         self.token_watches.append(entry)
         for key, owner in list(self.network.tokens.items()):
@@ -203,10 +342,12 @@ class MemoryBus:
         return _Closer(lambda: _discard(self.token_watches, entry))
 
     def serve(self, key: str, current: Callable[[], bytes | None]) -> Subscription:
+        """See :meth:`Bus.serve`."""
         self.served[key] = current
         return _Closer(lambda: self.served.pop(key, None))
 
     async def fetch(self, key: str, timeout: float = 2.0) -> list[bytes]:
+        """See :meth:`Bus.fetch` (``timeout`` is not needed in memory)."""
         await asyncio.sleep(0)
         out = []
         for b in self.network.buses:
@@ -218,6 +359,7 @@ class MemoryBus:
         return out
 
     def close(self) -> None:
+        """See :meth:`Bus.close`."""
         if self.closed:
             return
         self.closed = True

@@ -26,8 +26,20 @@ def _plain(value):
 
 
 def decode(key: str, value: bytes) -> str:
-    """One line of JSON for the sample ``value`` on ``key`` (zenoh-cli's decoder signature;
-    it passes the key as a ``zenoh.KeyExpr``)."""
+    """One line of JSON for a sample (zenoh-cli's decoder signature).
+
+    Parameters
+    ----------
+    key : str or zenoh.KeyExpr
+        The sample's key (zenoh-cli passes a ``KeyExpr``).
+    value : bytes
+        Its payload.
+
+    Returns
+    -------
+    str
+        The message as JSON, a MAVLink frame's type and fields, or what was wrong with it.
+    """
     key = str(key)
     value = bytes(value)
     if key.endswith("/mavlink"):

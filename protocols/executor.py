@@ -54,7 +54,19 @@ class DaemonExecutor(ThreadPoolExecutor):
         self._closed = False
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
-        """Schedule ``fn(*args, **kwargs)``; its future.
+        """Schedule ``fn(*args, **kwargs)``.
+
+        Parameters
+        ----------
+        fn : callable
+            What to run on a worker thread.
+        *args, **kwargs
+            Its arguments.
+
+        Returns
+        -------
+        concurrent.futures.Future
+            Its result or exception, once it has run.
 
         Raises
         ------

@@ -53,6 +53,18 @@ SCHEMAS: dict[str, dict] = {
 
 
 def schema_bytes(name: str) -> bytes:
+    """The JSON Schema of a Foxglove message type, as the MCAP schema record's data.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SCHEMAS`, e.g. ``foxglove.LocationFix``.
+
+    Returns
+    -------
+    bytes
+        The schema as JSON.
+    """
     return json.dumps(SCHEMAS[name]).encode()
 
 
@@ -66,6 +78,22 @@ def _pose(p) -> dict:
 
 
 def location_fix(state: VehicleState, origin: GeodeticOrigin, stamp_ns: int) -> bytes:
+    """A vehicle's position as a foxglove.LocationFix.
+
+    Parameters
+    ----------
+    state : VehicleState
+        The vehicle's report.
+    origin : GeodeticOrigin
+        Where local x = y = 0 is.
+    stamp_ns : int
+        Its sim-time stamp.
+
+    Returns
+    -------
+    bytes
+        The message as JSON.
+    """
     lat, lon = origin.to_geodetic(state.position[0], state.position[1])
     return json.dumps({"timestamp": _time(stamp_ns), "frame_id": state.vehicle,
                        "latitude": float(lat), "longitude": float(lon),
@@ -74,6 +102,20 @@ def location_fix(state: VehicleState, origin: GeodeticOrigin, stamp_ns: int) -> 
 
 
 def plan_poses(plan: Plan, stamp_ns: int) -> bytes:
+    """A planned path as a foxglove.PosesInFrame in the local frame ``map``.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan; paths longer than :data:`MAX_POSES` are thinned evenly.
+    stamp_ns : int
+        Its sim-time stamp.
+
+    Returns
+    -------
+    bytes
+        The message as JSON.
+    """
     path = np.asarray(plan.path)
     if len(path) > MAX_POSES:
         path = path[np.linspace(0, len(path) - 1, MAX_POSES).round().astype(int)]
@@ -82,7 +124,22 @@ def plan_poses(plan: Plan, stamp_ns: int) -> bytes:
 
 
 def obstacle_scene(report: ObstacleReport, stamp_ns: int, keep_out_sigmas: float) -> bytes:
-    """Spheres of radius ``keep_out_sigmas`` sigma (the world model's keep-out rule)."""
+    """Obstacles as a foxglove.SceneUpdate: one sphere each, the keep-out region.
+
+    Parameters
+    ----------
+    report : ObstacleReport
+        The obstacles.
+    stamp_ns : int
+        Its sim-time stamp.
+    keep_out_sigmas : float
+        The keep-out radius in sigmas (the world model's rule).
+
+    Returns
+    -------
+    bytes
+        The message as JSON.
+    """
     entities = []
     for oid, p, s in zip(report.ids, report.positions, report.sigmas, strict=False):
         d = 2.0 * keep_out_sigmas * float(s)

@@ -17,7 +17,15 @@ WGS84_E2 = 6.694_379_990_14e-3
 
 @dataclass(frozen=True)
 class GeodeticOrigin:
-    """The latitude and longitude (degrees) of local x = y = 0."""
+    """The latitude and longitude (degrees) of local x = y = 0.
+
+    Parameters
+    ----------
+    lat_deg : float
+        Latitude, in (-90, 90) degrees.
+    lon_deg : float
+        Longitude, in [-180, 360] degrees.
+    """
 
     lat_deg: float
     lon_deg: float
@@ -36,14 +44,36 @@ class GeodeticOrigin:
         return float(n * np.cos(phi)), float(m)
 
     def to_local(self, lat_deg: np.ndarray, lon_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Latitude/longitude (degrees) to local (x east, y north) metres."""
+        """Latitude/longitude to local metres.
+
+        Parameters
+        ----------
+        lat_deg, lon_deg : array_like
+            Degrees.
+
+        Returns
+        -------
+        x, y : ndarray
+            Metres east and north of the origin.
+        """
         east_radius, north_radius = self._radii()
         dlon = (np.asarray(lon_deg, dtype=float) - self.lon_deg + 180.0) % 360.0 - 180.0
         dlat = np.asarray(lat_deg, dtype=float) - self.lat_deg
         return np.radians(dlon) * east_radius, np.radians(dlat) * north_radius
 
     def to_geodetic(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Local (x east, y north) metres to latitude/longitude degrees."""
+        """Local metres to latitude/longitude.
+
+        Parameters
+        ----------
+        x, y : array_like
+            Metres east and north of the origin.
+
+        Returns
+        -------
+        lat, lon : ndarray
+            Degrees, the longitude in [-180, 180).
+        """
         east_radius, north_radius = self._radii()
         lat = self.lat_deg + np.degrees(np.asarray(y, dtype=float) / north_radius)
         lon = self.lon_deg + np.degrees(np.asarray(x, dtype=float) / east_radius)

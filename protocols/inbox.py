@@ -18,7 +18,15 @@ LOG_FIRST = 5
 
 
 class Inbox:
-    """Validated, de-duplicated intake for one process; ``rejected`` counts by reason."""
+    """Validated, de-duplicated intake for one process; ``rejected`` counts by reason.
+
+    Parameters
+    ----------
+    name : str
+        The receiving process.
+    log : logging.Logger, optional
+        Where the first :data:`LOG_FIRST` rejections of each reason are logged.
+    """
 
     def __init__(self, name: str, log: logging.Logger | None = None) -> None:
         self.name = name
@@ -29,17 +37,46 @@ class Inbox:
 
     @property
     def rejected_total(self) -> int:
+        """Messages rejected, every reason together."""
         return sum(self.rejected.values())
 
     def reject(self, reason: str, key: str, detail: str) -> None:
+        """Count a rejection (and log it while it is among the first of its reason).
+
+        Parameters
+        ----------
+        reason : str
+            Its class, e.g. ``invalid``, ``wrong-sender``, ``replayed``.
+        key : str
+            The key it arrived on.
+        detail : str
+            What was wrong, for the log.
+        """
         self.rejected[reason] += 1
         if self.rejected[reason] <= LOG_FIRST:
             self.log.warning("rejected on %s (%s): %s", key, reason, detail)
 
     def accept(self, key: str, payload: bytes, expect: type[Message] | None = None,
                sender: str | None = None) -> Envelope | None:
-        """The decoded message, or None (counted) when invalid, from the wrong sender (when
-        ``sender`` is given) or not newer than the last one from its sender on this key."""
+        """The decoded message, or None (counted) when it cannot be taken.
+
+        Parameters
+        ----------
+        key : str
+            The key it arrived on.
+        payload : bytes
+            What arrived.
+        expect : type of Message, optional
+            The only message class accepted.
+        sender : str, optional
+            The only sender accepted.
+
+        Returns
+        -------
+        Envelope or None
+            None when the payload is invalid, from the wrong sender, or not newer than the
+            last one from its sender on this key.
+        """
         try:
             env = decode(payload, expect)
         except MessageRejected as exc:
@@ -61,6 +98,7 @@ class Inbox:
         return env
 
     def stats(self) -> dict:
+        """Counts for the process's statistics: accepted, rejected by reason, and the total."""
         return {"accepted": self.accepted, "rejected": dict(self.rejected),
                 "rejected_total": self.rejected_total}
 
@@ -70,6 +108,13 @@ class Outbox:
 
     Sequence numbers start at the wall clock in microseconds, so a restarted process keeps
     counting up and its receivers need no reset.
+
+    Parameters
+    ----------
+    bus : Bus
+        Where to publish.
+    sender : str
+        The sender named in every message's header.
     """
 
     def __init__(self, bus, sender: str) -> None:
@@ -79,6 +124,17 @@ class Outbox:
         self.sent = 0
 
     def send(self, key: str, message: Message, stamp_ns: int) -> None:
+        """Encode and publish one message with the next sequence number.
+
+        Parameters
+        ----------
+        key : str
+            Where to publish it.
+        message : Message
+            The message.
+        stamp_ns : int
+            Its sim-time stamp.
+        """
         self.seq += 1
         self.bus.publish(key, encode(message, self.sender, self.seq, stamp_ns))
         self.sent += 1

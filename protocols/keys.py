@@ -22,54 +22,202 @@ _ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
 def valid_id(name: str) -> bool:
-    """Vehicle and component ids are 1-64 letters, digits, '_' or '-' (no key separators)."""
+    """Whether ``name`` can be a vehicle or component id: 1-64 letters, digits, '_' or '-'
+    (no key separators).
+
+    Parameters
+    ----------
+    name : str
+        The candidate id.
+
+    Returns
+    -------
+    bool
+        True when it is valid.
+    """
     return bool(_ID.match(name))
 
 
 def check_id(name: str) -> str:
+    """``name`` if it is a valid id (:func:`valid_id`).
+
+    Parameters
+    ----------
+    name : str
+        The candidate id.
+
+    Returns
+    -------
+    str
+        ``name``.
+
+    Raises
+    ------
+    ValueError
+        When it is not valid.
+    """
     if not valid_id(name):
         raise ValueError(f"id {name!r}: use 1-64 letters, digits, '_' or '-'")
     return name
 
 
 def state(vehicle: str) -> str:
+    """``fleet/<vehicle>/state``: the vehicle's state reports to the fleet.
+
+    Parameters
+    ----------
+    vehicle : str
+        The vehicle id.
+
+    Returns
+    -------
+    str
+        The key.
+    """
     return f"fleet/{vehicle}/state"
 
 
 def plan(vehicle: str) -> str:
+    """``fleet/<vehicle>/plan``: the coordinator's plans for the vehicle.
+
+    Parameters
+    ----------
+    vehicle : str
+        The vehicle id.
+
+    Returns
+    -------
+    str
+        The key.
+    """
     return f"fleet/{vehicle}/plan"
 
 
 def mavlink(vehicle: str) -> str:
+    """``fleet/<vehicle>/mavlink``: the vehicle's MAVLink telemetry frames.
+
+    Parameters
+    ----------
+    vehicle : str
+        The vehicle id.
+
+    Returns
+    -------
+    str
+        The key.
+    """
     return f"fleet/{vehicle}/mavlink"
 
 
 def nav(vehicle: str) -> str:
+    """``sim/<vehicle>/nav``: the vehicle's navigation samples (its sensors).
+
+    Parameters
+    ----------
+    vehicle : str
+        The vehicle id.
+
+    Returns
+    -------
+    str
+        The key.
+    """
     return f"sim/{vehicle}/nav"
 
 
 def command(vehicle: str) -> str:
+    """``sim/<vehicle>/command``: the water velocity its actuators are to hold.
+
+    Parameters
+    ----------
+    vehicle : str
+        The vehicle id.
+
+    Returns
+    -------
+    str
+        The key.
+    """
     return f"sim/{vehicle}/command"
 
 
 def adcp(vehicle: str) -> str:
+    """``sim/<vehicle>/adcp``: current profiles measured ahead of the vehicle.
+
+    Parameters
+    ----------
+    vehicle : str
+        The vehicle id.
+
+    Returns
+    -------
+    str
+        The key.
+    """
     return f"sim/{vehicle}/adcp"
 
 
 def detections(vehicle: str) -> str:
+    """``sim/<vehicle>/detections``: the obstacles within its sensor range.
+
+    Parameters
+    ----------
+    vehicle : str
+        The vehicle id.
+
+    Returns
+    -------
+    str
+        The key.
+    """
     return f"sim/{vehicle}/detections"
 
 
 def ack(participant: str) -> str:
+    """``sim/ack/<participant>``: a lockstep participant's answers to the clock.
+
+    Parameters
+    ----------
+    participant : str
+        Its name, e.g. ``coordinator``.
+
+    Returns
+    -------
+    str
+        The key.
+    """
     return f"sim/ack/{participant}"
 
 
 def alive(name: str) -> str:
+    """``fleet/alive/<name>``: the liveliness token of a component.
+
+    Parameters
+    ----------
+    name : str
+        A vehicle id or component name.
+
+    Returns
+    -------
+    str
+        The key.
+    """
     return f"{ALIVE}/{name}"
 
 
 def vehicle_of(key: str) -> str | None:
-    """The vehicle id in ``fleet/<id>/...`` or ``sim/<id>/...``, else None."""
+    """The vehicle id in a three-part ``fleet/<id>/...`` or ``sim/<id>/...`` key.
+
+    Parameters
+    ----------
+    key : str
+        A received sample's key.
+
+    Returns
+    -------
+    str or None
+        The id, or None when the key names no vehicle.
+    """
     parts = key.split("/")
     if len(parts) == 3 and parts[0] in ("fleet", "sim") and valid_id(parts[1]):
         return parts[1]
@@ -77,6 +225,18 @@ def vehicle_of(key: str) -> str | None:
 
 
 def alive_name(key: str) -> str | None:
+    """The component named by a liveliness token's key ``fleet/alive/<name>``.
+
+    Parameters
+    ----------
+    key : str
+        A token's key.
+
+    Returns
+    -------
+    str or None
+        The name, or None when the key is not a token's.
+    """
     parts = key.split("/")
     if len(parts) == 3 and f"{parts[0]}/{parts[1]}" == ALIVE:
         return parts[2]

@@ -38,12 +38,39 @@ MAX_WAYPOINTS = 50
 
 
 def fleet_key(secret: str) -> bytes:
-    """The 32-byte MAVLink signing key from a fleet passphrase."""
+    """The 32-byte MAVLink signing key from a fleet passphrase.
+
+    Parameters
+    ----------
+    secret : str
+        The passphrase (``FLEET_MAVLINK_KEY``).
+
+    Returns
+    -------
+    bytes
+        Its SHA-256 digest.
+    """
     return hashlib.sha256(secret.encode()).digest()
 
 
 def system_id(index: int) -> int:
-    """Vehicle number ``index`` (0-based, scenario order) gets system id 1 + index (1..250)."""
+    """The MAVLink system id of a vehicle.
+
+    Parameters
+    ----------
+    index : int
+        The vehicle's number in the scenario, from 0.
+
+    Returns
+    -------
+    int
+        1 + index, in 1..250.
+
+    Raises
+    ------
+    ValueError
+        For more than 250 vehicles.
+    """
     if not 0 <= index < 250:
         raise ValueError(f"MAVLink has system ids for 250 vehicles, not {index + 1}")
     return index + 1
@@ -51,7 +78,27 @@ def system_id(index: int) -> int:
 
 @dataclass(frozen=True)
 class Telemetry:
-    """One sample of what a vehicle tells its ground station (local frame, SI units)."""
+    """One sample of what a vehicle tells its ground station (local frame, SI units).
+
+    Attributes
+    ----------
+    t : float
+        Sim time, s.
+    kind : str
+        ``auv`` or ``asv``.
+    mode : str
+        The agent's mode, one of :data:`protocols.messages.MODES`.
+    position, velocity : ndarray, shape (3,)
+        m and m/s over ground, x east, y north, z up.
+    heading : float
+        rad, from east counter-clockwise.
+    speed_water : float
+        m/s through the water.
+    energy : float
+        Energy used so far, (5-9).
+    waypoint : int
+        The plan segment being followed (MISSION_CURRENT).
+    """
 
     t: float
     kind: str
@@ -65,7 +112,19 @@ class Telemetry:
 
 
 class MavlinkSender:
-    """Encodes one vehicle's telemetry as MAVLink 2 frames (bytes), optionally signed."""
+    """Encodes one vehicle's telemetry as MAVLink 2 frames (bytes), optionally signed.
+
+    Parameters
+    ----------
+    system : int
+        Its system id (:func:`system_id`).
+    origin : GeodeticOrigin, optional
+        Where local x = y = 0 is (0 N, 0 E when None).
+    key : bytes, optional
+        The 32-byte signing key (:func:`fleet_key`); frames go unsigned without one.
+    link_id : int
+        The signing link id.
+    """
 
     def __init__(self, system: int, origin: GeodeticOrigin | None = None,
                  key: bytes | None = None, link_id: int = 0) -> None:
@@ -89,7 +148,19 @@ class MavlinkSender:
         return int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7))
 
     def telemetry(self, s: Telemetry) -> list[bytes]:
-        """The periodic frames for one sample."""
+        """The periodic frames for one sample.
+
+        Parameters
+        ----------
+        s : Telemetry
+            The sample.
+
+        Returns
+        -------
+        list of bytes
+            HEARTBEAT, GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE, VFR_HUD,
+            SCALED_PRESSURE, BATTERY_STATUS and MISSION_CURRENT frames.
+        """
         ms = int(s.t * 1000) & 0xFFFFFFFF
         x, y, z = (float(v) for v in s.position)
         vx, vy, vz = (float(v) for v in s.velocity)
@@ -122,7 +193,18 @@ class MavlinkSender:
         ]
 
     def mission(self, waypoints: np.ndarray) -> list[bytes]:
-        """The plan as MISSION_COUNT and MISSION_ITEM_INT (global frame, depth as altitude)."""
+        """The plan as MISSION_COUNT and MISSION_ITEM_INT (global frame, depth as altitude).
+
+        Parameters
+        ----------
+        waypoints : ndarray, shape (K, 3)
+            Plan points, m; more than :data:`MAX_WAYPOINTS` are thinned evenly.
+
+        Returns
+        -------
+        list of bytes
+            The frames.
+        """
         pts = np.asarray(waypoints, float)
         if len(pts) > MAX_WAYPOINTS:
             pts = pts[np.linspace(0, len(pts) - 1, MAX_WAYPOINTS).round().astype(int)]
@@ -136,7 +218,20 @@ class MavlinkSender:
         return frames
 
     def named(self, t: float, values: dict[str, float]) -> list[bytes]:
-        """Planner figures as NAMED_VALUE_FLOAT (names cut to MAVLink's 10 characters)."""
+        """Planner figures as NAMED_VALUE_FLOAT.
+
+        Parameters
+        ----------
+        t : float
+            Sim time, s.
+        values : dict of str to float
+            The figures; names are cut to MAVLink's 10 characters, non-finite values dropped.
+
+        Returns
+        -------
+        list of bytes
+            The frames.
+        """
         ms = int(t * 1000) & 0xFFFFFFFF
         return [self._pack(mav.MAVLink_named_value_float_message(ms, name[:10].encode(),
                                                                  float(v)))
@@ -149,7 +244,13 @@ def _cm(v: float) -> int:
 
 class MavlinkReceiver:
     """Parses MAVLink frames; with a key, only correctly signed frames pass. Never raises:
-    bytes that do not parse, and frames refused for their signature, are counted."""
+    bytes that do not parse, and frames refused for their signature, are counted.
+
+    Parameters
+    ----------
+    key : bytes, optional
+        The 32-byte signing key; without one every well-formed frame passes.
+    """
 
     def __init__(self, key: bytes | None = None) -> None:
         self.link = mav.MAVLink(None)
@@ -161,7 +262,18 @@ class MavlinkReceiver:
         self.counts: Counter[str] = Counter()
 
     def parse(self, data: bytes) -> list:
-        """The messages in ``data`` (usually one frame) that pass; the rest counted."""
+        """The messages that pass; the rest counted in ``counts`` by reason.
+
+        Parameters
+        ----------
+        data : bytes
+            One bus sample: whole frames, usually one.
+
+        Returns
+        -------
+        list of pymavlink messages
+            Those that parsed (and, with a key, were correctly signed).
+        """
         data = bytes(data)
         # Each bus sample holds whole frames: a truncated one must not swallow the next sample.
         self.link.buf = bytearray()

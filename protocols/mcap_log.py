@@ -31,6 +31,18 @@ PROFILE = "fleet-rendezvous"
 
 
 def schema_text(kind: str) -> bytes:
+    """The schema record's data for a message kind: its body fields and their types, as JSON.
+
+    Parameters
+    ----------
+    kind : str
+        A message kind, e.g. ``state``.
+
+    Returns
+    -------
+    bytes
+        The JSON.
+    """
     cls = MESSAGE_TYPES[kind]
     return json.dumps({"kind": kind, "schema_version": SCHEMA_VERSION,
                        "fields": {name: {"kind": s.kind, "shape": list(s.shape), "dtype": s.dtype}
@@ -38,7 +50,15 @@ def schema_text(kind: str) -> bytes:
 
 
 class LogWriter:
-    """Append bus messages to an MCAP file; ``finish()`` writes the index and summary."""
+    """Append bus messages to an MCAP file; ``finish()`` writes the index and summary.
+
+    Parameters
+    ----------
+    output : str, Path or binary file
+        The log file (opened, and closed by :meth:`finish`) or an open file.
+    chunk_size : int
+        Bytes per compressed chunk.
+    """
 
     def __init__(self, output: str | Path | IO[bytes], chunk_size: int = 64 * 1024) -> None:
         # The writer owns the file it opens until finish() closes it.
@@ -68,8 +88,21 @@ class LogWriter:
         return cid
 
     def write(self, key: str, payload: bytes, log_time_ns: int) -> None:
-        """One bus payload; undecodable payloads are kept too (schema-less channel). MAVLink
-        frames (``fleet/<id>/mavlink``) go raw on channels of message encoding ``mavlink``."""
+        """One bus payload on its key's channel.
+
+        Undecodable payloads are kept too, on a schema-less channel, and counted in
+        ``undecodable``; MAVLink frames (``fleet/<id>/mavlink``) go raw on channels of message
+        encoding ``mavlink``.
+
+        Parameters
+        ----------
+        key : str
+            The key it arrived on (the channel's topic).
+        payload : bytes
+            What arrived, unchanged.
+        log_time_ns : int
+            Wall-clock receive time, ns since the epoch.
+        """
         if key.endswith("/mavlink"):
             self.write_raw(key, MAVLINK_ENCODING, payload, log_time_ns, log_time_ns)
             return
@@ -85,13 +118,40 @@ class LogWriter:
 
     def write_raw(self, topic: str, encoding: str, payload: bytes, log_time_ns: int,
                   publish_time_ns: int) -> None:
+        """A payload as it is, on a channel of the given message encoding.
+
+        Parameters
+        ----------
+        topic : str
+            The channel's topic.
+        encoding : str
+            Its message encoding, e.g. ``mavlink``.
+        payload : bytes
+            The bytes.
+        log_time_ns, publish_time_ns : int
+            Receive and publish times, ns.
+        """
         cid = self._channel(topic, None, encoding)
         self._writer.add_message(cid, log_time_ns, payload, publish_time_ns)
         self.messages += 1
 
     def write_json(self, topic: str, schema_name: str, schema: bytes, data: bytes,
                    log_time_ns: int, publish_time_ns: int) -> None:
-        """A JSON message with a JSON Schema (the Foxglove mirrors)."""
+        """A JSON message with a JSON Schema (the Foxglove mirrors).
+
+        Parameters
+        ----------
+        topic : str
+            The channel's topic, e.g. ``foxglove/obstacles``.
+        schema_name : str
+            The schema's name, e.g. ``foxglove.SceneUpdate``.
+        schema : bytes
+            The JSON Schema (registered once per name).
+        data : bytes
+            The message as JSON.
+        log_time_ns, publish_time_ns : int
+            Receive and publish times, ns.
+        """
         cid = self._channels.get(topic)
         if cid is None:
             sid = self._schemas.get(schema_name)
@@ -103,6 +163,15 @@ class LogWriter:
         self.messages += 1
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
+        """A metadata record.
+
+        Parameters
+        ----------
+        name : str
+            The record's name, e.g. ``run``.
+        data : dict
+            Its entries, values written as text.
+        """
         self._writer.add_metadata(name, {k: str(v) for k, v in data.items()})
 
     def flush(self) -> None:
@@ -111,6 +180,7 @@ class LogWriter:
         self._writer.flush()
 
     def finish(self) -> None:
+        """Write the summary and index and close the file (once; later calls do nothing)."""
         if not self.finished:
             self.finished = True
             self._writer.finish()
@@ -128,20 +198,45 @@ def _open(path: str | Path) -> IO[bytes]:
 
 @dataclass(frozen=True)
 class LoggedMessage:
+    """One message of a log: its key, receive and publish times (ns) and its payload."""
+
     key: str
     log_time_ns: int
     publish_time_ns: int
     payload: bytes
 
     def decoded(self) -> Envelope:
+        """The payload decoded (:func:`protocols.messages.decode`; it may raise
+        :class:`MessageRejected`)."""
         return decode(self.payload)
 
 
 def read_log(path: str | Path, topics: Callable[[str], bool] | None = None,
              log_time_order: bool = False) -> Iterator[LoggedMessage]:
-    """The messages of a log (those whose topic ``topics`` accepts), in file order: the
-    recorder writes in receive order, which is log-time order, and file order is several times
-    faster to read than the reader's merge by log time."""
+    """The messages of a log, in file order.
+
+    The recorder writes in receive order, which is log-time order, and file order is several
+    times faster to read than the reader's merge by log time.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file.
+    topics : callable, optional
+        ``topics(topic)`` is True for the channels wanted (all when None).
+    log_time_order : bool
+        Merge the chunks by log time instead.
+
+    Yields
+    ------
+    LoggedMessage
+        Each message.
+
+    Raises
+    ------
+    LogError
+        When the file cannot be opened or is damaged (with a hint to recover it).
+    """
     with _open(path) as f:
         try:
             reader = make_reader(f)
@@ -164,6 +259,18 @@ def read_log(path: str | Path, topics: Callable[[str], bool] | None = None,
 
 
 def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
+    """The metadata records of a log.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file.
+
+    Returns
+    -------
+    dict
+        Each record's entries by record name.
+    """
     with open(path, "rb") as f:
         reader = make_reader(f)
         return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
@@ -181,9 +288,28 @@ class Recovery:
 
 
 def recover(source: str | Path, target: str | Path) -> Recovery:
-    """Stream-read every record of ``source`` that is readable, in file order, and write them
-    to ``target`` as a valid, indexed MCAP file. Reading stops at the first damaged record (a
-    file cut short by a crash ends in a partial chunk)."""
+    """Copy every readable record of a damaged log into a valid, indexed one.
+
+    ``source`` is stream-read in file order; reading stops at the first damaged record (a file
+    cut short by a crash ends in a partial chunk).
+
+    Parameters
+    ----------
+    source : str or Path
+        The damaged log.
+    target : str or Path
+        The log to write.
+
+    Returns
+    -------
+    Recovery
+        What was salvaged, and where the source stopped being readable.
+
+    Raises
+    ------
+    LogError
+        When ``source`` cannot be opened.
+    """
     with _open(source) as f, open(target, "wb") as out:
         writer = Writer(out, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
         writer.start(PROFILE, "fleet-rendezvous (recovered)")
@@ -214,7 +340,18 @@ def recover(source: str | Path, target: str | Path) -> Recovery:
 
 
 def check_log(path: str | Path) -> str | None:
-    """Why ``path`` is not a complete, indexed log (None when it is)."""
+    """Why a file is not a complete, indexed log.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file.
+
+    Returns
+    -------
+    str or None
+        The reason, or None when the log is whole.
+    """
     try:
         with open(path, "rb") as f:
             reader = make_reader(f)

@@ -36,10 +36,22 @@ _DTYPES = {"<f8": np.float64, "<f4": np.float32, "<i8": np.int64}
 
 @dataclass(frozen=True)
 class Spec:
-    """What one body field must be: ``kind`` in text|int|float|bool|array|texts, with limits.
+    """What one body field must be.
 
-    ``shape`` entries are fixed sizes or None (any size, capped by ``max_len``); ``lo``/``hi``
-    bound numbers and every element of arrays; ``choices`` restricts text.
+    Attributes
+    ----------
+    kind : str
+        ``text``, ``int``, ``float``, ``bool``, ``array`` or ``texts`` (a list of text).
+    lo, hi : float, optional
+        Bounds of a number and of every element of an array.
+    shape : tuple
+        An array's shape: fixed sizes, or None for any size (capped by ``max_len``).
+    max_len : int
+        Most elements of an array, or entries of a list of text.
+    choices : tuple of str, optional
+        The values a text may take.
+    dtype : str
+        An array's wire dtype: ``<f8``, ``<f4`` or ``<i8``.
     """
 
     kind: str
@@ -140,7 +152,15 @@ EVENTS = ("vehicle-joined", "vehicle-lost", "replanned", "recovery-request", "ar
 
 @dataclass(frozen=True, eq=False)
 class Message:
-    """Base of every message: the body fields of a subclass are listed in ``SPECS``."""
+    """Base of every message: a frozen dataclass whose fields are the message body.
+
+    Attributes
+    ----------
+    KIND : str
+        The message kind in the header (class attribute).
+    SPECS : dict of str to Spec
+        What each body field must be (class attribute).
+    """
 
     KIND: ClassVar[str] = ""
     SPECS: ClassVar[dict[str, Spec]] = {}
@@ -166,10 +186,25 @@ class Message:
 
 @dataclass(frozen=True, eq=False)
 class NavSample(Message):
-    """``sim/<id>/nav``: the vehicle's own navigation solution, from the simulator (its sensors):
-    position (m), ground velocity (m/s), heading (rad, water-referenced, from east,
-    counter-clockwise), the current measured at the vehicle (DVL-like, m/s), energy used so far
-    (sum V^3 K dt, (5-9)) and the lockstep tick it answers."""
+    """``sim/<id>/nav``: the vehicle's own navigation solution, from the simulator (its sensors).
+
+    Attributes
+    ----------
+    vehicle : str
+        The vehicle's id.
+    tick : int
+        The lockstep tick it belongs to.
+    position, velocity : ndarray, shape (3,)
+        Position (m) and velocity over ground (m/s).
+    heading : float
+        Water-referenced heading, rad from east, counter-clockwise.
+    current : ndarray, shape (3,)
+        The current measured at the vehicle (DVL-like), m/s.
+    energy : float
+        Energy used so far, sum V^3 K dt (5-9).
+    speed_water : float
+        Speed through the water, m/s.
+    """
 
     KIND: ClassVar[str] = "nav"
     SPECS: ClassVar[dict[str, Spec]] = {
@@ -188,7 +223,23 @@ class NavSample(Message):
 
 @dataclass(frozen=True, eq=False)
 class VehicleState(Message):
-    """``fleet/<id>/state``: what a vehicle reports to the fleet at a fixed rate."""
+    """``fleet/<id>/state``: what a vehicle reports to the fleet at a fixed rate.
+
+    Attributes
+    ----------
+    vehicle, kind : str
+        The vehicle's id and kind (:data:`KINDS`).
+    position, velocity : ndarray, shape (3,)
+        m and m/s over ground.
+    heading, speed_water, energy : float
+        As in :class:`NavSample`.
+    mode : str
+        The agent's mode (:data:`MODES`).
+    plan_epoch, plan_seq : int
+        The (epoch, sequence) of the plan it follows; 0, 0 without one.
+    arrived_ns : int
+        When it arrived at the rendezvous point, sim ns; -1 until then.
+    """
 
     KIND: ClassVar[str] = "state"
     SPECS: ClassVar[dict[str, Spec]] = {
@@ -212,8 +263,17 @@ class VehicleState(Message):
 
 @dataclass(frozen=True, eq=False)
 class Command(Message):
-    """``sim/<id>/command``: the water-referenced velocity (m/s) the vehicle's actuators hold,
-    answering lockstep ``tick``."""
+    """``sim/<id>/command``: what the vehicle's actuators are to hold.
+
+    Attributes
+    ----------
+    vehicle : str
+        The vehicle's id.
+    tick : int
+        The lockstep tick it answers.
+    water_velocity : ndarray, shape (3,)
+        Water-referenced velocity, m/s.
+    """
 
     KIND: ClassVar[str] = "command"
     SPECS: ClassVar[dict[str, Spec]] = {
@@ -228,9 +288,28 @@ class Command(Message):
 class Plan(Message):
     """``fleet/<id>/plan``: the path one vehicle is to follow from ``valid_from_ns``.
 
-    ``path`` (K, 3) metres with ``times_ns`` (K,) the sim time at which the vehicle is planned
-    to pass each point; ``speed_mps`` its water speed; the rendezvous point and time are the
-    fleet's. A receiver applies a plan only with a newer (epoch, sequence) than it holds.
+    A receiver applies a plan only with a newer (epoch, sequence) than it holds.
+
+    Attributes
+    ----------
+    vehicle, plan_id : str
+        Whose plan, and the plan's name.
+    epoch, sequence : int
+        The coordinator's leadership term and the plan's number within it.
+    valid_from_ns : int
+        Sim time from which it holds.
+    path : ndarray, shape (K, 3)
+        Points to pass, m.
+    times_ns : ndarray of int64, shape (K,)
+        The sim time at which the vehicle is planned to pass each point.
+    speed_mps : float
+        Its planned water speed.
+    rendezvous_point : ndarray, shape (3,)
+        The fleet's meeting point, m.
+    rendezvous_time_ns : int
+        The fleet's meeting time, sim ns.
+    fleet : tuple of str
+        The vehicles of this plan.
     """
 
     KIND: ClassVar[str] = "plan"
@@ -256,8 +335,19 @@ class Plan(Message):
 
 @dataclass(frozen=True, eq=False)
 class CurrentForecast(Message):
-    """``ocean/currents``: a gridded current field (CurrentGrid's axes and u, v, w as float32),
-    times in seconds of sim time."""
+    """``ocean/currents``: a gridded current field, as :class:`sim_ocean.model.grid.CurrentGrid`.
+
+    Attributes
+    ----------
+    issued_ns : int
+        When it was issued, sim ns.
+    x, y, z : ndarray
+        The grid's axes, m.
+    t : ndarray
+        Its times, s of sim time.
+    u, v, w : ndarray of float32, shape (nt, nz, ny, nx)
+        East, north and up currents, m/s.
+    """
 
     KIND: ClassVar[str] = "forecast"
     _axis = Spec("array", -1e12, 1e12, (None,), 100_000)
@@ -277,8 +367,17 @@ class CurrentForecast(Message):
 
 @dataclass(frozen=True, eq=False)
 class CurrentProfile(Message):
-    """``sim/<id>/adcp``: currents measured ahead of a vehicle (an H-ADCP-like profile):
-    ``points`` (n, 3) metres and ``velocities`` (n, 3) m/s."""
+    """``sim/<id>/adcp``: currents measured ahead of a vehicle (an H-ADCP-like profile).
+
+    Attributes
+    ----------
+    vehicle : str
+        The vehicle that measured them.
+    points : ndarray, shape (n, 3)
+        The profiler's cells, m.
+    velocities : ndarray, shape (n, 3)
+        The current in each, m/s.
+    """
 
     KIND: ClassVar[str] = "adcp"
     SPECS: ClassVar[dict[str, Spec]] = {
@@ -291,9 +390,21 @@ class CurrentProfile(Message):
 
 @dataclass(frozen=True, eq=False)
 class ObstacleReport(Message):
-    """``ocean/obstacles`` (all known) or ``sim/<id>/detections`` (within sensor range): each
-    obstacle's id, position (m) and velocity (m/s) at ``stamp_ns``, 1-sigma (m) and its growth
-    (m/s), as in (2-8)..(2-11)."""
+    """``ocean/obstacles`` (all known) or ``sim/<id>/detections`` (within sensor range).
+
+    Each obstacle as at the message's ``stamp_ns``, as in (2-8)..(2-11).
+
+    Attributes
+    ----------
+    ids : tuple of str
+        Their names.
+    positions, velocities : ndarray, shape (K, 3)
+        m and m/s.
+    sigmas : ndarray, shape (K,)
+        1-sigma position uncertainty, m.
+    sigma_growth : ndarray, shape (K,)
+        Its growth, m/s.
+    """
 
     KIND: ClassVar[str] = "obstacles"
     SPECS: ClassVar[dict[str, Spec]] = {
@@ -312,8 +423,20 @@ class ObstacleReport(Message):
 @dataclass(frozen=True, eq=False)
 class Clock(Message):
     """``sim/clock``: tick ``tick`` starts at sim time ``stamp_ns`` and lasts ``dt_ns``.
-    ``lockstep``: the simulator waits for every participant's answer before the next tick;
-    otherwise it runs at ``warp`` times wall-clock speed."""
+
+    Attributes
+    ----------
+    tick : int
+        The tick's number.
+    dt_ns : int
+        Its length, ns.
+    lockstep : bool
+        The simulator waits for every participant's answer before the next tick.
+    warp : float
+        Otherwise, sim time runs at ``warp`` times wall-clock speed.
+    running : bool
+        False on the last clock message, when the simulation has stopped.
+    """
 
     KIND: ClassVar[str] = "clock"
     SPECS: ClassVar[dict[str, Spec]] = {
@@ -328,8 +451,15 @@ class Clock(Message):
 
 @dataclass(frozen=True, eq=False)
 class Ack(Message):
-    """``sim/ack/<participant>``: a lockstep participant other than a vehicle (the
-    coordinator) is done with ``tick``."""
+    """``sim/ack/<participant>``: a lockstep participant other than a vehicle is done.
+
+    Attributes
+    ----------
+    participant : str
+        Its name (the coordinator).
+    tick : int
+        The tick it is done with.
+    """
 
     KIND: ClassVar[str] = "ack"
     SPECS: ClassVar[dict[str, Spec]] = {"participant": ID, "tick": Spec("int", 0, MAX_NS)}
@@ -339,8 +469,20 @@ class Ack(Message):
 
 @dataclass(frozen=True, eq=False)
 class FleetEvent(Message):
-    """``fleet/events``: something the fleet should know (a vehicle lost or joined, a re-plan,
-    an AUV asking for recovery, an arrival); ``subject`` is the vehicle it concerns."""
+    """``fleet/events``: something the fleet should know.
+
+    Attributes
+    ----------
+    event : str
+        One of :data:`EVENTS`: a vehicle lost or joined, a re-plan, an AUV asking for recovery,
+        an arrival, ...
+    subject : str
+        The vehicle (or coordinator) it concerns.
+    detail : str
+        Free text, e.g. why a re-plan happened.
+    value : float
+        A figure that goes with it, e.g. the rendezvous time of a re-plan.
+    """
 
     KIND: ClassVar[str] = "event"
     SPECS: ClassVar[dict[str, Spec]] = {
@@ -359,7 +501,21 @@ MESSAGE_TYPES: dict[str, type[Message]] = {
 
 @dataclass(frozen=True, eq=False)
 class Envelope:
-    """A decoded message with its header: who sent it, its sequence number and sim time."""
+    """A decoded message with its header.
+
+    Attributes
+    ----------
+    message : Message
+        The message.
+    sender : str
+        Who sent it.
+    seq : int
+        The sender's sequence number.
+    stamp_ns : int
+        Its sim-time stamp.
+    extras : dict
+        Room for what a receiver attaches (the fleet's own code leaves it empty).
+    """
 
     message: Message
     sender: str
@@ -369,7 +525,24 @@ class Envelope:
 
 
 def encode(message: Message, sender: str, seq: int, stamp_ns: int) -> bytes:
-    """One message as MessagePack bytes, with the schema version and header."""
+    """One message as MessagePack bytes, with the schema version and header.
+
+    Parameters
+    ----------
+    message : Message
+        The message.
+    sender : str
+        Who sends it.
+    seq : int
+        The sender's sequence number.
+    stamp_ns : int
+        Its sim-time stamp.
+
+    Returns
+    -------
+    bytes
+        The payload.
+    """
     return msgpack.packb({"v": SCHEMA_VERSION, "kind": message.KIND, "sender": sender,
                           "seq": int(seq), "stamp_ns": int(stamp_ns), "body": message.body()},
                          use_bin_type=True)
@@ -457,7 +630,23 @@ def decode(payload: bytes, expect: type[Message] | None = None) -> Envelope:
 
 
 def readable(payload: bytes) -> dict:
-    """A message as plain JSON-able data (arrays as nested lists), for people and zenoh-cli."""
+    """A message as plain JSON-able data, for people and zenoh-cli.
+
+    Parameters
+    ----------
+    payload : bytes
+        An encoded message.
+
+    Returns
+    -------
+    dict
+        Its header and body, arrays as nested lists.
+
+    Raises
+    ------
+    MessageRejected
+        When it does not decode.
+    """
     env = decode(payload)
     body = {}
     for f in fields(env.message):

@@ -27,7 +27,21 @@ log = logging.getLogger("bus")
 
 @dataclass(frozen=True)
 class Endpoints:
-    """Where a component listens and whom it connects to, e.g. ``tcp/127.0.0.1:7447``."""
+    """Where a component listens and whom it connects to.
+
+    Attributes
+    ----------
+    mode : str
+        ``peer``, ``client`` or ``router``.
+    listen, connect : tuple of str
+        Endpoints, e.g. ``tcp/127.0.0.1:7447``.
+    connect_timeout_s : float
+        How long to try the ``connect`` endpoints before giving up.
+    lease_ms : int
+        The link lease: a hung peer is noticed after one.
+    config_file : str, optional
+        A Zenoh JSON5 file (credentials, TLS); the fields above override it.
+    """
 
     mode: str = "peer"
     listen: tuple[str, ...] = ()
@@ -46,7 +60,18 @@ class Endpoints:
 
 
 def zenoh_config(ep: Endpoints) -> zenoh.Config:
-    """The Zenoh configuration of a fleet component (no multicast scouting)."""
+    """The Zenoh configuration of a fleet component (no multicast scouting).
+
+    Parameters
+    ----------
+    ep : Endpoints
+        Where it listens and connects.
+
+    Returns
+    -------
+    zenoh.Config
+        The configuration.
+    """
     conf = zenoh.Config.from_file(ep.config_file) if ep.config_file else zenoh.Config()
     conf.insert_json5("mode", json.dumps(ep.mode))
     conf.insert_json5("listen/endpoints", json.dumps(list(ep.listen)))
@@ -66,6 +91,24 @@ def zenoh_config(ep: Endpoints) -> zenoh.Config:
 
 
 def open_session(ep: Endpoints) -> zenoh.Session:
+    """A Zenoh session on the given endpoints.
+
+    Parameters
+    ----------
+    ep : Endpoints
+        Where it listens and connects.
+
+    Returns
+    -------
+    zenoh.Session
+        The open session.
+
+    Raises
+    ------
+    TransportError
+        When the configuration is bad or no session can be opened (an endpoint unreachable
+        within its timeout).
+    """
     try:
         conf = zenoh_config(ep)
     except Exception as exc:
@@ -78,6 +121,8 @@ def open_session(ep: Endpoints) -> zenoh.Session:
 
 
 class _Undeclare:
+    """A :class:`protocols.bus.Subscription` that undeclares a Zenoh entity once."""
+
     def __init__(self, entity) -> None:
         self._entity = entity
 
@@ -91,7 +136,18 @@ class _Undeclare:
 
 
 class ZenohBus:
-    """A fleet component's Zenoh session, used from one asyncio event loop."""
+    """A fleet component's Zenoh session as a :class:`protocols.bus.Bus`, used from one
+    asyncio event loop.
+
+    Parameters
+    ----------
+    name : str
+        The component's name.
+    session : zenoh.Session
+        Its open session (closed by :meth:`close`).
+    loop : asyncio.AbstractEventLoop, optional
+        The loop its handlers run on (the current one when None).
+    """
 
     def __init__(self, name: str, session: zenoh.Session,
                  loop: asyncio.AbstractEventLoop | None = None) -> None:
@@ -106,9 +162,24 @@ class ZenohBus:
 
     @classmethod
     def open(cls, name: str, ep: Endpoints) -> ZenohBus:
+        """A bus on a new session (:func:`open_session`) and the current event loop.
+
+        Parameters
+        ----------
+        name : str
+            The component's name.
+        ep : Endpoints
+            Where it listens and connects.
+
+        Returns
+        -------
+        ZenohBus
+            The bus.
+        """
         return cls(name, open_session(ep))
 
     def publish(self, key: str, payload: bytes) -> None:
+        """See :meth:`protocols.bus.Bus.publish`; MAVLink is dropped under congestion."""
         if self.closed:
             return
         pub = self._publishers.get(key)
@@ -152,20 +223,24 @@ class ZenohBus:
                                                   "exception": exc})
 
     def subscribe(self, key_expr: str, handler: Handler) -> Subscription:
+        """See :meth:`protocols.bus.Bus.subscribe`."""
         def on_sample(sample: zenoh.Sample) -> None:
             self._handoff(handler, str(sample.key_expr), sample.payload.to_bytes())
         return _Undeclare(self.session.declare_subscriber(key_expr, on_sample))
 
     def declare_token(self, key: str) -> Subscription:
+        """See :meth:`protocols.bus.Bus.declare_token`."""
         return _Undeclare(self.session.liveliness().declare_token(key))
 
     def watch_tokens(self, key_expr: str, handler: TokenHandler) -> Subscription:
+        """See :meth:`protocols.bus.Bus.watch_tokens`."""
         def on_sample(sample: zenoh.Sample) -> None:
             self._handoff(handler, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
         return _Undeclare(self.session.liveliness().declare_subscriber(
             key_expr, on_sample, history=True))
 
     def serve(self, key: str, current: Callable[[], bytes | None]) -> Subscription:
+        """See :meth:`protocols.bus.Bus.serve`."""
         def on_query(query: zenoh.Query) -> None:
             value = current()
             if value is not None:
@@ -173,6 +248,7 @@ class ZenohBus:
         return _Undeclare(self.session.declare_queryable(key, on_query))
 
     async def fetch(self, key: str, timeout: float = 2.0) -> list[bytes]:
+        """See :meth:`protocols.bus.Bus.fetch`; the query runs in the loop's executor."""
         def get() -> list[bytes]:
             out = []
             for reply in self.session.get(key, timeout=timeout):
@@ -182,6 +258,7 @@ class ZenohBus:
         return await self.loop.run_in_executor(None, get)
 
     def close(self) -> None:
+        """See :meth:`protocols.bus.Bus.close`: the session is closed."""
         if self.closed:
             return
         self.closed = True

@@ -17,10 +17,25 @@ import numpy as np
 
 @dataclass(frozen=True, eq=False)
 class CurrentGrid:
-    """Currents u, v, w (m/s, east/north/up) on a regular x/y grid, z levels and times.
+    """Currents on a regular x/y grid, z levels and times; validated and read-only.
 
-    Arrays u, v, w have shape (nt, nz, ny, nx). A 2D field has nz = 1 with z = [0.0] and
-    w = 0; a static field has nt = 1.
+    A 2D field has nz = 1 with z = [0.0] and w = 0; a static field has nt = 1.
+
+    Attributes
+    ----------
+    x, y : ndarray
+        Regularly spaced, increasing horizontal axes (at least 2 points), m.
+    z : ndarray
+        Increasing depth levels, m (z up, <= 0 under water).
+    t : ndarray
+        Increasing times, s.
+    u, v, w : ndarray, shape (nt, nz, ny, nx)
+        East, north and up currents, m/s, finite.
+
+    Raises
+    ------
+    ValueError
+        On construction, when an axis or field breaks the rules above.
     """
 
     x: np.ndarray
@@ -66,6 +81,7 @@ class CurrentGrid:
 
     @property
     def spacing(self) -> tuple[float, float]:
+        """Grid spacing (dx, dy), m."""
         return float(self.x[1] - self.x[0]), float(self.y[1] - self.y[0])
 
     def kernel_args(self) -> tuple:
@@ -85,7 +101,20 @@ class CurrentGrid:
         return cached
 
     def sample(self, points: np.ndarray, t: float | np.ndarray = 0.0) -> np.ndarray:
-        """Current (N, 3) at points (N, 2) or (N, 3) and time(s) t."""
+        """The current at points and times, interpolated.
+
+        Parameters
+        ----------
+        points : ndarray, shape (N, 2) or (N, 3)
+            Positions, m (z = 0 for 2-D points).
+        t : float or ndarray, shape (N,)
+            Time(s), s.
+
+        Returns
+        -------
+        ndarray, shape (N, 3)
+            u, v, w in m/s.
+        """
         p = np.atleast_2d(np.asarray(points, dtype=float))
         if p.shape[1] not in (2, 3):
             raise ValueError(f"points must be (N, 2) or (N, 3), got {p.shape}")
@@ -108,7 +137,18 @@ class CurrentGrid:
         return cached
 
     def at_time_index(self, k: int) -> CurrentGrid:
-        """The single snapshot k as a static field."""
+        """One snapshot as a static field.
+
+        Parameters
+        ----------
+        k : int
+            Its time index.
+
+        Returns
+        -------
+        CurrentGrid
+            The field at ``t[k]``, with t = [0].
+        """
         sl = slice(k, k + 1)
         return CurrentGrid(self.x, self.y, self.z, self.t[sl] * 0.0, self.u[sl], self.v[sl],
                            self.w[sl])
@@ -125,6 +165,7 @@ def _regular_cell(p: float, p0: float, inv_dp: float, n: int) -> tuple[int, floa
 
 @numba.njit(cache=True, inline="always")
 def _search_cell(p: float, axis: np.ndarray) -> tuple[int, float]:
+    """Cell index and fraction on an increasing (irregular) axis, held at the ends."""
     n = axis.size
     if n == 1 or p <= axis[0]:
         return 0, 0.0
@@ -137,10 +178,20 @@ def _search_cell(p: float, axis: np.ndarray) -> tuple[int, float]:
 
 
 def cell_coefficients(a: np.ndarray) -> np.ndarray:
-    """Bilinear coefficients per cell: (..., ny-1, nx-1, 4) of a (..., ny, nx) array.
+    """Bilinear coefficients per cell.
 
     a(fx, fy) = c0 + c1 fx + fy (c2 + c3 fx) inside the cell, with fractions fx, fy in [0, 1]:
     the same bilinear interpolant, laid out so that one lookup reads one contiguous record.
+
+    Parameters
+    ----------
+    a : ndarray, shape (..., ny, nx)
+        Values at the grid nodes.
+
+    Returns
+    -------
+    ndarray, shape (..., ny - 1, nx - 1, 4)
+        c0..c3 of every cell.
     """
     a00 = a[..., :-1, :-1]
     a01 = a[..., :-1, 1:]
@@ -152,20 +203,44 @@ def cell_coefficients(a: np.ndarray) -> np.ndarray:
 @numba.njit(cache=True, inline="always")
 def _cell(coef: np.ndarray, k: int, j: int, iy: int, ix: int, fy: float, fx: float,
           base: int) -> float:
+    """One component's bilinear value in cell (iy, ix) of time k, level j."""
     return coef[k, j, iy, ix, base] + fx * coef[k, j, iy, ix, base + 1] + fy * (
         coef[k, j, iy, ix, base + 2] + fx * coef[k, j, iy, ix, base + 3])
 
 
 @numba.njit(cache=True, inline="always")
 def is_static_2d(field: tuple) -> bool:
-    """True when the field has one layer and one time: :func:`sample_static_2d` applies."""
+    """Whether a packed field has one layer and one time (:func:`sample_static_2d` applies).
+
+    Parameters
+    ----------
+    field : tuple
+        :meth:`CurrentGrid.kernel_args`.
+
+    Returns
+    -------
+    bool
+        True for a static 2D field.
+    """
     return field[8].size == 1 and field[7].size == 1
 
 
 @numba.njit(cache=True, inline="always")
 def locate_cell(field: tuple, x: float, y: float) -> tuple[int, int, float, float]:
-    """The horizontal cell (iy, ix) holding (x, y), held at the edges, and the fractions
-    (fy, fx) within it."""
+    """The horizontal cell holding a point, held at the edges.
+
+    Parameters
+    ----------
+    field : tuple
+        :meth:`CurrentGrid.kernel_args`.
+    x, y : float
+        Position, m.
+
+    Returns
+    -------
+    tuple
+        (iy, ix, fy, fx): the cell's indices and the fractions within it.
+    """
     _coef, x0, idx, nx, y0, idy, ny, _zs, _ts = field
     ix, fx = _regular_cell(x, x0, idx, nx)
     iy, fy = _regular_cell(y, y0, idy, ny)
@@ -175,14 +250,40 @@ def locate_cell(field: tuple, x: float, y: float) -> tuple[int, int, float, floa
 @numba.njit(cache=True, inline="always")
 def interpolate_static_2d(field: tuple, iy: int, ix: int, fy: float,
                           fx: float) -> tuple[float, float]:
-    """Bilinear (u, v) of a static 2D field inside a located cell (see :func:`locate_cell`)."""
+    """Bilinear current of a static 2D field inside a located cell.
+
+    Parameters
+    ----------
+    field : tuple
+        :meth:`CurrentGrid.kernel_args` of a static 2D field.
+    iy, ix, fy, fx : int, int, float, float
+        The cell and fractions of :func:`locate_cell`.
+
+    Returns
+    -------
+    tuple of float
+        (u, v), m/s.
+    """
     coef = field[0]
     return _cell(coef, 0, 0, iy, ix, fy, fx, 0), _cell(coef, 0, 0, iy, ix, fy, fx, 4)
 
 
 @numba.njit(cache=True, inline="always")
 def sample_static_2d(field: tuple, x: float, y: float) -> tuple[float, float]:
-    """Current (u, v) of a static single-layer field at (x, y), bilinear."""
+    """Current of a static single-layer field, bilinear.
+
+    Parameters
+    ----------
+    field : tuple
+        :meth:`CurrentGrid.kernel_args` of a static 2D field.
+    x, y : float
+        Position, m.
+
+    Returns
+    -------
+    tuple of float
+        (u, v), m/s.
+    """
     iy, ix, fy, fx = locate_cell(field, x, y)
     return interpolate_static_2d(field, iy, ix, fy, fx)
 
@@ -190,10 +291,24 @@ def sample_static_2d(field: tuple, x: float, y: float) -> tuple[float, float]:
 @numba.njit(cache=True, inline="always")
 def sample_current(field: tuple, x: float, y: float, z: float,
                    t: float) -> tuple[float, float, float]:
-    """Current (u, v, w) at (x, y, z, t): bilinear/trilinear in space, linear in time.
+    """The current at one point: bilinear/trilinear in space, linear in time.
 
-    ``field`` is :meth:`CurrentGrid.kernel_args`. Callable from compiled code and Python.
-    A single-layer (2D) field is horizontal: w is 0 there.
+    Callable from compiled code and Python. A single-layer (2D) field is horizontal: w is 0
+    there.
+
+    Parameters
+    ----------
+    field : tuple
+        :meth:`CurrentGrid.kernel_args`.
+    x, y, z : float
+        Position, m.
+    t : float
+        Time, s.
+
+    Returns
+    -------
+    tuple of float
+        (u, v, w), m/s.
     """
     if is_static_2d(field):
         cu, cv = sample_static_2d(field, x, y)
@@ -241,7 +356,20 @@ def _sample_many(field: tuple, x: np.ndarray, y: np.ndarray, z: np.ndarray,
 
 
 def static_grid(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray) -> CurrentGrid:
-    """A static 2D field from (ny, nx) arrays u, v."""
+    """A static 2D field.
+
+    Parameters
+    ----------
+    x, y : ndarray
+        Regular axes, m.
+    u, v : ndarray, shape (ny, nx)
+        East and north currents, m/s.
+
+    Returns
+    -------
+    CurrentGrid
+        The field, with w = 0.
+    """
     u4 = np.asarray(u, dtype=float)[None, None]
     return CurrentGrid(np.asarray(x, float), np.asarray(y, float), np.zeros(1), np.zeros(1), u4,
                        np.asarray(v, dtype=float)[None, None], np.zeros_like(u4))
@@ -249,7 +377,22 @@ def static_grid(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray) -> C
 
 def uniform_grid(extent: tuple[float, ...], current: tuple[float, ...],
                  shape: tuple[int, int] = (3, 3)) -> CurrentGrid:
-    """A spatially uniform current over [0, extent] (2D or 3D; for tests and calm-water runs)."""
+    """A spatially uniform current (for tests and calm-water runs).
+
+    Parameters
+    ----------
+    extent : tuple of float
+        (x, y) or (x, y, depth) extent, m; the grid spans [0, extent] (z from -depth to 0).
+    current : tuple of float
+        (u, v) or (u, v, w), m/s.
+    shape : tuple of int
+        (nx, ny) grid points.
+
+    Returns
+    -------
+    CurrentGrid
+        The static field.
+    """
     nx, ny = shape[0], shape[1]
     x = np.linspace(0.0, extent[0], nx)
     y = np.linspace(0.0, extent[1], ny)

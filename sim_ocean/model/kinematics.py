@@ -22,8 +22,20 @@ def ground_speed(ex: float, ey: float, ez: float, cx: float, cy: float, cz: floa
 
         |V_a| = c.e + sqrt(V^2 - |c - (c.e) e|^2).
 
-    Returns 0.0 when the vehicle cannot hold the track (cross current above V) or makes no
-    headway along it (a segment that cannot be followed).
+    Parameters
+    ----------
+    ex, ey, ez : float
+        The unit direction of travel e.
+    cx, cy, cz : float
+        The current c, m/s.
+    water_speed : float
+        The vehicle's water speed V, m/s.
+
+    Returns
+    -------
+    float
+        |V_a| in m/s; 0.0 when the vehicle cannot hold the track (cross current above V) or
+        makes no headway along it (a segment that cannot be followed).
     """
     c_along = ex * cx + ey * cy + ez * cz
     cross2 = cx * cx + cy * cy + cz * cz - c_along * c_along
@@ -39,7 +51,21 @@ def water_heading(ex: float, ey: float, ez: float, cx: float, cy: float, cz: flo
     """The water-referenced velocity (m/s) that makes the vehicle track direction e in current c.
 
     This is V_a e - c, the vector whose yaw and pitch are psi_r and theta_r of (2-17)..(2-24).
-    When no headway is possible it points straight along e at full water speed.
+
+    Parameters
+    ----------
+    ex, ey, ez : float
+        The unit direction of travel e.
+    cx, cy, cz : float
+        The current c, m/s.
+    water_speed : float
+        The vehicle's water speed V, m/s.
+
+    Returns
+    -------
+    tuple of float
+        The water velocity; when no headway is possible it points straight along e at full
+        water speed.
     """
     speed = ground_speed(ex, ey, ez, cx, cy, cz, water_speed)
     if speed <= 0.0:
@@ -57,9 +83,21 @@ def _ground_speeds(directions: np.ndarray, currents: np.ndarray, water_speed: fl
 
 
 def ground_speeds(directions: np.ndarray, currents: np.ndarray, water_speed: float) -> np.ndarray:
-    """Vectorised :func:`ground_speed`: directions and currents are (N, 2) or (N, 3) arrays.
+    """Vectorised :func:`ground_speed`.
 
-    Directions need not be unit length; zero-length directions give ground speed 0.
+    Parameters
+    ----------
+    directions : ndarray, shape (N, 2) or (N, 3)
+        Directions of travel; they need not be unit length.
+    currents : ndarray, shape (N, 2) or (N, 3)
+        The current along each, m/s.
+    water_speed : float
+        The vehicle's water speed, m/s.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Ground speeds, m/s; 0 for zero-length directions.
     """
     d = _as3(directions)
     c = _as3(currents)

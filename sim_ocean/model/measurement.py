@@ -31,7 +31,17 @@ HADCP_RANGE = 1000.0
 
 @dataclass(frozen=True, eq=False)
 class CurrentProfile:
-    """Currents ``velocity`` (K, 2|3) m/s measured at ``points`` (K, d) at sim time ``time``."""
+    """Currents measured at a few points at one time (an H-ADCP profile).
+
+    Attributes
+    ----------
+    time : float
+        Sim time of the measurement, s.
+    points : ndarray, shape (K, 2) or (K, 3)
+        The profiler's cells, m.
+    velocity : ndarray, shape (K, 2) or (K, 3)
+        The current measured in each, m/s.
+    """
 
     time: float
     points: np.ndarray
@@ -40,9 +50,21 @@ class CurrentProfile:
 
 @dataclass(frozen=True)
 class BlendSettings:
-    """How a profile corrects the forecast (module docstring): influence length L (m; None =
-    twice the larger of the bin spacing and the grid spacing), vertical length (3D), noise
-    ratio r, persistence in time (s), and the largest plausible current (m/s)."""
+    """How a profile corrects the forecast (the analysis of the module docstring).
+
+    Attributes
+    ----------
+    length_scale : float, optional
+        Influence length L, m; None: twice the larger of the bin spacing and the grid spacing.
+    vertical_scale : float
+        Vertical influence length (3D), m.
+    noise_ratio : float
+        Measurement noise relative to the forecast's error variance, r.
+    persistence : float
+        How long a correction lasts in forecast time, s (infinite: for ever).
+    max_speed : float
+        The largest plausible current, m/s; faster measurements are rejected.
+    """
 
     length_scale: float | None = None
     vertical_scale: float = 50.0
@@ -53,14 +75,35 @@ class BlendSettings:
 
 @dataclass(frozen=True, eq=False)
 class Forecast:
-    """The forecast the planner uses, the count of rejected inputs and their reasons."""
+    """The forecast the planner uses, the count of rejected inputs and their reasons.
+
+    Attributes
+    ----------
+    currents : CurrentGrid
+        The last good field.
+    rejected : int
+        Inputs (forecasts, measurements) rejected so far.
+    warnings : tuple of str
+        Why each was rejected.
+    """
 
     currents: CurrentGrid
     rejected: int = 0
     warnings: tuple[str, ...] = ()
 
     def reject(self, why: str) -> Forecast:
-        """The same forecast with one more rejection counted."""
+        """The same forecast with one more rejection counted.
+
+        Parameters
+        ----------
+        why : str
+            The reason, kept in ``warnings``.
+
+        Returns
+        -------
+        Forecast
+            The updated record.
+        """
         return replace(self, rejected=self.rejected + 1, warnings=self.warnings + (why,))
 
 
@@ -68,10 +111,38 @@ def hadcp_profile(currents: CurrentGrid, position: np.ndarray, direction: np.nda
                   time: float, range_m: float = HADCP_RANGE, bins: int = 20,
                   rng: np.random.Generator | None = None, relative_error: float = 0.01,
                   absolute_error: float = 0.005) -> CurrentProfile:
-    """A profile of ``bins`` range cells from the vehicle's ``position`` along ``direction``
-    out to ``range_m`` at ``time``, sampled from ``currents``; with ``rng``, each component
-    takes Gaussian error of relative_error * |c| + absolute_error (the thesis's +/-1 %
-    +/-5 mm/s)."""
+    """A simulated H-ADCP profile ahead of a vehicle (4.1).
+
+    Parameters
+    ----------
+    currents : CurrentGrid
+        The field measured.
+    position : ndarray, shape (2,) or (3,)
+        The vehicle, m.
+    direction : ndarray
+        Where the profiler looks (need not be unit length; zero: along x).
+    time : float
+        Sim time, s.
+    range_m : float
+        The farthest cell, m.
+    bins : int
+        Range cells, evenly spaced out to ``range_m``.
+    rng : numpy.random.Generator, optional
+        With it, each component takes Gaussian error of relative_error * |c| +
+        absolute_error (the thesis's +/-1 % +/-5 mm/s); without it, the exact field.
+    relative_error, absolute_error : float
+        The error model.
+
+    Returns
+    -------
+    CurrentProfile
+        The cells (clipped to the grid) and their currents.
+
+    Raises
+    ------
+    ValueError
+        When ``range_m`` <= 0 or ``bins`` < 1.
+    """
     if not range_m > 0 or bins < 1:
         raise ValueError(f"an H-ADCP needs range > 0 and bins >= 1, got {range_m}, {bins}")
     p = np.asarray(position, dtype=float)
@@ -92,7 +163,23 @@ def hadcp_profile(currents: CurrentGrid, position: np.ndarray, direction: np.nda
 
 def profile_problem(currents: CurrentGrid, profile: CurrentProfile,
                     max_speed: float = BlendSettings.max_speed) -> str | None:
-    """Why ``profile`` cannot be used with ``currents`` (NaN, out of range, malformed), or None."""
+    """Why a profile cannot be used with a forecast.
+
+    Parameters
+    ----------
+    currents : CurrentGrid
+        The forecast.
+    profile : CurrentProfile
+        The measurement.
+    max_speed : float
+        The largest plausible current, m/s.
+
+    Returns
+    -------
+    str or None
+        The reason (malformed, NaN, implausibly fast, outside the grid), or None when it can be
+        used.
+    """
     pts = np.asarray(profile.points, dtype=float)
     vel = np.asarray(profile.velocity, dtype=float)
     dims = currents.dims
@@ -120,7 +207,22 @@ def profile_problem(currents: CurrentGrid, profile: CurrentProfile,
 
 def blend_profile(currents: CurrentGrid, profile: CurrentProfile,
                   settings: BlendSettings = BlendSettings()) -> CurrentGrid:
-    """The forecast corrected by a (valid) profile: the analysis of the module docstring."""
+    """The forecast corrected by a valid profile: the analysis of the module docstring.
+
+    Parameters
+    ----------
+    currents : CurrentGrid
+        The forecast.
+    profile : CurrentProfile
+        The measurement (see :func:`profile_problem`).
+    settings : BlendSettings
+        How it corrects the forecast.
+
+    Returns
+    -------
+    CurrentGrid
+        The analysed field.
+    """
     pts = np.asarray(profile.points, dtype=float)
     vel = np.asarray(profile.velocity, dtype=float)
     forecast = currents.sample(pts, profile.time)
@@ -159,8 +261,23 @@ def blend_profile(currents: CurrentGrid, profile: CurrentProfile,
 
 def assimilate(forecast: Forecast, profile: CurrentProfile,
                settings: BlendSettings = BlendSettings()) -> Forecast:
-    """Blend ``profile`` into the forecast, or reject it (counted, with the reason) and keep
-    the last good forecast when it holds NaN or out-of-range values."""
+    """Blend a profile into the forecast behind the validity check (4.4.2).
+
+    Parameters
+    ----------
+    forecast : Forecast
+        The forecast held.
+    profile : CurrentProfile
+        The measurement.
+    settings : BlendSettings
+        How it corrects the forecast.
+
+    Returns
+    -------
+    Forecast
+        The corrected forecast, or the last good one with the rejection counted when the
+        profile holds NaN or out-of-range values.
+    """
     why = profile_problem(forecast.currents, profile, settings.max_speed)
     if why:
         return forecast.reject(f"measurement at t = {profile.time:g} s rejected: {why}")
@@ -170,9 +287,23 @@ def assimilate(forecast: Forecast, profile: CurrentProfile,
 def refresh_forecast(forecast: Forecast, x: np.ndarray, y: np.ndarray, z: np.ndarray,
                      t: np.ndarray, u: np.ndarray, v: np.ndarray, w: np.ndarray,
                      max_speed: float = BlendSettings.max_speed) -> Forecast:
-    """Replace the forecast with a new one given as arrays (as received), or reject it
-    (counted) and keep the last good one when it is malformed, holds NaN or exceeds
-    ``max_speed``."""
+    """Replace the forecast with a new one given as arrays (as received).
+
+    Parameters
+    ----------
+    forecast : Forecast
+        The forecast held.
+    x, y, z, t, u, v, w : ndarray
+        The new field, as :class:`CurrentGrid` takes it.
+    max_speed : float
+        The largest plausible current, m/s.
+
+    Returns
+    -------
+    Forecast
+        The new forecast, or the last good one with the rejection counted when the arrays are
+        malformed, hold NaN or exceed ``max_speed``.
+    """
     try:
         grid = CurrentGrid(x, y, z, t, u, v, w)
     except ValueError as err:
@@ -184,8 +315,21 @@ def refresh_forecast(forecast: Forecast, x: np.ndarray, y: np.ndarray, z: np.nda
 
 
 def snapshot(currents: CurrentGrid, t: float) -> CurrentGrid:
-    """The field at time t held constant (a persistence forecast): linear in time between the
-    bracketing snapshots, as the interpolation of :mod:`sim_ocean.model.grid`."""
+    """The field at one time held constant (a persistence forecast).
+
+    Parameters
+    ----------
+    currents : CurrentGrid
+        The field.
+    t : float
+        The time, s: linear between the bracketing snapshots, as the interpolation of
+        :mod:`sim_ocean.model.grid`.
+
+    Returns
+    -------
+    CurrentGrid
+        A static field.
+    """
     ts = currents.t
     if ts.size == 1:
         return currents

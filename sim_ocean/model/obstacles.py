@@ -17,7 +17,24 @@ KEEP_OUT_SIGMAS = 2.0
 
 @dataclass(frozen=True, eq=False)
 class Obstacles:
-    """K obstacles: position and velocity (K, 3) at t0, sigma (K,) m, sigma_growth (K,) m/s."""
+    """K obstacles with Gaussian position uncertainty, (2-8)..(2-11); validated, read-only.
+
+    Attributes
+    ----------
+    position, velocity : ndarray, shape (K, 3)
+        Centres (m) and their velocities (m/s) at ``t0``; (K, 2) input gets z = 0.
+    sigma : ndarray, shape (K,)
+        1-sigma position uncertainty at ``t0``, m, >= 0.
+    sigma_growth : ndarray, shape (K,)
+        Its linear growth d_U, m/s, >= 0.
+    t0 : float
+        The time the arrays hold at, s.
+
+    Raises
+    ------
+    ValueError
+        On construction, for mismatched lengths, negative sigmas or non-finite values.
+    """
 
     position: np.ndarray
     velocity: np.ndarray
@@ -46,25 +63,72 @@ class Obstacles:
 
     @classmethod
     def none(cls) -> Obstacles:
+        """No obstacles."""
         return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
 
     def __len__(self) -> int:
         return len(self.sigma)
 
     def centres(self, t: float) -> np.ndarray:
-        """Predicted centres (K, 3) at time t: O_P + (t - t0) O_V."""
+        """Predicted centres O_P + (t - t0) O_V.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        ndarray, shape (K, 3)
+            m.
+        """
         return self.position + (t - self.t0) * self.velocity
 
     def sigmas(self, t: float) -> np.ndarray:
-        """Predicted 1-sigma position uncertainty (K,) at time t: O_U + (t - t0) d_U."""
+        """Predicted 1-sigma position uncertainty O_U + (t - t0) d_U (no shrinking before t0).
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        ndarray, shape (K,)
+            m.
+        """
         return self.sigma + max(t - self.t0, 0.0) * self.sigma_growth
 
     def keep_out_radius(self, t: float) -> np.ndarray:
-        """Radius (K,) of the keep-out disc/ball at time t: 2 sigma(t)."""
+        """Radius of the keep-out disc/ball, :data:`KEEP_OUT_SIGMAS` sigma(t).
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        ndarray, shape (K,)
+            m.
+        """
         return KEEP_OUT_SIGMAS * self.sigmas(t)
 
     def contains(self, points: np.ndarray, t: float) -> np.ndarray:
-        """Which points (N, 2|3) lie inside any keep-out region at time t."""
+        """Which points lie inside any keep-out region.
+
+        Parameters
+        ----------
+        points : ndarray, shape (N, 2) or (N, 3)
+            Positions, m.
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        ndarray of bool, shape (N,)
+            True inside.
+        """
         p = _as3(points)
         if len(self) == 0:
             return np.zeros(len(p), dtype=bool)
@@ -72,12 +136,31 @@ class Obstacles:
         return np.any(d < self.keep_out_radius(t)[None], axis=1)
 
     def kernel_args(self) -> tuple:
+        """(position, velocity, sigma, sigma_growth, t0) for the compiled kernels."""
         return (self.position, self.velocity, self.sigma, self.sigma_growth, float(self.t0))
 
 
 def propagate(obstacles: Obstacles, dt: float, velocity_noise: float,
               rng: np.random.Generator) -> Obstacles:
-    """One step of (2-10): O_P += dt O_V; O_V += X ~ N(0, velocity_noise); O_U += dt d_U."""
+    """One step of (2-10): O_P += dt O_V; O_V += X ~ N(0, velocity_noise); O_U += dt d_U.
+
+    Parameters
+    ----------
+    obstacles : Obstacles
+        The truth at ``t0``.
+    dt : float
+        Step, s.
+    velocity_noise : float
+        Standard deviation of the velocity's random walk per step, m/s (vertical only for
+        obstacles that already move vertically).
+    rng : numpy.random.Generator
+        The simulator's stream.
+
+    Returns
+    -------
+    Obstacles
+        The truth at ``t0 + dt``.
+    """
     noise = rng.normal(0.0, velocity_noise, size=obstacles.velocity.shape)
     if obstacles.position.shape[1] == 3:
         noise[:, 2] = 0.0 if np.all(obstacles.velocity[:, 2] == 0) else noise[:, 2]

@@ -15,8 +15,25 @@ from sim_ocean.model.vortices import (LayerProfile, VortexDrift, evolve, grid_vo
 class VortexOcean:
     """Parameters of a Lamb-vortex ocean (2-2)..(2-7).
 
-    extent: (x, y) or (x, y, depth) metres; grid: samples per axis (nx, ny[, nz]);
-    the forecast covers [0, horizon] seconds in steps of time_step (one snapshot when static).
+    Attributes
+    ----------
+    extent : tuple of float
+        (x, y) or (x, y, depth), m.
+    grid : tuple of int
+        Samples per axis, (nx, ny) or (nx, ny, nz), at least 2 each.
+    vortices : int
+        How many Lamb vortices.
+    peak_speed : tuple of float
+        Range of the vortices' peak azimuthal speeds, m/s.
+    core_radius : tuple of float, optional
+        Range of their core radii, m (None: :func:`place_vortices`'s default).
+    drift : VortexDrift
+        How they evolve in time (zero: a static field).
+    time_step, horizon : float
+        The forecast covers [0, horizon] s in steps of ``time_step`` (one snapshot when
+        static).
+    profile : LayerProfile, optional
+        How the layers of a 3D ocean differ (None: a default from the depth and core radii).
     """
 
     extent: tuple[float, ...]
@@ -39,15 +56,18 @@ class VortexOcean:
 
     @property
     def dims(self) -> int:
+        """2 or 3."""
         return len(self.extent)
 
     def axes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The grid's x, y and z axes, m (z = [0] in 2D, from -depth to 0 in 3D)."""
         x = np.linspace(0.0, self.extent[0], self.grid[0])
         y = np.linspace(0.0, self.extent[1], self.grid[1])
         z = np.linspace(-self.extent[2], 0.0, self.grid[2]) if self.dims == 3 else np.zeros(1)
         return x, y, z
 
     def times(self) -> np.ndarray:
+        """The forecast's snapshot times, s ([0] when static or without a horizon)."""
         if self.drift.is_static or self.horizon <= 0.0:
             return np.zeros(1)
         steps = int(np.ceil(self.horizon / self.time_step))
@@ -55,7 +75,20 @@ class VortexOcean:
 
 
 def vortex_ocean(ocean: VortexOcean, rng: np.random.Generator) -> CurrentGrid:
-    """Draw the vortices from ``rng`` and sample the (possibly layered, evolving) field."""
+    """Draw the vortices and sample the (possibly layered, evolving) field.
+
+    Parameters
+    ----------
+    ocean : VortexOcean
+        Its parameters.
+    rng : numpy.random.Generator
+        The scenario's ocean stream.
+
+    Returns
+    -------
+    CurrentGrid
+        The field on the ocean's grid and times.
+    """
     x, y, z = ocean.axes()
     base = place_vortices(ocean.vortices, (ocean.extent[0], ocean.extent[1]), rng,
                           ocean.peak_speed, ocean.core_radius)

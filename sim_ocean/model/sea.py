@@ -19,7 +19,21 @@ from sim_ocean.model.world import World
 
 @dataclass(frozen=True, eq=False)
 class Hull:
-    """What the simulator needs to know of one vehicle."""
+    """What the simulator needs to know of one vehicle.
+
+    Attributes
+    ----------
+    id, kind : str
+        Its id and kind (``auv`` or ``asv``).
+    speed : float
+        Full water speed, m/s (commands are capped at it).
+    drag_constant : float
+        K of the energy V^3 K dt (5-9).
+    motion : str
+        ``kinematic`` or ``dynamic`` (:mod:`sim_ocean.model.vessel`).
+    dynamics : DynamicParams
+        Limits of the dynamic model.
+    """
 
     id: str
     kind: str
@@ -30,13 +44,25 @@ class Hull:
 
     @property
     def surface(self) -> bool:
+        """An ASV stays at z = 0."""
         return self.kind == "asv"
 
 
 @dataclass(frozen=True, eq=False)
 class SeaState:
-    """The true state at sim time ``t`` (s): tick count, vessels by id, the world (its obstacles
-    as propagated so far)."""
+    """The true state of the simulated sea.
+
+    Attributes
+    ----------
+    t : float
+        Sim time, s.
+    tick : int
+        Ticks played so far.
+    vessels : dict of str to VesselState
+        Every vehicle's true state, by id.
+    world : World
+        The true world, its obstacles as propagated so far.
+    """
 
     t: float
     tick: int
@@ -45,6 +71,20 @@ class SeaState:
 
 
 def initial_sea(world: World, starts: dict[str, np.ndarray]) -> SeaState:
+    """The sea at t = 0 with every vehicle at rest at its start.
+
+    Parameters
+    ----------
+    world : World
+        The true world.
+    starts : dict of str to ndarray
+        Start positions by vehicle id, (2,) or (3,) m.
+
+    Returns
+    -------
+    SeaState
+        Tick 0.
+    """
     vessels = {}
     for vid, start in starts.items():
         p = np.zeros(3)
@@ -55,8 +95,29 @@ def initial_sea(world: World, starts: dict[str, np.ndarray]) -> SeaState:
 
 def advance(sea: SeaState, hulls: dict[str, Hull], commands: dict[str, np.ndarray], dt: float,
             obstacle_noise: float, rng: np.random.Generator) -> SeaState:
-    """Every vessel and obstacle one tick of dt seconds later; a vessel without a command
-    drifts with its water velocity set to zero."""
+    """Every vessel and obstacle one tick later.
+
+    Parameters
+    ----------
+    sea : SeaState
+        The state now.
+    hulls : dict of str to Hull
+        The vehicles, by id.
+    commands : dict of str to ndarray
+        Commanded water velocities (3,), m/s; a vessel without one drifts with its water
+        velocity set to zero.
+    dt : float
+        The tick, s.
+    obstacle_noise : float
+        The obstacles' velocity random walk, m/s per tick (:func:`propagate`).
+    rng : numpy.random.Generator
+        The simulator's stream.
+
+    Returns
+    -------
+    SeaState
+        The state ``dt`` later.
+    """
     vessels = {}
     for vid, state in sea.vessels.items():
         hull = hulls[vid]

@@ -15,6 +15,26 @@ import numpy as np
 
 @dataclass(frozen=True)
 class MovingTarget:
+    """A target's state G at time ``t0`` and its disturbances.
+
+    Attributes
+    ----------
+    position : tuple of float
+        (x, y), m.
+    speed : float
+        m/s.
+    heading : float
+        rad, counter-clockwise from east (x).
+    turn_rate : float
+        d_a, rad/s.
+    speed_noise : float
+        m/s per sqrt(s) of the speed disturbance.
+    heading_noise : float
+        rad per sqrt(s) of the heading disturbance.
+    t0 : float
+        The time the state holds at, s.
+    """
+
     position: tuple[float, float]
     speed: float
     heading: float          # radians, counter-clockwise from east (x)
@@ -24,7 +44,18 @@ class MovingTarget:
     t0: float = 0.0
 
     def predict(self, t: float) -> np.ndarray:
-        """Expected position (2,) at time t under constant speed and turn rate."""
+        """Expected position under constant speed and turn rate.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+            m.
+        """
         dt = t - self.t0
         x0, y0 = self.position
         if abs(self.turn_rate) < 1e-12:
@@ -37,7 +68,22 @@ class MovingTarget:
 
 
 def step(target: MovingTarget, dt: float, rng: np.random.Generator) -> MovingTarget:
-    """One step of (2-14): G_i = H_G G_{i-1} + Z_G X_{i-1} + L_a d_a."""
+    """One step of (2-14): G_i = H_G G_{i-1} + Z_G X_{i-1} + L_a d_a.
+
+    Parameters
+    ----------
+    target : MovingTarget
+        The state at ``t0``.
+    dt : float
+        Step, s.
+    rng : numpy.random.Generator
+        The simulator's stream.
+
+    Returns
+    -------
+    MovingTarget
+        The state at ``t0 + dt`` (speed held >= 0).
+    """
     x0, y0 = target.position
     position = (x0 + dt * target.speed * np.cos(target.heading),
                 y0 + dt * target.speed * np.sin(target.heading))

@@ -19,7 +19,17 @@ from sim_ocean.model.grid import _cell, _regular_cell, cell_coefficients
 
 @dataclass(frozen=True, eq=False)
 class Terrain:
-    """Elevation h (ny, nx) m on the regular grid x (nx,), y (ny,)."""
+    """Terrain elevation on a regular grid; validated, read-only.
+
+    Attributes
+    ----------
+    x : ndarray, shape (nx,)
+        Regular axis, m, at least 2 points.
+    y : ndarray, shape (ny,)
+        Regular axis, m, at least 2 points.
+    elevation : ndarray, shape (ny, nx)
+        h, m, z up: > 0 is land.
+    """
 
     x: np.ndarray
     y: np.ndarray
@@ -42,6 +52,7 @@ class Terrain:
         object.__setattr__(self, "elevation", h)
 
     def kernel_args(self) -> tuple:
+        """The elevation packed for the compiled kernels (see :func:`terrain_height`)."""
         cached = self.__dict__.get("_kernel_args")
         if cached is None:
             coef = np.ascontiguousarray(cell_coefficients(self.elevation)[None, None])
@@ -51,19 +62,55 @@ class Terrain:
         return cached
 
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Bilinear elevation at points x, y (the broadcast shape of x and y)."""
+        """Bilinear elevation.
+
+        Parameters
+        ----------
+        x, y : array_like
+            Positions, m, of shapes that broadcast together.
+
+        Returns
+        -------
+        ndarray
+            h, m, of the broadcast shape.
+        """
         xs, ys = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         flat = _heights(self.kernel_args(), np.ascontiguousarray(xs.ravel()),
                         np.ascontiguousarray(ys.ravel()))
         return flat.reshape(xs.shape)
 
     def is_land(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Where the elevation is above sea level.
+
+        Parameters
+        ----------
+        x, y : array_like
+            Positions, m, of shapes that broadcast together.
+
+        Returns
+        -------
+        ndarray of bool
+            True on land.
+        """
         return self.height(x, y) > 0.0
 
 
 @numba.njit(cache=True, inline="always")
 def terrain_height(terrain: tuple, x: float, y: float) -> float:
-    """Bilinear terrain elevation at (x, y); ``terrain`` is :meth:`Terrain.kernel_args`."""
+    """Bilinear terrain elevation at one point (callable from compiled code).
+
+    Parameters
+    ----------
+    terrain : tuple
+        :meth:`Terrain.kernel_args`.
+    x, y : float
+        Position, m.
+
+    Returns
+    -------
+    float
+        h, m.
+    """
     h, x0, idx, nx, y0, idy, ny = terrain
     ix, fx = _regular_cell(x, x0, idx, nx)
     iy, fy = _regular_cell(y, y0, idy, ny)
@@ -81,7 +128,31 @@ def _heights(terrain: tuple, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 def fbm_terrain(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, hurst: float = 0.8,
                 land_fraction: float = 0.1, max_depth: float = 200.0,
                 max_height: float = 20.0) -> Terrain:
-    """An fBm landscape on the grid x, y (see the module docstring)."""
+    """An fBm landscape (the module docstring).
+
+    Parameters
+    ----------
+    x, y : ndarray
+        Regular axes, m.
+    rng : numpy.random.Generator
+        The terrain's stream.
+    hurst : float
+        Hurst exponent H, in (0, 1).
+    land_fraction : float
+        Share of the area above sea level, in [0, 1).
+    max_depth, max_height : float
+        The deepest point and the highest, m.
+
+    Returns
+    -------
+    Terrain
+        The landscape.
+
+    Raises
+    ------
+    ValueError
+        For ``hurst`` or ``land_fraction`` out of range.
+    """
     if not 0.0 < hurst < 1.0:
         raise ValueError(f"hurst must be in (0, 1), got {hurst}")
     if not 0.0 <= land_fraction < 1.0:
@@ -105,5 +176,18 @@ def fbm_terrain(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, hurst: f
 
 
 def flat_seabed(x: np.ndarray, y: np.ndarray, depth: float) -> Terrain:
-    """A flat seabed at -depth everywhere (no land)."""
+    """A flat seabed everywhere (no land).
+
+    Parameters
+    ----------
+    x, y : ndarray
+        Regular axes, m.
+    depth : float
+        Its depth, m, positive down.
+
+    Returns
+    -------
+    Terrain
+        h = -depth.
+    """
     return Terrain(x, y, np.full((y.size, x.size), -float(depth)))

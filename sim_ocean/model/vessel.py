@@ -31,7 +31,25 @@ MOTIONS = ("kinematic", "dynamic")
 
 @dataclass(frozen=True)
 class DynamicParams:
-    """Limits of the 3-DOF model (REMUS-100-like defaults)."""
+    """Limits of the 3-DOF model (REMUS-100-like defaults).
+
+    Attributes
+    ----------
+    surge_time_constant : float
+        s, first-order surge response.
+    max_acceleration : float
+        m/s^2.
+    yaw_time_constant : float
+        s, first-order heading response.
+    max_turn_rate : float
+        rad/s.
+    sway_damping_time : float
+        s.
+    sway_coupling : float
+        Sway velocity per (surge x yaw rate), s.
+    substep : float
+        Integration step inside one tick, s.
+    """
 
     surge_time_constant: float = 6.0     # s, first-order surge response
     max_acceleration: float = 0.15       # m/s^2
@@ -44,8 +62,21 @@ class DynamicParams:
 
 @dataclass(frozen=True, eq=False)
 class VesselState:
-    """A vehicle's true state: position (3,) m, heading (rad, of the water velocity, from east
-    counter-clockwise), surge and sway water speeds (m/s), vertical speed (m/s), energy used."""
+    """A vehicle's true state.
+
+    Attributes
+    ----------
+    position : ndarray, shape (3,)
+        m.
+    heading : float
+        Of the water velocity, rad from east, counter-clockwise.
+    surge, sway : float
+        Water speeds along and across the heading, m/s.
+    heave : float
+        Vertical speed, m/s.
+    energy : float
+        Energy used so far, (5-9).
+    """
 
     position: np.ndarray
     heading: float = 0.0
@@ -55,13 +86,29 @@ class VesselState:
     energy: float = 0.0
 
     def water_velocity(self) -> np.ndarray:
+        """The water-referenced velocity (3,), m/s."""
         c, s = math.cos(self.heading), math.sin(self.heading)
         return np.array([self.surge * c - self.sway * s, self.surge * s + self.sway * c,
                          self.heave])
 
 
 def current_at(currents: CurrentGrid, position: np.ndarray, t: float) -> np.ndarray:
-    """The current (3,) m/s at a 3-vector position (z ignored in 2D)."""
+    """The current at one position.
+
+    Parameters
+    ----------
+    currents : CurrentGrid
+        The field.
+    position : ndarray, shape (2,) or (3,)
+        m (z ignored in 2D).
+    t : float
+        Time, s.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        m/s.
+    """
     p = position
     return np.array(sample_current(currents.kernel_args(), float(p[0]), float(p[1]),
                                    float(p[2]) if len(p) > 2 else 0.0, float(t)))
@@ -118,7 +165,30 @@ def _cap(v: np.ndarray, limit: float) -> np.ndarray:
 def step_kinematic(state: VesselState, command: np.ndarray, full_speed: float,
                    currents: CurrentGrid, t: float, dt: float, drag_constant: float = 1.0,
                    surface: bool = False) -> VesselState:
-    """Advance the point mass by dt: water velocity = command capped at full speed."""
+    """Advance the point mass by dt: water velocity = command capped at full speed.
+
+    Parameters
+    ----------
+    state : VesselState
+        The vehicle at time t.
+    command : ndarray, shape (3,)
+        Commanded water velocity, m/s (capped at ``full_speed``).
+    full_speed : float
+        m/s.
+    currents : CurrentGrid
+        The true field.
+    t, dt : float
+        Time and step, s.
+    drag_constant : float
+        K of the energy V^3 K dt (5-9).
+    surface : bool
+        Stay at z = 0 (an ASV; always so in a 2D field).
+
+    Returns
+    -------
+    VesselState
+        The vehicle at t + dt, its energy increased.
+    """
     flat = surface or currents.dims == 2
     water = _cap(np.asarray(command, float), full_speed)
     if flat:
@@ -135,7 +205,32 @@ def step_kinematic(state: VesselState, command: np.ndarray, full_speed: float,
 def step_dynamic(state: VesselState, command: np.ndarray, full_speed: float,
                  currents: CurrentGrid, t: float, dt: float, drag_constant: float = 1.0,
                  surface: bool = False, params: DynamicParams = DynamicParams()) -> VesselState:
-    """Advance the 3-DOF surge-sway-yaw model by dt in substeps of ``params.substep``."""
+    """Advance the 3-DOF surge-sway-yaw model by dt in substeps of ``params.substep``.
+
+    Parameters
+    ----------
+    state : VesselState
+        The vehicle at time t.
+    command : ndarray, shape (3,)
+        Commanded water velocity, m/s (capped at ``full_speed``).
+    full_speed : float
+        m/s.
+    currents : CurrentGrid
+        The true field.
+    t, dt : float
+        Time and step, s.
+    drag_constant : float
+        K of the energy V^3 K dt (5-9).
+    surface : bool
+        Stay at z = 0 (an ASV; always so in a 2D field).
+    params : DynamicParams
+        The model's limits.
+
+    Returns
+    -------
+    VesselState
+        The vehicle at t + dt, its energy increased.
+    """
     flat = surface or currents.dims == 2
     cmd = _cap(np.asarray(command, float), full_speed)
     want_speed = float(math.hypot(cmd[0], cmd[1]))
@@ -155,7 +250,25 @@ def step_dynamic(state: VesselState, command: np.ndarray, full_speed: float,
 def step_vessel(motion: str, state: VesselState, command: np.ndarray, full_speed: float,
                 currents: CurrentGrid, t: float, dt: float, drag_constant: float = 1.0,
                 surface: bool = False, params: DynamicParams = DynamicParams()) -> VesselState:
-    """One tick of the chosen motion model."""
+    """One tick of the chosen motion model.
+
+    Parameters
+    ----------
+    motion : str
+        ``kinematic`` or ``dynamic``.
+    state, command, full_speed, currents, t, dt, drag_constant, surface, params
+        As :func:`step_dynamic` takes them (``params`` is unused by the kinematic model).
+
+    Returns
+    -------
+    VesselState
+        The vehicle at t + dt.
+
+    Raises
+    ------
+    ValueError
+        For an unknown motion model.
+    """
     if motion == "dynamic":
         return step_dynamic(state, command, full_speed, currents, t, dt, drag_constant, surface,
                             params)
@@ -165,7 +278,22 @@ def step_vessel(motion: str, state: VesselState, command: np.ndarray, full_speed
 
 
 def ground_velocity(state: VesselState, currents: CurrentGrid, t: float) -> np.ndarray:
-    """Velocity over ground (3,) m/s: water velocity plus the current at the vehicle."""
+    """Velocity over ground: water velocity plus the current at the vehicle.
+
+    Parameters
+    ----------
+    state : VesselState
+        The vehicle.
+    currents : CurrentGrid
+        The true field.
+    t : float
+        Time, s.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        m/s (z = 0 in a 2D field).
+    """
     g = state.water_velocity() + current_at(currents, state.position, t)
     if currents.dims == 2:
         g[2] = 0.0

@@ -25,7 +25,17 @@ LAMB_PEAK = 0.638_173
 
 @dataclass(frozen=True, eq=False)
 class LambVortices:
-    """N vortices: centres (N, 2) m, signed circulation eta (N,) m^2/s, core radius zeta (N,) m."""
+    """N Lamb vortices; validated.
+
+    Attributes
+    ----------
+    centres : ndarray, shape (N, 2)
+        m.
+    circulation : ndarray, shape (N,)
+        Signed circulation eta, m^2/s (positive: counter-clockwise).
+    core_radius : ndarray, shape (N,)
+        Core radius zeta, m, > 0.
+    """
 
     centres: np.ndarray
     circulation: np.ndarray
@@ -47,7 +57,18 @@ class LambVortices:
         return len(self.circulation)
 
     def velocity(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Horizontal current (u, v) at points x, y (any matching shape), (2-2)."""
+        """Horizontal current of the superposed vortices, (2-2).
+
+        Parameters
+        ----------
+        x, y : array_like
+            Positions, m, of any shapes that broadcast together.
+
+        Returns
+        -------
+        u, v : ndarray
+            m/s, of the broadcast shape.
+        """
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         u = np.zeros(np.broadcast(x, y).shape)
@@ -72,6 +93,18 @@ class LambVortices:
 
         w = gamma * zeta * eta * N(R; R0, zeta^2 I): the peak is gamma * eta / (2 pi zeta),
         i.e. gamma / LAMB_PEAK times the vortex's peak horizontal speed, signed like eta.
+
+        Parameters
+        ----------
+        x, y : array_like
+            Positions, m, of any shapes that broadcast together.
+        gamma : float
+            The vertical scale.
+
+        Returns
+        -------
+        ndarray
+            w, m/s, of the broadcast shape.
         """
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
@@ -91,8 +124,16 @@ class LambVortices:
 class VortexDrift:
     """Random-walk rates of (2-4)..(2-6): standard deviations per second of sim time.
 
-    centre: m/s of centre displacement; circulation: fraction of each vortex's initial
-    circulation per second; core_radius: m/s. Zero everywhere is a static field.
+    Zero everywhere is a static field.
+
+    Attributes
+    ----------
+    centre : float
+        Centre displacement, m/s.
+    circulation : float
+        Fraction of each vortex's initial circulation per second.
+    core_radius : float
+        Core radius change, m/s.
     """
 
     centre: float = 0.0
@@ -101,13 +142,33 @@ class VortexDrift:
 
     @property
     def is_static(self) -> bool:
+        """True when nothing drifts."""
         return self.centre == 0.0 and self.circulation == 0.0 and self.core_radius == 0.0
 
 
 def place_vortices(count: int, extent: tuple[float, float], rng: np.random.Generator,
                    peak_speed: tuple[float, float] = (0.15, 0.45),
                    core_radius: tuple[float, float] | None = None) -> LambVortices:
-    """Place ``count`` vortices uniformly over [0, extent] with the documented defaults."""
+    """Place vortices uniformly over the area with the documented defaults (module docstring).
+
+    Parameters
+    ----------
+    count : int
+        How many, >= 0.
+    extent : tuple of float
+        (x, y) extent, m: centres are uniform over [0, extent].
+    rng : numpy.random.Generator
+        The ocean's stream.
+    peak_speed : tuple of float
+        Range of peak azimuthal speeds, m/s (the sense of rotation is random).
+    core_radius : tuple of float, optional
+        Range of core radii, m (None: 2 % to 6 % of the larger extent).
+
+    Returns
+    -------
+    LambVortices
+        The vortices.
+    """
     if count < 0:
         raise ValueError("vortex count must be >= 0")
     if core_radius is None:
@@ -125,7 +186,24 @@ def evolve(vortices: LambVortices, reference: LambVortices, drift: VortexDrift, 
            rng: np.random.Generator) -> LambVortices:
     """One step of the random walk (2-4)..(2-7): R_i = R_{i-1} + dt X^R, and alike for eta, zeta.
 
-    ``reference`` gives the initial circulations that scale the circulation noise.
+    Parameters
+    ----------
+    vortices : LambVortices
+        The vortices now.
+    reference : LambVortices
+        Their initial state: its circulations scale the circulation noise, and core radii
+        never fall below a tenth of its own.
+    drift : VortexDrift
+        The rates.
+    dt : float
+        Step, s.
+    rng : numpy.random.Generator
+        The ocean's stream.
+
+    Returns
+    -------
+    LambVortices
+        The vortices ``dt`` later.
     """
     n = len(vortices)
     centres = vortices.centres + dt * rng.normal(0.0, 1.0, size=(n, 2)) * drift.centre
@@ -144,6 +222,15 @@ class LayerProfile:
     Layer k at depth d_k keeps the vortices with circulation scaled by exp(-d_k / decay_depth)
     and centres displaced by a random walk of ``shift`` metres per layer; its vertical current
     is (2-3) with scale ``gamma``.
+
+    Attributes
+    ----------
+    decay_depth : float
+        m.
+    shift : float
+        Standard deviation of the centres' displacement per layer, m.
+    gamma : float
+        The vertical current's scale.
     """
 
     decay_depth: float
@@ -153,7 +240,24 @@ class LayerProfile:
 
 def layer_vortices(base: LambVortices, depths: np.ndarray, profile: LayerProfile,
                    rng: np.random.Generator) -> list[LambVortices]:
-    """The vortex set of every layer at the given depths (m, positive down)."""
+    """The vortex set of every layer.
+
+    Parameters
+    ----------
+    base : LambVortices
+        The surface vortices.
+    depths : ndarray
+        Layer depths, m, positive down, surface first.
+    profile : LayerProfile
+        How layers differ.
+    rng : numpy.random.Generator
+        The ocean's stream.
+
+    Returns
+    -------
+    list of LambVortices
+        One set per depth.
+    """
     layers = []
     offset = np.zeros_like(base.centres)
     for depth in depths:
@@ -165,7 +269,29 @@ def layer_vortices(base: LambVortices, depths: np.ndarray, profile: LayerProfile
 
 def grid_vortices(snapshots: list[list[LambVortices]], x: np.ndarray, y: np.ndarray,
                   z: np.ndarray, times: np.ndarray, gamma: float = 0.0) -> CurrentGrid:
-    """Sample vortex sets onto a grid: snapshots[time][layer], layers ordered like z."""
+    """Sample vortex sets onto a grid.
+
+    Parameters
+    ----------
+    snapshots : list of list of LambVortices
+        ``snapshots[time][layer]``, layers ordered like ``z``.
+    x, y, z : ndarray
+        The grid's axes, m.
+    times : ndarray
+        The snapshots' times, s.
+    gamma : float
+        The vertical current's scale (3D only; 0: w = 0).
+
+    Returns
+    -------
+    CurrentGrid
+        The sampled field.
+
+    Raises
+    ------
+    ValueError
+        When a snapshot does not have one set per level.
+    """
     xx, yy = np.meshgrid(x, y)
     nt, nz = len(snapshots), len(z)
     shape = (nt, nz, y.size, x.size)

@@ -24,7 +24,30 @@ def point_blocked(x: float, y: float, z: float, t: float, is3d: bool, obstacles:
 
     The one definition of the rule for compiled code (the graph planners; the cost kernel
     applies it to many paths at once); :meth:`World.point_problem` explains it in words.
-    Pass z = 0 and is3d = False in 2D.
+
+    Parameters
+    ----------
+    x, y, z : float
+        Position, m (z = 0 in 2D).
+    t : float
+        Time, s.
+    is3d : bool
+        False in 2D.
+    obstacles : tuple
+        :meth:`Obstacles.kernel_args`.
+    terrain : tuple
+        :meth:`Terrain.kernel_args`, or :data:`NO_TERRAIN`.
+    use_terrain : bool
+        Whether ``terrain`` is a real one.
+    lower, upper : ndarray
+        The operating area's bounds, m.
+    clearance : float
+        Height above the seabed to keep, m.
+
+    Returns
+    -------
+    bool
+        True when blocked.
     """
     if (x < lower[0]) | (x > upper[0]) | (y < lower[1]) | (y > upper[1]):
         return True
@@ -51,9 +74,25 @@ def point_blocked(x: float, y: float, z: float, t: float, is3d: bool, obstacles:
 class World:
     """Everything the planner and the simulator share about the environment.
 
-    ``lower``/``upper`` bound the operating area (x, y[, z]); a point outside it is infeasible.
-    ``terrain`` is optional: without it there is no land and (in 3D) the seabed is the bottom
-    of the operating area.
+    Attributes
+    ----------
+    currents : CurrentGrid
+        The current field.
+    obstacles : Obstacles
+        The obstacles (none by default).
+    terrain : Terrain, optional
+        Land and seabed; without it there is no land and (in 3D) the seabed is the bottom of
+        the operating area.
+    lower, upper : ndarray, shape (dims,)
+        Bounds of the operating area (x, y[, z]), m; a point outside it is infeasible. None on
+        construction means the current grid's extent (z up to 0).
+    terrain_clearance : float
+        Height above the seabed a vehicle keeps, m.
+
+    Raises
+    ------
+    ValueError
+        On construction, for bounds of the wrong size or an empty area.
     """
 
     currents: CurrentGrid
@@ -82,10 +121,25 @@ class World:
 
     @property
     def dims(self) -> int:
+        """2 or 3, the current field's."""
         return self.currents.dims
 
     def point_problem(self, point: np.ndarray, t: float = 0.0) -> str | None:
-        """Why a vehicle cannot be at ``point`` at time t, or None when it can."""
+        """Why a vehicle cannot be at a point.
+
+        Parameters
+        ----------
+        point : ndarray, shape (dims,)
+            m.
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        str or None
+            The reason (outside the area, on land, below the seabed, inside an obstacle's
+            keep-out radius), or None when it can be there.
+        """
         p = np.asarray(point, dtype=float)
         if p.shape != (self.dims,):
             return f"point {p.tolist()} must have {self.dims} coordinates"
