@@ -11,6 +11,7 @@ reports (4.4.5). The first local cycle plans afresh; later ones reuse the popula
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -20,10 +21,12 @@ from agents.guidance import Track
 from coordinator.planning.replanning import (Replan, Replanner, ReplanProblem, ReplanSettings,
                                              ReplanState, follow)
 from protocols.messages import CurrentForecast, CurrentProfile, ObstacleReport
-from sim_ocean.model.measurement import CurrentProfile as Measurement
-from sim_ocean.model.measurement import Forecast, assimilate, refresh_forecast
+from sim_ocean.model.measurement import Forecast, assimilate
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.world import World
+from sim_ocean.wire import measured_profile, obstacles_of, refreshed_forecast, to_3d
+
+log = logging.getLogger("agent.local")
 
 
 @dataclass(frozen=True)
@@ -55,22 +58,18 @@ class LocalPlanner:
     # ---- inputs ------------------------------------------------------------------------------
     def take_forecast(self, msg: CurrentForecast) -> None:
         base = self.forecast or Forecast(self.chart.currents)
-        self.forecast = refresh_forecast(base, msg.x, msg.y, msg.z, msg.t, msg.u.astype(float),
-                                         msg.v.astype(float), msg.w.astype(float))
+        self.forecast = refreshed_forecast(base, msg)
 
     def take_profile(self, msg: CurrentProfile, t: float) -> None:
         if self.forecast is None:
             return
-        d = self.chart.dims
-        self.forecast = assimilate(self.forecast, Measurement(t, msg.points[:, :d],
-                                                              msg.velocities[:, :d]))
+        self.forecast = assimilate(self.forecast, measured_profile(msg, t, self.chart.dims))
 
     def take_detections(self, msg: ObstacleReport, t: float) -> None:
         try:
-            self.obstacles = Obstacles(msg.positions, msg.velocities, msg.sigmas,
-                                       msg.sigma_growth, t)
-        except ValueError:
-            pass
+            self.obstacles = obstacles_of(msg, t)
+        except ValueError as exc:   # the last good detections stay
+            log.warning("detections at t = %.0f s rejected: %s", t, exc)
 
     @property
     def rejected(self) -> int:
@@ -118,8 +117,7 @@ class LocalPlanner:
             self.kept += 1
             return None
         self.applied += 1
-        pts = np.zeros((len(result.path), 3))
-        pts[:, :d] = result.path
+        pts = to_3d(result.path)
         meet = old.rendezvous_time
         times, speed = new_full, self.full_speed
         if meet > new_full[-1] > t:

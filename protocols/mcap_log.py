@@ -31,6 +31,18 @@ PROFILE = "fleet-rendezvous"
 
 
 def schema_text(kind: str) -> bytes:
+    """The schema record's data for a message kind: its body fields and their types, as JSON.
+
+    Parameters
+    ----------
+    kind : str
+        A message kind, e.g. ``state``.
+
+    Returns
+    -------
+    bytes
+        The JSON.
+    """
     cls = MESSAGE_TYPES[kind]
     return json.dumps({"kind": kind, "schema_version": SCHEMA_VERSION,
                        "fields": {name: {"kind": s.kind, "shape": list(s.shape), "dtype": s.dtype}
@@ -38,15 +50,25 @@ def schema_text(kind: str) -> bytes:
 
 
 class LogWriter:
-    """Append bus messages to an MCAP file; ``finish()`` writes the index and summary."""
+    """Append bus messages to an MCAP file; ``finish()`` writes the index and summary.
+
+    Parameters
+    ----------
+    output : str, Path or binary file
+        The log file (opened, and closed by :meth:`finish`) or an open file.
+    chunk_size : int
+        Bytes per compressed chunk.
+    """
 
     def __init__(self, output: str | Path | IO[bytes], chunk_size: int = 64 * 1024) -> None:
-        self._file = open(output, "wb") if isinstance(output, (str, Path)) else output
+        # The writer owns the file it opens until finish() closes it.
+        self._file = open(output, "wb") if isinstance(output, (str, Path)) else output  # noqa: SIM115
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(PROFILE, "fleet-rendezvous")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self.messages = 0
+        self.undecodable = 0    # payloads kept raw on a schema-less channel
         self.finished = False
 
     def _schema(self, kind: str | None) -> int:
@@ -66,8 +88,21 @@ class LogWriter:
         return cid
 
     def write(self, key: str, payload: bytes, log_time_ns: int) -> None:
-        """One bus payload; undecodable payloads are kept too (schema-less channel). MAVLink
-        frames (``fleet/<id>/mavlink``) go raw on channels of message encoding ``mavlink``."""
+        """One bus payload on its key's channel.
+
+        Undecodable payloads are kept too, on a schema-less channel, and counted in
+        ``undecodable``; MAVLink frames (``fleet/<id>/mavlink``) go raw on channels of message
+        encoding ``mavlink``.
+
+        Parameters
+        ----------
+        key : str
+            The key it arrived on (the channel's topic).
+        payload : bytes
+            What arrived, unchanged.
+        log_time_ns : int
+            Wall-clock receive time, ns since the epoch.
+        """
         if key.endswith("/mavlink"):
             self.write_raw(key, MAVLINK_ENCODING, payload, log_time_ns, log_time_ns)
             return
@@ -76,19 +111,47 @@ class LogWriter:
             kind, stamp, seq = env.message.KIND, env.stamp_ns, env.seq
         except MessageRejected:
             kind, stamp, seq = None, 0, 0
+            self.undecodable += 1
         cid = self._channel(key, kind, MESSAGE_ENCODING)
         self._writer.add_message(cid, log_time_ns, payload, stamp, seq & 0xFFFFFFFF)
         self.messages += 1
 
     def write_raw(self, topic: str, encoding: str, payload: bytes, log_time_ns: int,
                   publish_time_ns: int) -> None:
+        """A payload as it is, on a channel of the given message encoding.
+
+        Parameters
+        ----------
+        topic : str
+            The channel's topic.
+        encoding : str
+            Its message encoding, e.g. ``mavlink``.
+        payload : bytes
+            The bytes.
+        log_time_ns, publish_time_ns : int
+            Receive and publish times, ns.
+        """
         cid = self._channel(topic, None, encoding)
         self._writer.add_message(cid, log_time_ns, payload, publish_time_ns)
         self.messages += 1
 
     def write_json(self, topic: str, schema_name: str, schema: bytes, data: bytes,
                    log_time_ns: int, publish_time_ns: int) -> None:
-        """A JSON message with a JSON Schema (the Foxglove mirrors)."""
+        """A JSON message with a JSON Schema (the Foxglove mirrors).
+
+        Parameters
+        ----------
+        topic : str
+            The channel's topic, e.g. ``foxglove/obstacles``.
+        schema_name : str
+            The schema's name, e.g. ``foxglove.SceneUpdate``.
+        schema : bytes
+            The JSON Schema (registered once per name).
+        data : bytes
+            The message as JSON.
+        log_time_ns, publish_time_ns : int
+            Receive and publish times, ns.
+        """
         cid = self._channels.get(topic)
         if cid is None:
             sid = self._schemas.get(schema_name)
@@ -100,6 +163,15 @@ class LogWriter:
         self.messages += 1
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
+        """A metadata record.
+
+        Parameters
+        ----------
+        name : str
+            The record's name, e.g. ``run``.
+        data : dict
+            Its entries, values written as text.
+        """
         self._writer.add_metadata(name, {k: str(v) for k, v in data.items()})
 
     def flush(self) -> None:
@@ -108,6 +180,7 @@ class LogWriter:
         self._writer.flush()
 
     def finish(self) -> None:
+        """Write the summary and index and close the file (once; later calls do nothing)."""
         if not self.finished:
             self.finished = True
             self._writer.finish()
@@ -115,27 +188,56 @@ class LogWriter:
             self._file.close()
 
 
+def _open(path: str | Path) -> IO[bytes]:
+    """``path`` opened for reading; :class:`LogError` naming why it cannot be."""
+    try:
+        return open(path, "rb")
+    except OSError as exc:
+        raise LogError(f"{path}: cannot open ({exc.strerror})") from None
+
+
 @dataclass(frozen=True)
 class LoggedMessage:
+    """One message of a log: its key, receive and publish times (ns) and its payload."""
+
     key: str
     log_time_ns: int
     publish_time_ns: int
     payload: bytes
 
     def decoded(self) -> Envelope:
+        """The payload decoded (:func:`protocols.messages.decode`; it may raise
+        :class:`MessageRejected`)."""
         return decode(self.payload)
 
 
 def read_log(path: str | Path, topics: Callable[[str], bool] | None = None,
              log_time_order: bool = False) -> Iterator[LoggedMessage]:
-    """The messages of a log (those whose topic ``topics`` accepts), in file order: the
-    recorder writes in receive order, which is log-time order, and file order is several times
-    faster to read than the reader's merge by log time."""
-    try:
-        f = open(path, "rb")
-    except OSError as exc:
-        raise LogError(f"{path}: cannot open ({exc.strerror})") from None
-    with f:
+    """The messages of a log, in file order.
+
+    The recorder writes in receive order, which is log-time order, and file order is several
+    times faster to read than the reader's merge by log time.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file.
+    topics : callable, optional
+        ``topics(topic)`` is True for the channels wanted (all when None).
+    log_time_order : bool
+        Merge the chunks by log time instead.
+
+    Yields
+    ------
+    LoggedMessage
+        Each message.
+
+    Raises
+    ------
+    LogError
+        When the file cannot be opened or is damaged (with a hint to recover it).
+    """
+    with _open(path) as f:
         try:
             reader = make_reader(f)
             wanted = None
@@ -157,6 +259,18 @@ def read_log(path: str | Path, topics: Callable[[str], bool] | None = None,
 
 
 def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
+    """The metadata records of a log.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file.
+
+    Returns
+    -------
+    dict
+        Each record's entries by record name.
+    """
     with open(path, "rb") as f:
         reader = make_reader(f)
         return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
@@ -174,21 +288,35 @@ class Recovery:
 
 
 def recover(source: str | Path, target: str | Path) -> Recovery:
-    """Stream-read every record of ``source`` that is readable, in file order, and write them
-    to ``target`` as a valid, indexed MCAP file. Reading stops at the first damaged record (a
-    file cut short by a crash ends in a partial chunk)."""
-    try:
-        f = open(source, "rb")
-    except OSError as exc:
-        raise LogError(f"{source}: cannot open ({exc.strerror})") from None
-    out = open(target, "wb")
-    writer = Writer(out, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
-    writer.start(PROFILE, "fleet-rendezvous (recovered)")
-    schemas: dict[int, int] = {}
-    channels: dict[int, int] = {}
-    counts = {"messages": 0, "metadata": 0}
-    damage = None
-    with f:
+    """Copy every readable record of a damaged log into a valid, indexed one.
+
+    ``source`` is stream-read in file order; reading stops at the first damaged record (a file
+    cut short by a crash ends in a partial chunk).
+
+    Parameters
+    ----------
+    source : str or Path
+        The damaged log.
+    target : str or Path
+        The log to write.
+
+    Returns
+    -------
+    Recovery
+        What was salvaged, and where the source stopped being readable.
+
+    Raises
+    ------
+    LogError
+        When ``source`` cannot be opened.
+    """
+    with _open(source) as f, open(target, "wb") as out:
+        writer = Writer(out, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+        writer.start(PROFILE, "fleet-rendezvous (recovered)")
+        schemas: dict[int, int] = {}
+        channels: dict[int, int] = {}
+        counts = {"messages": 0, "metadata": 0}
+        damage = None
         try:
             for record in StreamReader(f, validate_crcs=True).records:
                 if isinstance(record, Schema) and record.id not in schemas:
@@ -207,13 +335,23 @@ def recover(source: str | Path, target: str | Path) -> Recovery:
                     counts["metadata"] += 1
         except Exception as exc:  # the damaged tail: a truncated or corrupt record
             damage = f"unreadable after byte {f.tell()}: {type(exc).__name__}: {exc}"[:300]
-    writer.finish()
-    out.close()
+        writer.finish()
     return Recovery(counts["messages"], len(channels), counts["metadata"], damage)
 
 
 def check_log(path: str | Path) -> str | None:
-    """Why ``path`` is not a complete, indexed log (None when it is)."""
+    """Why a file is not a complete, indexed log.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file.
+
+    Returns
+    -------
+    str or None
+        The reason, or None when the log is whole.
+    """
     try:
         with open(path, "rb") as f:
             reader = make_reader(f)

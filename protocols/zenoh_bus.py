@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import collections
 import json
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -21,10 +22,26 @@ from protocols.errors import TransportError
 
 MODES = ("peer", "client", "router")
 
+log = logging.getLogger("bus")
+
 
 @dataclass(frozen=True)
 class Endpoints:
-    """Where a component listens and whom it connects to, e.g. ``tcp/127.0.0.1:7447``."""
+    """Where a component listens and whom it connects to.
+
+    Attributes
+    ----------
+    mode : str
+        ``peer``, ``client`` or ``router``.
+    listen, connect : tuple of str
+        Endpoints, e.g. ``tcp/127.0.0.1:7447``.
+    connect_timeout_s : float
+        How long to try the ``connect`` endpoints before giving up.
+    lease_ms : int
+        The link lease: a hung peer is noticed after one.
+    config_file : str, optional
+        A Zenoh JSON5 file (credentials, TLS); the fields above override it.
+    """
 
     mode: str = "peer"
     listen: tuple[str, ...] = ()
@@ -38,11 +55,23 @@ class Endpoints:
             raise ValueError(f"zenoh mode {self.mode!r}: expected one of {', '.join(MODES)}")
         for ep in self.listen + self.connect:
             if "/" not in ep:
-                raise ValueError(f"endpoint {ep!r}: expected PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447")
+                raise ValueError(f"endpoint {ep!r}: expected PROTOCOL/ADDRESS, "
+                                 "e.g. tcp/127.0.0.1:7447")
 
 
 def zenoh_config(ep: Endpoints) -> zenoh.Config:
-    """The Zenoh configuration of a fleet component (no multicast scouting)."""
+    """The Zenoh configuration of a fleet component (no multicast scouting).
+
+    Parameters
+    ----------
+    ep : Endpoints
+        Where it listens and connects.
+
+    Returns
+    -------
+    zenoh.Config
+        The configuration.
+    """
     conf = zenoh.Config.from_file(ep.config_file) if ep.config_file else zenoh.Config()
     conf.insert_json5("mode", json.dumps(ep.mode))
     conf.insert_json5("listen/endpoints", json.dumps(list(ep.listen)))
@@ -54,13 +83,32 @@ def zenoh_config(ep: Endpoints) -> zenoh.Config:
     conf.insert_json5("transport/link/tx/keep_alive", "4")
     if ep.connect:
         ms = int(ep.connect_timeout_s * 1000)
-        conf.insert_json5("connect/timeout_ms", json.dumps({"router": ms, "peer": ms, "client": ms}))
+        conf.insert_json5("connect/timeout_ms",
+                          json.dumps({"router": ms, "peer": ms, "client": ms}))
         conf.insert_json5("connect/exit_on_failure", json.dumps({"router": True, "peer": True,
                                                                  "client": True}))
     return conf
 
 
 def open_session(ep: Endpoints) -> zenoh.Session:
+    """A Zenoh session on the given endpoints.
+
+    Parameters
+    ----------
+    ep : Endpoints
+        Where it listens and connects.
+
+    Returns
+    -------
+    zenoh.Session
+        The open session.
+
+    Raises
+    ------
+    TransportError
+        When the configuration is bad or no session can be opened (an endpoint unreachable
+        within its timeout).
+    """
     try:
         conf = zenoh_config(ep)
     except Exception as exc:
@@ -73,6 +121,8 @@ def open_session(ep: Endpoints) -> zenoh.Session:
 
 
 class _Undeclare:
+    """A :class:`protocols.bus.Subscription` that undeclares a Zenoh entity once."""
+
     def __init__(self, entity) -> None:
         self._entity = entity
 
@@ -81,12 +131,23 @@ class _Undeclare:
             entity, self._entity = self._entity, None
             try:
                 entity.undeclare()
-            except Exception:  # already gone with its session
-                pass
+            except zenoh.ZError as exc:  # already gone with its session
+                log.debug("undeclare %s: %s", type(entity).__name__, exc)
 
 
 class ZenohBus:
-    """A fleet component's Zenoh session, used from one asyncio event loop."""
+    """A fleet component's Zenoh session as a :class:`protocols.bus.Bus`, used from one
+    asyncio event loop.
+
+    Parameters
+    ----------
+    name : str
+        The component's name.
+    session : zenoh.Session
+        Its open session (closed by :meth:`close`).
+    loop : asyncio.AbstractEventLoop, optional
+        The loop its handlers run on (the current one when None).
+    """
 
     def __init__(self, name: str, session: zenoh.Session,
                  loop: asyncio.AbstractEventLoop | None = None) -> None:
@@ -100,10 +161,25 @@ class ZenohBus:
         self._scheduled = False
 
     @classmethod
-    def open(cls, name: str, ep: Endpoints) -> "ZenohBus":
+    def open(cls, name: str, ep: Endpoints) -> ZenohBus:
+        """A bus on a new session (:func:`open_session`) and the current event loop.
+
+        Parameters
+        ----------
+        name : str
+            The component's name.
+        ep : Endpoints
+            Where it listens and connects.
+
+        Returns
+        -------
+        ZenohBus
+            The bus.
+        """
         return cls(name, open_session(ep))
 
     def publish(self, key: str, payload: bytes) -> None:
+        """See :meth:`protocols.bus.Bus.publish`; MAVLink is dropped under congestion."""
         if self.closed:
             return
         pub = self._publishers.get(key)
@@ -132,7 +208,8 @@ class ZenohBus:
             try:
                 self.loop.call_soon_threadsafe(self._drain)
             except RuntimeError:  # the loop is closed: the process is shutting down
-                pass
+                log.debug("%s: event loop closed, %d samples not delivered", self.name,
+                          len(self._pending))
 
     def _drain(self) -> None:
         self._scheduled = False
@@ -146,20 +223,24 @@ class ZenohBus:
                                                   "exception": exc})
 
     def subscribe(self, key_expr: str, handler: Handler) -> Subscription:
+        """See :meth:`protocols.bus.Bus.subscribe`."""
         def on_sample(sample: zenoh.Sample) -> None:
             self._handoff(handler, str(sample.key_expr), sample.payload.to_bytes())
         return _Undeclare(self.session.declare_subscriber(key_expr, on_sample))
 
     def declare_token(self, key: str) -> Subscription:
+        """See :meth:`protocols.bus.Bus.declare_token`."""
         return _Undeclare(self.session.liveliness().declare_token(key))
 
     def watch_tokens(self, key_expr: str, handler: TokenHandler) -> Subscription:
+        """See :meth:`protocols.bus.Bus.watch_tokens`."""
         def on_sample(sample: zenoh.Sample) -> None:
             self._handoff(handler, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
         return _Undeclare(self.session.liveliness().declare_subscriber(
             key_expr, on_sample, history=True))
 
     def serve(self, key: str, current: Callable[[], bytes | None]) -> Subscription:
+        """See :meth:`protocols.bus.Bus.serve`."""
         def on_query(query: zenoh.Query) -> None:
             value = current()
             if value is not None:
@@ -167,6 +248,7 @@ class ZenohBus:
         return _Undeclare(self.session.declare_queryable(key, on_query))
 
     async def fetch(self, key: str, timeout: float = 2.0) -> list[bytes]:
+        """See :meth:`protocols.bus.Bus.fetch`; the query runs in the loop's executor."""
         def get() -> list[bytes]:
             out = []
             for reply in self.session.get(key, timeout=timeout):
@@ -176,10 +258,11 @@ class ZenohBus:
         return await self.loop.run_in_executor(None, get)
 
     def close(self) -> None:
+        """See :meth:`protocols.bus.Bus.close`: the session is closed."""
         if self.closed:
             return
         self.closed = True
         try:
             self.session.close()
-        except Exception:
-            pass
+        except zenoh.ZError as exc:
+            log.warning("%s: closing the Zenoh session failed: %s", self.name, exc)

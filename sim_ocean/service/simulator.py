@@ -24,14 +24,12 @@ import numpy as np
 from protocols import keys
 from protocols.bus import Bus
 from protocols.inbox import Inbox, Outbox
-from protocols.messages import (Ack, Clock, Command, CurrentForecast, CurrentProfile, FleetEvent,
-                                NavSample, ObstacleReport, encode)
+from protocols.messages import Ack, Clock, Command, FleetEvent, encode
 from protocols.units import NS
-from sim_ocean.model.grid import CurrentGrid
-from sim_ocean.model.obstacles import Obstacles
+from sim_ocean.model.measurement import CurrentProfile as Measurement
 from sim_ocean.model.sea import Hull, SeaState, advance
 from sim_ocean.model.sensors import current_profile, visible_obstacles
-from sim_ocean.model.vessel import ground_velocity, current_at
+from sim_ocean.wire import forecast_message, nav_sample, obstacle_report, profile_message
 
 log = logging.getLogger("sim")
 
@@ -65,19 +63,6 @@ class SimSettings:
     answer_timeout: float = 120.0         # wall seconds to wait for a lockstep answer
     resend_after: float = 0.5             # wall seconds before the tick is published again
     stop_on_complete: bool = True         # stop when the fleet reports mission complete
-
-
-def forecast_message(currents: CurrentGrid, issued: float) -> CurrentForecast:
-    f32 = np.float32
-    return CurrentForecast(int(issued * NS), currents.x, currents.y, currents.z, currents.t,
-                           currents.u.astype(f32), currents.v.astype(f32), currents.w.astype(f32))
-
-
-def obstacle_message(obstacles: Obstacles, index: np.ndarray | None = None) -> ObstacleReport:
-    idx = np.arange(len(obstacles)) if index is None else index
-    return ObstacleReport(tuple(f"obstacle{k}" for k in idx), obstacles.position[idx],
-                          obstacles.velocity[idx], obstacles.sigma[idx],
-                          obstacles.sigma_growth[idx])
 
 
 def _percentiles(values: list[float]) -> dict:
@@ -193,20 +178,18 @@ class OceanSimulator:
         every_obs = max(1, int(round(s.obstacle_period / s.dt)))
         for vid, vessel in sea.vessels.items():
             hull = self.hulls[vid]
-            nav = NavSample(vid, sea.tick, vessel.position, ground_velocity(vessel, currents, sea.t),
-                            vessel.heading, current_at(currents, vessel.position, sea.t),
-                            vessel.energy, float(np.linalg.norm(vessel.water_velocity())))
-            self.out.send(keys.nav(vid), nav, stamp)
+            self.out.send(keys.nav(vid), nav_sample(vid, sea.tick, vessel, currents, sea.t), stamp)
             if sea.tick % every_adcp == 0 and s.adcp_bins > 0:
                 points, vel = current_profile(currents, vessel.position, vessel.heading, sea.t,
                                               s.adcp_range, s.adcp_bins)
-                self.out.send(keys.adcp(vid), CurrentProfile(vid, points, vel), stamp)
+                self.out.send(keys.adcp(vid),
+                              profile_message(vid, Measurement(sea.t, points, vel)), stamp)
             obstacles = sea.world.obstacles
             if sea.tick % every_obs == 0 and len(obstacles) and hull is not None:
                 seen = visible_obstacles(obstacles, vessel.position, sea.t, s.sensor_range)
-                self.out.send(keys.detections(vid), obstacle_message(obstacles, seen), stamp)
+                self.out.send(keys.detections(vid), obstacle_report(obstacles, seen), stamp)
         if sea.tick % every_obs == 0 and len(sea.world.obstacles):
-            self.out.send(keys.OBSTACLES, obstacle_message(sea.world.obstacles), stamp)
+            self.out.send(keys.OBSTACLES, obstacle_report(sea.world.obstacles), stamp)
 
     def publish_forecast(self) -> None:
         """Publish the forecast (a new sequence number each time); queries get the latest."""
@@ -272,19 +255,19 @@ class OceanSimulator:
             while not self.stopping.is_set():
                 try:
                     await asyncio.wait_for(self._progress.wait(), s.resend_after)
+                except TimeoutError:        # not everyone has answered yet
+                    if time.monotonic() - started >= s.answer_timeout:
+                        self.late_ticks += 1
+                        log.warning("tick %d: no answer from %s within %.0f s; going on",
+                                    self.sea.tick, ", ".join(sorted(self._waiting_for())),
+                                    s.answer_timeout)
+                        return
+                    # An answer may have been lost (a link that dropped, a peer that joined
+                    # late): publish the tick again; whoever already answered answers again.
+                    self.resent_ticks += 1
+                    self._publish_tick()
+                else:
                     return
-                except asyncio.TimeoutError:
-                    pass
-                if time.monotonic() - started >= s.answer_timeout:
-                    self.late_ticks += 1
-                    log.warning("tick %d: no answer from %s within %.0f s; going on",
-                                self.sea.tick, ", ".join(sorted(self._waiting_for())),
-                                s.answer_timeout)
-                    return
-                # An answer may have been lost (a link that dropped, a peer that joined late):
-                # publish the tick again; whoever already answered answers again, harmlessly.
-                self.resent_ticks += 1
-                self._publish_tick()
         else:
             due = self.wall_started + (self.sea.tick + 1) * s.dt / s.warp
             await asyncio.sleep(max(0.0, due - time.monotonic()))
