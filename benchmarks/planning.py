@@ -70,7 +70,7 @@ def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
 
     timing = _time_runs(lambda k: plan_path(problem, spec.path, optimiser("qpso", spec.budget),
                                             stream(scenario.seed, Stream.PLANNER, k)), repeats)
-    timed = list(zip(timing["runs_seconds"], timing.pop("results")))
+    timed = list(zip(timing["runs_seconds"], timing.pop("results"), strict=False))
     seconds = timing["seconds"]
     best = min((p for _, p in timed), key=lambda p: p.fitness)
     fine = path_points(np.vstack([problem.start, best.control_points, problem.goal]),

@@ -218,5 +218,5 @@ class Together:
 
     async def run(self, stop: asyncio.Event) -> dict:
         results = await asyncio.gather(*(s.run(stop) for s in self.services.values()))
-        return dict(zip(self.services, results))
+        return dict(zip(self.services, results, strict=False))
 

@@ -165,7 +165,7 @@ def _vary_fleet(scenario: Scenario, run: int, sigma: float | None,
     if speeds is not None:
         rng = stream(scenario.seed, Stream.INSTANCE, run, _FLEET_SPEEDS)
         drawn = rng.uniform(speeds[0], speeds[1], len(vehicles))
-        vehicles = [replace(v, speed=float(u)) for v, u in zip(vehicles, drawn)]
+        vehicles = [replace(v, speed=float(u)) for v, u in zip(vehicles, drawn, strict=False)]
     return replace(scenario, vehicles=tuple(vehicles))
 
 
@@ -423,7 +423,7 @@ def wins_losses(records: list[RunRecord], cells: list[Cell]) -> tuple[dict, dict
         worst = max(key)
         if best == worst:
             continue
-        for r, k in zip(group, key):
+        for r, k in zip(group, key, strict=False):
             if k == best:
                 wins[r.cell.label] += 1
             if k == worst:

@@ -221,7 +221,7 @@ def _mean(ms: list[Mission], key: str) -> float:
 
 def _paired(a: list[Mission], b: list[Mission]) -> tuple[list[Mission], list[Mission]]:
     """The runs in which both missions reached the goal (the means compare like with like)."""
-    keep = [(x, y) for x, y in zip(a, b) if x.arrived and y.arrived]
+    keep = [(x, y) for x, y in zip(a, b, strict=False) if x.arrived and y.arrived]
     return [x for x, _ in keep], [y for _, y in keep]
 
 
@@ -236,7 +236,7 @@ def _case_table(rows: list[dict]) -> list[str]:
         rp, rc = _paired(row["replan"], row["reactive"])
         ad, fx = _paired(row["adaptive"], row["replan"])
         rad, rfx = _paired(row["reactive-adaptive"], row["reactive"])
-        wins = sum(a.executed < b.executed for a, b in zip(rp, rc))
+        wins = sum(a.executed < b.executed for a, b in zip(rp, rc, strict=False))
         n = len(row["replan"])
         out.append(f"| {row['case']} | {_fmt(_mean(rp, 'simulated'))} | {_fmt(_mean(rp, 'executed'))} "
                    f"| {_fmt(_mean(rc, 'simulated'))} | {_fmt(_mean(rc, 'executed'))} | "
@@ -348,7 +348,7 @@ def _mc_table(rows: list[dict]) -> list[str]:
                     "R wins | sd PRP-R / RPP-R | collision m PRP / RPP | not arrived PRP / RPP |",
                     "|---|---|---|---|---|---|---|---|---|---|"]
         rp, rc = _paired(row["replan"], row["reactive"])
-        wins = sum(a.executed < b.executed for a, b in zip(rp, rc))
+        wins = sum(a.executed < b.executed for a, b in zip(rp, rc, strict=False))
         sd = f"{np.std([m.executed for m in rp]):.1f} / {np.std([m.executed for m in rc]):.1f}"
         lost = (f"{sum(not m.arrived for m in row['replan'])} / "
                 f"{sum(not m.arrived for m in row['reactive'])}")
@@ -364,7 +364,7 @@ def _verdict(case_rows_: list[dict], mc_rows: list[dict]) -> list[str]:
     paired_cases = [_paired(r["replan"], r["reactive"]) for r in case_rows_]
     cases_won = sum(_mean(a, "executed") < _mean(b, "executed") for a, b in paired_cases)
     pairs = [(a.executed, b.executed) for row in mc_rows
-             for a, b in zip(*_paired(row["replan"], row["reactive"]))]
+             for a, b in zip(*_paired(row["replan"], row["reactive"]), strict=False)]
     wins = sum(a < b for a, b in pairs)
     margin = np.mean([(b - a) / b for a, b in pairs]) * 100 if pairs else float("nan")
     adaptive = [tuple(_mean(x, "executed") for x in _paired(r["adaptive"], r["replan"]))
@@ -427,9 +427,9 @@ def _claims(mc_rows: list[dict]) -> list[str]:
         prp = [r[1] for r in rows]
         rpp = [r[2] for r in rows]
         out.append(f"- 4.5.4, re-planning's executed time falls as the refresh period halves: "
-                   f"{yes(all(b <= a + 0.5 for a, b in zip(prp, prp[1:])))} "
+                   f"{yes(all(b <= a + 0.5 for a, b in zip(prp, prp[1:], strict=False)))} "
                    f"({' -> '.join(f'{x:.1f}' for x in prp)} s); the reactive planner's falls "
-                   f"too: {'yes' if all(b <= a + 0.5 for a, b in zip(rpp, rpp[1:])) else 'no'} "
+                   f"too: {'yes' if all(b <= a + 0.5 for a, b in zip(rpp, rpp[1:], strict=False)) else 'no'} "
                    f"({' -> '.join(f'{x:.1f}' for x in rpp)} s; each refresh restarts it from "
                    "scratch at the same 10 iterations).")
     return out

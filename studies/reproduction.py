@@ -11,7 +11,6 @@ in the existing report, keeping the rest.
 
 from __future__ import annotations
 
-import math
 import platform
 import time
 from collections.abc import Callable
@@ -407,7 +406,7 @@ def _combine(results: list[tuple[bool | None, str]], names: list[str]) -> tuple[
     verdicts = [v for v, _ in results]
     v = True if all(x is True for x in verdicts) else False if any(x is False for x in verdicts) \
         else None
-    return v, "; ".join(f"{n}: {ev}" for n, (_, ev) in zip(names, results))
+    return v, "; ".join(f"{n}: {ev}" for n, (_, ev) in zip(names, results, strict=False))
 
 
 def _pct(a: float | None, b: float | None) -> str:

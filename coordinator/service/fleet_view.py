@@ -8,7 +8,7 @@ state round and (a) no plan exists yet, (b) the fleet changed (a member lost, jo
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 from protocols.messages import VehicleState
 
@@ -28,7 +28,7 @@ class FleetView:
     changes: tuple[str, ...] = ()                # why a re-plan is owed, oldest first
 
     @classmethod
-    def expecting(cls, ids: tuple[str, ...]) -> "FleetView":
+    def expecting(cls, ids: tuple[str, ...]) -> FleetView:
         return cls({vid: Member() for vid in ids})
 
     def alive(self) -> list[str]:

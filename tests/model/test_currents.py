@@ -7,7 +7,6 @@ sim_ocean.model.kinematics.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -101,7 +100,7 @@ def test_lamb_peak_constant_is_the_true_maximum():
     x = np.linspace(1.0, 1.25, 250001)
     true_peak = float(np.max(-np.expm1(-x * x) / x))
     assert true_peak == pytest.approx(0.6381727, abs=1e-6)
-    assert LAMB_PEAK == pytest.approx(true_peak, rel=1e-5)
+    assert pytest.approx(true_peak, rel=1e-5) == LAMB_PEAK
 
 
 def test_velocity_at_exact_centre_is_zero_and_finite_nearby():

@@ -43,7 +43,7 @@ def xyzt_dataset(rng, dims=("time", "depth", "y", "x"), u_name="u", v_name="v"):
 
 @pytest.mark.parametrize("dims", [("time", "depth", "y", "x"), ("x", "y", "depth", "time")])
 def test_projected_axes_depth_and_time(tmp_path, dims):
-    ds, x, y, depth, u, v = xyzt_dataset(np.random.default_rng(0), dims)
+    ds, x, y, _depth, u, v = xyzt_dataset(np.random.default_rng(0), dims)
     grid = roundtrip(ds, tmp_path)
     assert grid.dims == 3
     # x/y metres shifted to start at 0 (no origin given).
@@ -185,9 +185,8 @@ def test_no_current_variables_names_what_was_found(tmp_path):
                     coords={"x": np.arange(4.0), "y": np.arange(3.0)})
     path = tmp_path / "temp.nc"
     ds.to_netcdf(path)
-    with xr.open_dataset(path) as opened:
-        with pytest.raises(CurrentDataError, match="temp") as err:
-            currents_from_dataset(opened)
+    with xr.open_dataset(path) as opened, pytest.raises(CurrentDataError, match="temp") as err:
+        currents_from_dataset(opened)
     assert isinstance(err.value, ValueError)
 
 

@@ -146,7 +146,7 @@ def test_heap_agrees_with_scipy_dijkstra():
     start, goal = np.array([1000.0, 3000.0]), np.array([18000.0, 16000.0])
     problem = PathProblem(world, start, goal, 1.0)
     radius, pieces = 2, 3
-    path, time, _ = _search(problem, 1, radius, pieces)
+    _path, time, _ = _search(problem, 1, radius, pieces)
     xs, ys = grid.x, grid.y
     nx, ny = xs.size, ys.size
     n = nx * ny

@@ -374,7 +374,7 @@ def test_cost_kernel_applies_the_world_point_rule():
     starts = rng.uniform([0, 0, -300], [20000, 20000, 0], (400, 3))
     ends = starts + rng.normal(0, 300, (400, 3))
     speed = 1.5
-    for a, b in zip(starts, ends):
+    for a, b in zip(starts, ends, strict=False):
         costs = evaluate_points(np.stack([a, b]), speed, world, t0=100.0)
         arrival = 100.0 + costs.time[0]
         blocked = point_blocked(b[0], b[1], b[2], arrival, True, obstacles.kernel_args(),

@@ -45,8 +45,8 @@ def test_two_vehicles_in_a_uniform_current_meet_at_the_known_point_and_time():
     assert hurry.plans["b"].travel_time == pytest.approx(18000.0 / 1.5, rel=2e-3)
     ta, tb = hurry.plans["a"].travel_time, hurry.plans["b"].travel_time
     va, vb = hurry.plans["a"].speed, hurry.plans["b"].speed
-    assert hurry.S == pytest.approx(tb - ta, rel=1e-9)
-    assert hurry.E == pytest.approx(va ** 3 * ta + vb ** 3 * tb, rel=1e-12)
+    assert pytest.approx(tb - ta, rel=1e-9) == hurry.S
+    assert pytest.approx(va ** 3 * ta + vb ** 3 * tb, rel=1e-12) == hurry.E
     # p > 1: b cannot be faster than L/(V - c); a arrives with it.
     assert together.plans["b"].travel_time == pytest.approx(18000.0 / 1.5, rel=2e-3)
     assert together.S <= 0.01 * together.M

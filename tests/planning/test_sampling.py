@@ -109,7 +109,7 @@ def test_paths_never_cross_obstacles(star):
         assert plan.violation == 0.0
         times = arrival_times(plan.path, world)
         assert times[-1] == pytest.approx(plan.travel_time, rel=1e-9)
-        for point, t in zip(plan.path, times):
+        for point, t in zip(plan.path, times, strict=False):
             assert not world.obstacles.contains(point[None], t)[0]
         # Between the points too: the chords may only graze a disc (pieces are ~180 m).
         f = np.linspace(0.0, 1.0, 21)[:, None, None]
@@ -130,7 +130,7 @@ def test_moving_obstacle_avoided_at_arrival_time():
         plan = rrt_star(problem, np.random.default_rng(seed), iterations=500)
         assert plan.feasible, plan.reason
         times = arrival_times(plan.path, world)
-        for point, t in zip(plan.path, times):
+        for point, t in zip(plan.path, times, strict=False):
             assert not obstacles.contains(point[None], t)[0]
 
 
@@ -169,7 +169,7 @@ def test_step_length_follows_delta_t():
     problem = PathProblem(calm(), START, GOAL, SPEED)
     step_time = 150.0
     settings = RRTSettings(iterations=300, step_time=step_time, substeps=4)
-    path, _, _, nodes = _search(problem, settings, np.random.default_rng(4))
+    path, _, _, _nodes = _search(problem, settings, np.random.default_rng(4))
     assert path is not None
     pieces = np.linalg.norm(np.diff(path, axis=0), axis=1)
     assert pieces.max() <= SPEED * step_time / 4 * (1 + 1e-9) + 1e-9
@@ -212,8 +212,8 @@ def test_three_d_and_bad_settings_rejected():
                           np.array([1900.0, 1900.0, -50.0]), SPEED)
     with pytest.raises(ValueError, match="2D"):
         rrt(problem, np.random.default_rng(0))
-    for bad in (dict(iterations=0), dict(step_time=-1.0), dict(goal_bias=1.5),
-                dict(rewire_radius=0.0), dict(goal_tolerance=-1.0), dict(substeps=0)):
+    for bad in ({"iterations": 0}, {"step_time": -1.0}, {"goal_bias": 1.5},
+                {"rewire_radius": 0.0}, {"goal_tolerance": -1.0}, {"substeps": 0}):
         with pytest.raises(ValueError):
             RRTSettings(**bad)
 

@@ -233,7 +233,7 @@ def test_sigterm_stops_every_child_and_still_writes_the_summary(tmp_path):
         time.sleep(0.2)
     time.sleep(4.0)                                  # mid-mission
     proc.terminate()
-    out, _ = proc.communicate(timeout=120)
+    _out, _ = proc.communicate(timeout=120)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["stop_reason"] == "interrupted (SIGTERM)" and not summary["all_met"]
     assert proc.returncode == 1

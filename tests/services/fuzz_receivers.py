@@ -33,7 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from protocols.messages import (SCHEMA_VERSION, Ack, Clock, Command, CurrentForecast,  # noqa: E402
+from protocols.messages import (SCHEMA_VERSION, Ack, Clock, Command, CurrentForecast,
                                 CurrentProfile, FleetEvent, Message, NavSample, ObstacleReport,
                                 Plan, VehicleState, encode)
 
@@ -73,7 +73,7 @@ class Mutator:
         self.rng = rng
         self.seq = 10**15
         self.base = msgpack.unpackb(encode(_valid(kind), sender, 1, 0), raw=False)
-        other = [k for k in (NavSample, Plan, Clock, FleetEvent, Ack) if k is not kind][0]
+        other = next(k for k in (NavSample, Plan, Clock, FleetEvent, Ack) if k is not kind)
         self.other = _valid(other)
 
     def _pack(self, raw: dict) -> bytes:
@@ -162,10 +162,10 @@ def _receivers(loop: asyncio.AbstractEventLoop) -> dict[str, tuple[Callable, str
                                lambda k: np.random.default_rng(k))
     coord = coordinator_service(scenario, net.bus("coordinator"))
     launcher = Launcher(scenario, MINI, Path(tempfile.mkdtemp()))
-    sim_n = lambda: sim.inbox.rejected_total  # noqa: E731
-    agent_n = lambda: agent.inbox.rejected_total  # noqa: E731
-    coord_n = lambda: coord.inbox.rejected_total  # noqa: E731
-    launch_n = lambda: launcher.inbox.rejected_total  # noqa: E731
+    sim_n = lambda: sim.inbox.rejected_total
+    agent_n = lambda: agent.inbox.rejected_total
+    coord_n = lambda: coord.inbox.rejected_total
+    launch_n = lambda: launcher.inbox.rejected_total
     return {
         "sim.command": (sim._on_command, "sim/auv1/command", Command, "auv1", sim_n),
         "sim.ack": (sim._on_ack, "sim/ack/coordinator", Ack, "coordinator", sim_n),

@@ -27,7 +27,7 @@ async def test_the_fleet_meets_on_the_plan():
     first = fleet.coordinator.history[0]
     assert first["reason"] == "mission start" and first["feasible"]
     # Executed M within 2 % of the planned M; waiting under 1 % of M.
-    assert M == pytest.approx(first["M"], rel=0.02)
+    assert pytest.approx(first["M"], rel=0.02) == M
     assert S <= 0.01 * M
     for vid, agent in fleet.agents.items():
         assert agent.plans_applied >= 1 and agent.inbox.rejected_total == 0

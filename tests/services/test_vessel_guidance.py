@@ -85,7 +85,7 @@ def test_a_late_vehicle_speeds_up_and_an_early_one_slows_down():
     on_time = steer(track, track.points[0], 0.0, np.zeros(3), 1.5, 0, settings)
     late = steer(track, track.points[0], 300.0, np.zeros(3), 1.5, 0, settings)
     early = steer(track, track.points[100], 0.0, np.zeros(3), 1.5, 0, settings)
-    speed = lambda r: float(np.linalg.norm(r.water_velocity))  # noqa: E731
+    speed = lambda r: float(np.linalg.norm(r.water_velocity))
     assert speed(on_time) == pytest.approx(1.0, abs=0.01)
     assert speed(late) == pytest.approx(1.5)       # 1.0 x (1 + 300/600), capped at full speed
     assert speed(early) < 0.5
@@ -94,7 +94,7 @@ def test_a_late_vehicle_speeds_up_and_an_early_one_slows_down():
 def test_projection_never_jumps_to_a_later_pass_of_a_looping_path():
     loop = np.array([[0, 0, 0], [1000, 0, 0], [1000, 50, 0], [0, 50, 0], [0, 100, 0]], float)
     track = Track(loop, np.arange(5.0), 1.0, loop[-1], 4.0)
-    seg, along, dist = project(track, np.array([100.0, 30.0, 0.0]), hint=0, window=1)
+    seg, _along, dist = project(track, np.array([100.0, 30.0, 0.0]), hint=0, window=1)
     assert seg == 0 and dist == pytest.approx(30.0)
 
 

@@ -128,7 +128,7 @@ def test_resize_fleet_keeps_the_thesis_triangle():
     same = resize_fleet(base, 3)
     want = sorted(tuple(round(c) for c in v.start) for v in base.vehicles)
     got = sorted(tuple(round(c) for c in v.start) for v in same.vehicles)
-    assert max(abs(a - b) for p, q in zip(want, got) for a, b in zip(p, q)) <= 10
+    assert max(abs(a - b) for p, q in zip(want, got, strict=False) for a, b in zip(p, q, strict=False)) <= 10
     seven = resize_fleet(base, 7)
     assert [v.id for v in seven.vehicles][3:] == ["v4", "v5", "v6", "v7"]
     centre = np.array([50000.0, 40000.0])
