@@ -28,7 +28,8 @@ from protocols import keys
 from protocols.bus import Bus
 from protocols.inbox import Inbox, Outbox
 from protocols.messages import (Command, CurrentForecast, CurrentProfile, FleetEvent, NavSample,
-                                MessageRejected, ObstacleReport, Plan, VehicleState, decode)
+                                MessageRejected, ObstacleReport, Plan, PlanReceipt, VehicleState,
+                                decode)
 from protocols.units import NS
 
 POLICIES = tuple(LostLinkPolicy)
@@ -73,6 +74,10 @@ class VehicleAgent:
         self._t = 0.0
         self._stamp = 0
         self.plans_refused = 0
+        self.repeated_ticks = 0                   # ticks the simulator published again
+        self._answer_stamp = -1                   # the tick the agent last answered
+        self._answer_sent: list[tuple[str, Command | VehicleState]] = []
+        self._profile_stamp = -1
         self.telemetry = telemetry
         self.local = local
         self._planning = False
@@ -115,10 +120,23 @@ class VehicleAgent:
         if not env.sender.startswith("coordinator"):
             self.inbox.reject("unauthorised", key, f"plan from {env.sender!r}, not a coordinator")
             return
-        self.state, why = offer_plan(self.state, env.message)
+        plan = env.message
+        held = self.book.pending or self.book.current
+        if held is not None and (held.plan_id, held.epoch, held.sequence) == \
+                (plan.plan_id, plan.epoch, plan.sequence):
+            self._receipt(plan, True)   # the coordinator sent it again: it had no receipt yet
+            return
+        self.state, why = offer_plan(self.state, plan)
         if why is not None:
             self.plans_refused += 1
             self.inbox.reject("plan-refused", key, why)
+        self._receipt(plan, why is None)
+
+    def _receipt(self, plan: Plan, accepted: bool) -> None:
+        """Tell the coordinator the plan is in: it holds the lockstep until every vehicle of a
+        new plan has taken it in, so no sim time passes while a plan is on its way."""
+        self.out.send(keys.receipt(self.vid),
+                      PlanReceipt(self.vid, plan.plan_id, plan.sequence, accepted), self._stamp)
 
     def _on_token(self, key: str, alive: bool) -> None:
         name = keys.alive_name(key)
@@ -137,8 +155,12 @@ class VehicleAgent:
 
     def _on_adcp(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, CurrentProfile, sender="sim")
-        if env is not None and env.message.vehicle == self.vid:
-            self.local.take_profile(env.message, env.stamp_ns / NS)
+        if env is None or env.message.vehicle != self.vid:
+            return
+        if env.stamp_ns <= self._profile_stamp:   # a re-published tick: blend each profile once
+            return
+        self._profile_stamp = env.stamp_ns
+        self.local.take_profile(env.message, env.stamp_ns / NS)
 
     def _on_detections(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, ObstacleReport, sender="sim")
@@ -157,6 +179,9 @@ class VehicleAgent:
             self.inbox.reject("clock-backwards", key,
                               f"t = {env.stamp_ns / NS:.3f} s after {self._stamp / NS:.3f} s")
             return
+        if self.last_nav is not None and env.stamp_ns == self._stamp:
+            self._repeat_answer(nav)   # the simulator published this tick again
+            return
         self.last_nav = nav
         self._stamp = env.stamp_ns
         self._t = env.stamp_ns / NS
@@ -168,11 +193,24 @@ class VehicleAgent:
             return
         self._answer(nav, env.stamp_ns)
 
+    def _repeat_answer(self, nav: NavSample) -> None:
+        """The simulator publishes a tick again when an answer is late or lost. The answer to a
+        tick is decided once: while a local re-plan for it runs, the answer follows the plan;
+        once sent, the same answer (command and state report) goes again. Deciding anew would
+        let wall time change it."""
+        self.repeated_ticks += 1
+        if self._planning or self._answer_stamp != self._stamp:
+            return
+        for key, message in self._answer_sent:   # the command, and the state report if due
+            self.out.send(key, message, self._stamp)
+
     async def _replan_then_answer(self, nav: NavSample, stamp_ns: int) -> None:
         """A local cycle off the loop; in lockstep the simulator waits for this answer."""
         t = stamp_ns / NS
         try:
             problem = self.local.problem(self.track, nav.position, t)
+            if self.local.config.delay > 0:
+                await asyncio.sleep(self.local.config.delay)
             result = await asyncio.get_running_loop().run_in_executor(None, self.local.plan,
                                                                       problem)
             track = self.local.adopt(result, problem, self.track, self.state.hint)
@@ -184,6 +222,7 @@ class VehicleAgent:
         self._answer(nav, stamp_ns)
 
     def _answer(self, nav: NavSample, stamp_ns: int) -> None:
+        self._answer_stamp, self._answer_sent = stamp_ns, []
         self.state, actions = decide(self.settings, self.state,
                                      Tick(self._t, stamp_ns, nav.position, nav.current))
         for action in actions:
@@ -194,10 +233,13 @@ class VehicleAgent:
     def _carry_out(self, action: Action, nav: NavSample, stamp_ns: int) -> None:
         match action:
             case SendCommand(water_velocity=velocity):
-                self.out.send(keys.command(self.vid), Command(self.vid, nav.tick, velocity),
-                              stamp_ns)
+                command = Command(self.vid, nav.tick, velocity)
+                self._answer_sent.append((keys.command(self.vid), command))
+                self.out.send(keys.command(self.vid), command, stamp_ns)
             case ReportState():
-                self.publish_state(nav, stamp_ns)
+                state = self.state_message(nav)
+                self._answer_sent.append((keys.state(self.vid), state))
+                self.out.send(keys.state(self.vid), state, stamp_ns)
             case PlanApplied(t=t):
                 if self.local is not None:
                     self.local.reset()
@@ -252,4 +294,5 @@ class VehicleAgent:
                 if self.arrived_ns >= 0 else None, "plans_applied": self.plans_applied,
                 "local_planning": self.local.stats() if self.local is not None else None,
                 "plans_refused": self.plans_refused, "lost_link_events": self.lost_link_events,
+                "repeated_ticks": self.repeated_ticks,
                 "inbox": self.inbox.stats(), "sent": self.out.sent}

@@ -34,6 +34,7 @@ class LocalPlanning:
     period: float = 600.0                 # s of sim time between local cycles
     speed_window: tuple[float, float] = (0.5, 1.0)
     settings: ReplanSettings = ReplanSettings()
+    delay: float = 0.0                    # wall s added to every cycle (a test hook: slow planner)
 
 
 class LocalPlanner:

@@ -30,6 +30,9 @@ from protocols.executor import DaemonExecutor
 from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, open_session
 
 MAVLINK_KEY_ENV = "FLEET_MAVLINK_KEY"   # passphrase of the fleet's MAVLink signing key
+# A test hook: wall seconds added to every plan of the coordinator and of the agents' local
+# planners, to show that a slow planner changes no result (lockstep waits for it).
+PLANNER_DELAY_ENV = "FLEET_PLANNER_DELAY"
 LAUNCHER_PID_ENV = "FLEET_LAUNCHER_PID"
 
 
@@ -129,7 +132,6 @@ def sim_service(scenario: Scenario, bus, time_limit: float | None = None,
                            if run.lockstep else (),
                            required=("coordinator",) if run.lockstep else (),
                            round_period=run.state_period,
-                           start_timeout=30.0 + 2.0 * len(scenario.vehicles),
                            wait_for=wait_for, stop_on_complete=not soak)
     return OceanSimulator(bus, sea, hulls, settings, stream(scenario.seed, Stream.SIM))
 
@@ -139,6 +141,20 @@ def default_time_limit(scenario: Scenario) -> float:
     world_size = np.asarray(scenario.ocean.size if scenario.ocean.size else (1e5, 1e5))[:2]
     slowest = min(v.speed for v in scenario.vehicles)
     return float(3.0 * np.linalg.norm(world_size) / slowest)
+
+
+def planner_delay() -> float:
+    """The ``FLEET_PLANNER_DELAY`` test hook (seconds, default 0); bad values are bad input."""
+    text = os.environ.get(PLANNER_DELAY_ENV, "")
+    if not text:
+        return 0.0
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0.0 <= value <= 3600.0:
+        raise FleetInputError(f"{PLANNER_DELAY_ENV}={text!r}: expected seconds in [0, 3600]")
+    return value
 
 
 def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: int = 1,
@@ -159,7 +175,7 @@ def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: i
         vehicles=fleet_vehicles(scenario), rendezvous=scenario.rendezvous, path=spec.path,
         first_plan=optimiser(spec.algorithm, b), replan=optimiser(spec.algorithm, replan),
         replan_period=run.replan_period, state_period=run.state_period, name=name, epoch=epoch,
-        standby=standby)
+        standby=standby, planner_delay=planner_delay())
 
 
 def coordinator_service(scenario: Scenario, bus, name: str = "coordinator", epoch: int = 1,
@@ -195,7 +211,8 @@ def agent_service(scenario: Scenario, bus, vid: str):
         index = [v.id for v in scenario.vehicles].index(vid)
         seed = scenario.seed
         local = LocalPlanner(build_world(scenario), settings.full_speed,
-                             LocalPlanning(scenario.run.agent_replan_period),
+                             LocalPlanning(scenario.run.agent_replan_period,
+                                           delay=planner_delay()),
                              lambda k: stream(seed, Stream.AGENT, index, k))
     telemetry = None
     if scenario.run.mavlink_period > 0:

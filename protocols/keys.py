@@ -93,6 +93,22 @@ def plan(vehicle: str) -> str:
     return f"fleet/{vehicle}/plan"
 
 
+def receipt(vehicle: str) -> str:
+    """``fleet/<vehicle>/receipt``: the vehicle's receipts of the plans it was sent.
+
+    Parameters
+    ----------
+    vehicle : str
+        The vehicle id.
+
+    Returns
+    -------
+    str
+        The key.
+    """
+    return f"fleet/{vehicle}/receipt"
+
+
 def mavlink(vehicle: str) -> str:
     """``fleet/<vehicle>/mavlink``: the vehicle's MAVLink telemetry frames.
 

@@ -469,6 +469,35 @@ class Ack(Message):
 
 
 @dataclass(frozen=True, eq=False)
+class PlanReceipt(Message):
+    """``fleet/<id>/receipt``: a vehicle has taken in a plan (applied, pending or refused).
+
+    The coordinator holds its lockstep answer until every live vehicle of a new plan has sent
+    its receipt, so that no sim time passes while a plan is still on its way.
+
+    Attributes
+    ----------
+    vehicle : str
+        The vehicle's id.
+    plan_id : str
+        The plan it received.
+    sequence : int
+        The plan's sequence number.
+    accepted : bool
+        False when the vehicle refused it (an older epoch or sequence than it holds).
+    """
+
+    KIND: ClassVar[str] = "receipt"
+    SPECS: ClassVar[dict[str, Spec]] = {"vehicle": ID, "plan_id": ID,
+                                        "sequence": Spec("int", 0, MAX_NS),
+                                        "accepted": Spec("bool")}
+    vehicle: str
+    plan_id: str
+    sequence: int
+    accepted: bool
+
+
+@dataclass(frozen=True, eq=False)
 class FleetEvent(Message):
     """``fleet/events``: something the fleet should know.
 
@@ -497,7 +526,8 @@ class FleetEvent(Message):
 
 MESSAGE_TYPES: dict[str, type[Message]] = {
     cls.KIND: cls for cls in (NavSample, VehicleState, Command, Plan, CurrentForecast,
-                              CurrentProfile, ObstacleReport, Clock, Ack, FleetEvent)}
+                              CurrentProfile, ObstacleReport, Clock, Ack, PlanReceipt,
+                              FleetEvent)}
 
 
 @dataclass(frozen=True, eq=False)

@@ -47,7 +47,7 @@ class Endpoints:
     listen: tuple[str, ...] = ()
     connect: tuple[str, ...] = ()
     connect_timeout_s: float = 5.0
-    lease_ms: int = 800
+    lease_ms: int = 3000
     config_file: str | None = None   # a Zenoh JSON5 file (credentials, TLS); flags override it
 
     def __post_init__(self) -> None:
@@ -77,7 +77,8 @@ def zenoh_config(ep: Endpoints) -> zenoh.Config:
     conf.insert_json5("listen/endpoints", json.dumps(list(ep.listen)))
     conf.insert_json5("connect/endpoints", json.dumps(list(ep.connect)))
     conf.insert_json5("scouting/multicast/enabled", "false")
-    # A dead peer closes its links at once; a hung one is noticed after one lease (0.8 s):
+    # A dead peer closes its links at once; a hung one is noticed after one lease (3 s: long
+    # enough that a loaded machine never loses a live peer, which would change a result):
     # its liveliness tokens vanish with it. Keep-alives go out four times a lease.
     conf.insert_json5("transport/link/tx/lease", str(int(ep.lease_ms)))
     conf.insert_json5("transport/link/tx/keep_alive", "4")

@@ -6,13 +6,15 @@ reported) it asks :mod:`coordinator.service.fleet_view` whether to plan: at miss
 the fleet changed (a vehicle lost or joined, a recovery request) and periodically. Planning runs
 the pure DSSD planner in an executor thread, never on the event loop: the first plan from
 scratch (the same plan ``fleet plan`` makes), every later one from the previous population
-(Algorithm 4.1, :func:`coordinator.planning.fleet_replanning.replan_rendezvous`); the plans go out on ``fleet/<id>/plan`` with this
-coordinator's epoch and an increasing sequence.
+(Algorithm 4.1, :func:`coordinator.planning.fleet_replanning.replan_rendezvous`); the plans go
+out on ``fleet/<id>/plan`` with this coordinator's epoch and an increasing sequence, and each
+vehicle answers with a receipt on ``fleet/<id>/receipt``.
 
 In lockstep the coordinator is a participant: it acknowledges a round tick only once it has
-decided, and published, any plan, so the simulated fleet does not move while it thinks and a
-seeded run is reproducible. Once any vehicle has arrived the rendezvous point is fixed: the
-others are re-planned to it.
+decided, published any plan, and every live vehicle of that plan has sent its receipt, so the
+simulated fleet does not move while it thinks or while a plan is on its way, and a seeded run
+is reproducible however loaded the machine is. Once any vehicle has arrived the rendezvous
+point is fixed: the others are re-planned to it.
 """
 
 from __future__ import annotations
@@ -37,8 +39,8 @@ from protocols import keys
 from protocols.bus import Bus
 from protocols.executor import DaemonExecutor
 from protocols.inbox import Inbox, Outbox
-from protocols.messages import (Ack, Clock, CurrentForecast, FleetEvent, ObstacleReport,
-                                VehicleState, decode, MessageRejected)
+from protocols.messages import (Ack, Clock, CurrentForecast, FleetEvent, MessageRejected,
+                                ObstacleReport, Plan, PlanReceipt, VehicleState, decode)
 from protocols.units import NS
 from sim_ocean.model.grid import CurrentGrid
 from sim_ocean.model.obstacles import Obstacles
@@ -58,7 +60,10 @@ class CoordinatorSettings:
     state_period: float = 10.0          # s of sim time between state rounds
     name: str = "coordinator"
     epoch: int = 1
-    round_timeout: float = 5.0          # wall s to wait for a state round to complete
+    round_timeout: float = 60.0         # wall s without a live member's state: it has failed
+    resend_after: float = 0.5           # wall s before a plan with no receipt is sent again
+    receipt_timeout: float = 10.0       # wall s of resending before a vehicle counts as deaf
+    planner_delay: float = 0.0          # wall s added to every plan (a test hook: a slow planner)
     standby: bool = False               # follow until no other coordinator is alive
 
 
@@ -95,6 +100,11 @@ class Coordinator:
         self.history: list[dict] = []
         self.unknown_vehicles = 0
         self.round_timeouts = 0
+        self.unreceipted: dict[str, Plan] = {}   # plans sent and not yet taken in
+        self.plans_sent_wall = 0.0           # when the plans were last sent (resent)
+        self.plans_published_wall = 0.0      # when they were first sent
+        self.plans_resent = 0
+        self.receipts_missing = 0
         self.pool = DaemonExecutor(1, thread_name_prefix="planner")   # abandoned at stop
         self._tasks: set[asyncio.Task] = set()
 
@@ -114,6 +124,24 @@ class Coordinator:
         self.view = with_state(self.view, env.message, env.stamp_ns)
         self._check_complete(env.stamp_ns)
         self._maybe_round()
+
+    def _on_receipt(self, key: str, payload: bytes) -> None:
+        vid = keys.vehicle_of(key)
+        if vid not in self.specs:
+            self.inbox.reject("unknown-vehicle", key, f"no vehicle {vid!r} in this mission")
+            return
+        env = self.inbox.accept(key, payload, PlanReceipt, sender=vid)
+        if env is None:
+            return
+        receipt = env.message
+        if receipt.vehicle != vid:
+            self.inbox.reject("wrong-vehicle", key, f"receipt of {receipt.vehicle}")
+            return
+        sent = self.unreceipted.get(vid)
+        if sent is not None and (sent.plan_id, sent.sequence) == (receipt.plan_id,
+                                                                  receipt.sequence):
+            del self.unreceipted[vid]
+            self._release_ack()
 
     def _check_complete(self, stamp: int) -> None:
         """Once every vehicle of the current plan has arrived, say so (the simulator stops)."""
@@ -139,6 +167,7 @@ class Coordinator:
                 self.log.warning("%s %s at t = %.0f s", name, "joined" if alive else "lost",
                                  self.clock_stamp / NS)
                 self.out.send(keys.EVENTS, FleetEvent(event, name), self.clock_stamp)
+            self._release_ack()
             self._maybe_round()
 
     def _take_lead(self, lost: str) -> None:
@@ -198,8 +227,14 @@ class Coordinator:
     def _ack(self, tick: int) -> None:
         self.out.send(keys.ack(self.settings.name), Ack(self.settings.name, tick), self.clock_stamp)
 
+    def _awaiting_receipts(self) -> list[str]:
+        """Live vehicles that have not yet taken in the plan sent to them."""
+        return [v for v in self.unreceipted if self.view.members[v].alive]
+
     def _release_ack(self) -> None:
-        if self.pending_ack is not None and not self.planning:
+        """Answer the held lockstep tick once the plan is made and every live vehicle of it
+        has its receipt in: until then no sim time passes."""
+        if self.pending_ack is not None and not self.planning and not self._awaiting_receipts():
             tick, self.pending_ack = self.pending_ack, None
             self._ack(tick)
 
@@ -212,9 +247,31 @@ class Coordinator:
         self.round_stamp = None
         self._decide(stamp)
 
+    def _resend_unreceipted(self) -> None:
+        """A plan whose receipt is late is sent again (a lossy link may have dropped it). A
+        live vehicle that takes in none for ``receipt_timeout`` is deaf to this coordinator
+        (its inbox refuses the plans): it is no longer waited for, and that is logged."""
+        late = self._awaiting_receipts()
+        now = time.monotonic()
+        if late and now - self.plans_published_wall > self.settings.receipt_timeout:
+            self.log.error("no receipt from %s for %.0f s: going on without it",
+                           ", ".join(late), now - self.plans_published_wall)
+            self.receipts_missing += len(late)
+            for vid in late:
+                del self.unreceipted[vid]
+            self._release_ack()
+            return
+        if late and now - self.plans_sent_wall > self.settings.resend_after:
+            for vid in late:
+                self.out.send(keys.plan(vid), self.unreceipted[vid],
+                              self.unreceipted[vid].valid_from_ns)
+                self.plans_resent += 1
+            self.plans_sent_wall = time.monotonic()
+
     async def _round_watchdog(self) -> None:
         while True:
             await asyncio.sleep(0.5)
+            self._resend_unreceipted()
             if self.round_stamp is not None and not self.planning and \
                     time.monotonic() - self.round_started > self.settings.round_timeout:
                 late = [v for v, m in self.view.members.items()
@@ -271,6 +328,8 @@ class Coordinator:
         loop = asyncio.get_running_loop()
         started = time.perf_counter()
         try:
+            if self.settings.planner_delay > 0:
+                await asyncio.sleep(self.settings.planner_delay)
             replanned: FleetReplan = await loop.run_in_executor(
                 self.pool, replan_rendezvous, problem, self.population, self.settings.path,
                 optimiser, rng)
@@ -313,6 +372,8 @@ class Coordinator:
             msg = plan_message(vid, plan_id, self.settings.epoch, self.plan_seq, stamp, p.path,
                                schedules[vid], p.speed, self.point, meet, fleet)
             self.out.send(keys.plan(vid), msg, stamp)
+            self.unreceipted[vid] = msg
+        self.plans_sent_wall = self.plans_published_wall = time.monotonic()
         record.update({"M": result.M, "S": result.S, "E": result.E,
                        "rendezvous_point": self.point.tolist(), "rendezvous_time_s": meet,
                        "arrivals_s": {vid: float(s[-1]) for vid, s in schedules.items()},
@@ -337,6 +398,7 @@ class Coordinator:
     async def run(self, stop: asyncio.Event) -> dict:
         bus = self.bus
         subs = [bus.subscribe("fleet/*/state", self._on_state),
+                bus.subscribe("fleet/*/receipt", self._on_receipt),
                 bus.subscribe(keys.CURRENTS, self._on_forecast),
                 bus.subscribe(keys.OBSTACLES, self._on_obstacles),
                 bus.subscribe(keys.EVENTS, self._on_event),
@@ -360,4 +422,5 @@ class Coordinator:
     def stats(self) -> dict:
         return {"plans_made": self.plans_made, "plans": self.history,
                 "unknown_vehicles": self.unknown_vehicles, "round_timeouts": self.round_timeouts,
+                "plans_resent": self.plans_resent, "receipts_missing": self.receipts_missing,
                 "inbox": self.inbox.stats(), "sent": self.out.sent}

@@ -59,7 +59,8 @@ class SimSettings:
     required: tuple[str, ...] = ("coordinator",)       # must be alive before tick 0
     wait_for: tuple[str, ...] = ()        # also alive before tick 0 (the recorder, a launcher)
     round_period: float = 10.0            # participants answer the ticks at multiples of this
-    start_timeout: float = 30.0           # wall seconds to wait for everyone before tick 0
+    start_timeout: float | None = None    # wall s to wait for everyone before tick 0 (None:
+                                          # as long as it takes; never start without them)
     answer_timeout: float = 120.0         # wall seconds to wait for a lockstep answer
     resend_after: float = 0.5             # wall seconds before the tick is published again
     stop_on_complete: bool = True         # stop when the fleet reports mission complete
@@ -95,6 +96,7 @@ class OceanSimulator:
         self.answer_ms: list[float] = []
         self.stale_answers = 0
         self.unknown_vehicles = 0
+        self.missing_at_start: list[str] = []
         self.wall_started = 0.0
         self.stopping = asyncio.Event()
         self._progress = asyncio.Event()
@@ -199,17 +201,24 @@ class OceanSimulator:
         self.bus.publish(keys.CURRENTS, self._forecast_bytes)
 
     # ---- the loop ----------------------------------------------------------------------------
-    async def _wait_for_everyone(self) -> None:
-        deadline = time.monotonic() + self.settings.start_timeout
+    async def _wait_for_everyone(self) -> list[str]:
+        """Wait until every vehicle and required participant is alive: a mission never starts
+        without its vehicles. Returns who is still missing when ``start_timeout`` (if any)
+        ran out, or when asked to stop; empty when everyone is there."""
+        started = time.monotonic()
+        timeout = self.settings.start_timeout
         everyone = set(self.hulls) | set(self.settings.required) | set(self.settings.wait_for)
-        while not everyone <= self.alive and time.monotonic() < deadline:
-            if self.stopping.is_set():
-                return
+        said = started
+        while not everyone <= self.alive and not self.stopping.is_set():
+            now = time.monotonic()
+            if timeout is not None and now - started >= timeout:
+                break
+            if now - said >= 10.0:
+                said = now
+                log.info("waiting for %s before tick 0 (%.0f s so far)",
+                         ", ".join(sorted(everyone - self.alive)), now - started)
             await asyncio.sleep(0.02)
-        missing = everyone - self.alive
-        if missing:
-            log.warning("starting without %s (not alive after %.0f s)", ", ".join(sorted(missing)),
-                        self.settings.start_timeout)
+        return sorted(everyone - self.alive)
 
     async def run(self, stop: asyncio.Event | None = None) -> dict:
         """Play until ``stop`` is set, the mission is complete or the time limit is reached."""
@@ -223,7 +232,11 @@ class OceanSimulator:
                 bus.serve(keys.CURRENTS, lambda: self._forecast_bytes)]
         token = bus.declare_token(keys.alive("sim"))
         try:
-            await self._wait_for_everyone()
+            self.missing_at_start = await self._wait_for_everyone()
+            if self.missing_at_start and not self.stopping.is_set():
+                log.error("not starting the mission: %s not alive after %.0f s",
+                          ", ".join(self.missing_at_start), s.start_timeout or 0.0)
+                return self.stats()
             self.publish_forecast()
             self.wall_started = time.monotonic()
             while not self.stopping.is_set() and self.sea.t < s.time_limit:
@@ -279,6 +292,7 @@ class OceanSimulator:
                 "stale_answers": self.stale_answers,
                 "answer_ms": _percentiles(self.answer_ms),
                 "unknown_vehicles": self.unknown_vehicles, "inbox": self.inbox.stats(),
+                "missing_at_start": self.missing_at_start,
                 "sent": self.out.sent,
                 "vehicles": {vid: {"position": v.position.tolist(), "energy": v.energy}
                              for vid, v in self.sea.vessels.items()}}

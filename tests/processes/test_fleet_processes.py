@@ -355,7 +355,7 @@ def test_a_killed_vehicle_is_detected_replanned_around_and_rejoins(tmp_path):
 def test_a_hung_vehicle_is_noticed_through_its_lease(tmp_path):
     code, s = _drill(tmp_path, "--fault", "hang:auv1@25%")
     (f,) = s["faults"]
-    assert 0.3 < f["detected_after_s"] <= 1.0 and f["replanned"]
+    assert 0.3 < f["detected_after_s"] <= 3.5 and f["replanned"]   # within one lease (3 s)
     assert code == 0 and not s["vehicles"]["auv1"]["met"]
     assert set(s["vehicles"]) - {"auv1"} <= {v for v, x in s["vehicles"].items() if x["met"]}
 

@@ -33,16 +33,23 @@ class MemoryFleet:
 
 async def run_memory_fleet(scenario: Scenario | None = None,
                            during: Callable[[MemoryFleet], Awaitable[None]] | None = None,
-                           vehicles: list[str] | None = None) -> MemoryFleet:
+                           vehicles: list[str] | None = None,
+                           start_timeout: float = 5.0,
+                           planner_delay: float = 0.0) -> MemoryFleet:
     """Run until every live agent has arrived (or the scenario's time limit); ``during`` runs
     beside the mission (to inject faults or messages)."""
     scenario = scenario or load_scenario(MINI)
     net = MemoryNetwork()
     sim = sim_service(scenario, net.bus("sim"))
-    sim.settings = replace(sim.settings, start_timeout=5.0)
+    sim.settings = replace(sim.settings, start_timeout=start_timeout)
     coordinator = coordinator_service(scenario, net.bus("coordinator"))
     ids = vehicles or [v.id for v in scenario.vehicles]
     agents = {vid: agent_service(scenario, net.bus(vid), vid) for vid in ids}
+    if planner_delay:   # the test hook of FLEET_PLANNER_DELAY: every plan takes this much longer
+        coordinator.settings = replace(coordinator.settings, planner_delay=planner_delay)
+        for agent in agents.values():
+            if agent.local is not None:
+                agent.local.config = replace(agent.local.config, delay=planner_delay)
     fleet = MemoryFleet(scenario, net, sim, coordinator, agents)
     stop = asyncio.Event()
     tasks = [asyncio.ensure_future(a.run(stop)) for a in agents.values()]

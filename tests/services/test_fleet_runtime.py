@@ -82,11 +82,26 @@ async def test_malformed_and_unauthorised_messages_are_counted_and_the_mission_g
     assert fleet.coordinator.inbox.rejected["replayed"] == 1
 
 
-async def test_a_missing_agent_is_planned_without_and_the_rest_meet():
+async def test_a_slow_planner_changes_no_result_in_lockstep():
+    """No sim time passes while the coordinator or an agent's local planner is deciding: plans
+    that take longer than the simulator's re-publish interval (0.5 s) give the same mission."""
+    scenario = _with_run(agent_replan_period=300.0, forecast="initial")
+    fast = await run_memory_fleet(scenario)
+    slow = await run_memory_fleet(scenario, planner_delay=0.6)
+    assert slow.arrived() == fast.arrived() and len(fast.arrived()) == 3
+    assert [h["M"] for h in slow.coordinator.history] == [h["M"] for h in fast.coordinator.history]
+    cycles = [a.local.cycles for a in slow.agents.values()]
+    assert cycles == [a.local.cycles for a in fast.agents.values()] and sum(cycles) >= 3
+    assert sum(a.repeated_ticks for a in slow.agents.values()) > 0   # the sim did re-publish
+    assert slow.sim_stats["late_ticks"] == 0
+
+
+async def test_a_mission_never_starts_without_one_of_its_vehicles():
     scenario = load_scenario(MINI)
-    fleet = await run_memory_fleet(scenario, vehicles=["asv1", "auv1"])
-    assert fleet.coordinator.history[0]["members"] == ["asv1", "auv1"]
-    assert set(fleet.arrived()) == {"asv1", "auv1"}
+    fleet = await run_memory_fleet(scenario, vehicles=["asv1", "auv1"], start_timeout=1.0)
+    assert fleet.sim_stats["missing_at_start"] == ["auv2"]
+    assert fleet.sim_stats["ticks"] == 0 and fleet.sim_stats["sim_seconds"] == 0.0
+    assert fleet.coordinator.plans_made == 0 and fleet.arrived() == {}
 
 
 def _with_run(**changes):
