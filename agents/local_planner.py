@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,7 +33,7 @@ log = logging.getLogger("agent.local")
 class LocalPlanning:
     period: float = 600.0                 # s of sim time between local cycles
     speed_window: tuple[float, float] = (0.5, 1.0)
-    settings: ReplanSettings = ReplanSettings()
+    settings: ReplanSettings = field(default_factory=ReplanSettings)
 
 
 class LocalPlanner:

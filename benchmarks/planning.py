@@ -172,9 +172,10 @@ def bench_scaling(sizes: tuple[int, ...] = (2, 5, 10, 20)) -> dict:
     n = np.array([r["vehicles"] for r in rows], dtype=float)
     s = np.array([r["seconds"] for r in rows])
     slope, intercept = np.polyfit(n, s, 1)
+    residual = np.abs(s - (slope * n + intercept)) / s
     return {"benchmark": "scaling", "rows": rows, "linear_fit_seconds_per_vehicle": float(slope),
             "linear_fit_intercept_seconds": float(intercept),
-            "linear_fit_max_relative_residual": float(np.max(np.abs(s - (slope * n + intercept)) / s))}
+            "linear_fit_max_relative_residual": float(np.max(residual))}
 
 
 def optimality_problem(seed: int) -> PathProblem:
@@ -256,7 +257,8 @@ def bench_replan(repeats: int = 5) -> dict:
     goal = np.array(scenario.rendezvous.point)
     settings = ReplanSettings()
     rng = stream(scenario.seed, Stream.PLANNER)
-    offline = replan(ReplanProblem(world, np.array([1.0, 1.0]), 0.0, goal, 3.0), None, settings, rng)
+    offline = replan(ReplanProblem(world, np.array([1.0, 1.0]), 0.0, goal, 3.0), None, settings,
+                     rng)
     section, times = committed_section(offline, 64.0)
     problem = ReplanProblem(world, section[-1], float(times[-1]), goal, 3.0)
     count = 20 * repeats

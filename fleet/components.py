@@ -118,7 +118,8 @@ def sim_service(scenario: Scenario, bus, time_limit: float | None = None,
     from sim_ocean.service.simulator import OceanSimulator, SimSettings
     run = scenario.run
     world = build_world(scenario)
-    hulls = {v.id: Hull(v.id, v.kind, v.speed, v.drag_constant, v.motion) for v in scenario.vehicles}
+    hulls = {v.id: Hull(v.id, v.kind, v.speed, v.drag_constant, v.motion)
+             for v in scenario.vehicles}
     sea = initial_sea(world, {v.id: np.asarray(v.start, float) for v in scenario.vehicles})
     limit = time_limit or run.time_limit or default_time_limit(scenario)
     settings = SimSettings(dt=run.dt, lockstep=run.lockstep, warp=run.warp, time_limit=limit,

@@ -114,7 +114,8 @@ def _num(x: float) -> float | None:
 def plan_report(fleet: FleetPlan) -> dict:
     """The JSON object of ``fleet plan --json`` (DESIGN.md section 4, plus extras)."""
     arrivals = fleet.arrivals()
-    last = max(arrivals.values()) if all(math.isfinite(t) for t in arrivals.values()) else float("nan")
+    finite = all(math.isfinite(t) for t in arrivals.values())
+    last = max(arrivals.values()) if finite else float("nan")
     departures = fleet.departures or {}
     vehicles = {}
     for vid, p in fleet.plans.items():

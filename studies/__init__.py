@@ -1,1 +1,2 @@
-"""Research studies above the front door: Monte Carlo comparisons, the thesis reproduction and the re-planning study."""
+"""Research studies above the front door: Monte Carlo comparisons, the thesis reproduction and
+the re-planning study."""

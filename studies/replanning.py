@@ -22,6 +22,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -204,7 +205,8 @@ def case_rows(runs: int = 3, say: Callable[[str], None] = print) -> list[dict]:
         scenario, spec = load_case(case)
         truth = build_world(scenario)
         row = {"case": case}
-        for label, scheme, adaptive in (("replan", "replan", False), ("reactive", "reactive", False),
+        for label, scheme, adaptive in (("replan", "replan", False),
+                                        ("reactive", "reactive", False),
                                         ("adaptive", "replan", True),
                                         ("reactive-adaptive", "reactive", True)):
             ms = [run_mission(scenario, spec, scheme, adaptive, truth, r) for r in range(runs)]
@@ -238,15 +240,18 @@ def _case_table(rows: list[dict]) -> list[str]:
         rad, rfx = _paired(row["reactive-adaptive"], row["reactive"])
         wins = sum(a.executed < b.executed for a, b in zip(rp, rc, strict=False))
         n = len(row["replan"])
-        out.append(f"| {row['case']} | {_fmt(_mean(rp, 'simulated'))} | {_fmt(_mean(rp, 'executed'))} "
+        out.append(f"| {row['case']} | {_fmt(_mean(rp, 'simulated'))} | "
+                   f"{_fmt(_mean(rp, 'executed'))} "
                    f"| {_fmt(_mean(rc, 'simulated'))} | {_fmt(_mean(rc, 'executed'))} | "
                    f"{_margin(_mean(rp, 'executed'), _mean(rc, 'executed'))} | {wins}/{len(rp)}"
                    f"{'' if len(rp) == n else f' ({n - len(rp)} not arrived)'} | "
-                   f"{_mean(row['replan'], 'violation'):.0f} / {_mean(row['reactive'], 'violation'):.0f} | "
+                   f"{_mean(row['replan'], 'violation'):.0f} / "
+                   f"{_mean(row['reactive'], 'violation'):.0f} | "
                    f"{_fmt(_mean(ad, 'executed'))} | "
                    f"{_margin(_mean(ad, 'executed'), _mean(fx, 'executed'))} | "
                    f"{_fmt(_mean(rad, 'executed'))} | "
-                   f"{_margin(_mean(rad, 'executed'), _mean(rfx, 'executed'))} | {thesis[row['case']]} |")
+                   f"{_margin(_mean(rad, 'executed'), _mean(rfx, 'executed'))} | "
+                   f"{thesis[row['case']]} |")
     return out
 
 
@@ -272,7 +277,8 @@ def _random_obstacles(scenario: Scenario, count: int, run: int) -> Obstacles:
 
 
 def _with_obstacles(s, spec, count, run):
-    return replace(s, seed=s.seed + 100 * run, obstacles=_random_obstacles(s, int(count), run)), spec
+    return (replace(s, seed=s.seed + 100 * run, obstacles=_random_obstacles(s, int(count), run)),
+            spec)
 
 
 def _with_target_noise(s, spec, noise, run):
@@ -352,7 +358,8 @@ def _mc_table(rows: list[dict]) -> list[str]:
         sd = f"{np.std([m.executed for m in rp]):.1f} / {np.std([m.executed for m in rc]):.1f}"
         lost = (f"{sum(not m.arrived for m in row['replan'])} / "
                 f"{sum(not m.arrived for m in row['reactive'])}")
-        out.append(f"| {row['value']} | {_fmt(_mean(rp, 'simulated'))} | {_fmt(_mean(rp, 'executed'))} "
+        out.append(f"| {row['value']} | {_fmt(_mean(rp, 'simulated'))} | "
+                   f"{_fmt(_mean(rp, 'executed'))} "
                    f"| {_fmt(_mean(rc, 'simulated'))} | {_fmt(_mean(rc, 'executed'))} | "
                    f"{_margin(_mean(rp, 'executed'), _mean(rc, 'executed'))} | {wins}/{len(rp)} | "
                    f"{sd} | {_mean(row['replan'], 'violation'):.0f} / "
@@ -376,7 +383,8 @@ def _verdict(case_rows_: list[dict], mc_rows: list[dict]) -> list[str]:
     claim = "confirmed" if cases_won == len(case_rows_) and wins > len(pairs) / 2 else (
         "partly confirmed" if cases_won > len(case_rows_) / 2 else "refuted")
     return [f"- **Re-planning beats reactive at equal compute (executed time): {claim}.** "
-            f"Cases: re-planning's mean executed time is lower in {cases_won} of {len(case_rows_)}; "
+            "Cases: re-planning's mean executed time is lower in "
+            f"{cases_won} of {len(case_rows_)}; "
             f"Monte Carlo: lower in {wins} of {len(pairs)} paired missions, by {margin:+.1f} % "
             "on average.",
             f"- **Adaptive opening angle (6.3.2, pi/3 narrowing to pi/6) against the fixed pi/3:** "
@@ -403,12 +411,14 @@ def _claims(mc_rows: list[dict]) -> list[str]:
     if rows:
         better = all(r[1] < r[2] for r in rows)
         out.append(f"- 4.5.1, re-planning better than reactive for every obstacle count: "
-                   f"{yes(better)} (margins {', '.join(f'{(r[2] - r[1]) / r[2] * 100:+.1f} %' for r in rows)}). "
+                   f"{yes(better)} (margins "
+                   f"{', '.join(f'{(r[2] - r[1]) / r[2] * 100:+.1f} %' for r in rows)}). "
                    f"Re-planning's executed tracks touch keep-out regions more "
-                   f"({np.mean([r[4] for r in rows]):.0f} m against {np.mean([r[5] for r in rows]):.0f} m "
-                   "on average): its paths hug the obstacles (the thesis's 'more aggressive', 4.4.5), "
-                   "and the vehicle passes the moving, growing obstacles later or earlier than planned "
-                   "when the true currents differ.")
+                   f"({np.mean([r[4] for r in rows]):.0f} m against "
+                   f"{np.mean([r[5] for r in rows]):.0f} m "
+                   "on average): its paths hug the obstacles (the thesis's 'more aggressive', "
+                   "4.4.5), and the vehicle passes the moving, growing obstacles later or earlier "
+                   "than planned when the true currents differ.")
     rows = by.get("4.5.2", [])
     if rows:
         out.append(f"- 4.5.2, re-planning better for every target noise level: "
@@ -427,9 +437,9 @@ def _claims(mc_rows: list[dict]) -> list[str]:
         prp = [r[1] for r in rows]
         rpp = [r[2] for r in rows]
         out.append(f"- 4.5.4, re-planning's executed time falls as the refresh period halves: "
-                   f"{yes(all(b <= a + 0.5 for a, b in zip(prp, prp[1:], strict=False)))} "
+                   f"{yes(all(b <= a + 0.5 for a, b in pairwise(prp)))} "
                    f"({' -> '.join(f'{x:.1f}' for x in prp)} s); the reactive planner's falls "
-                   f"too: {'yes' if all(b <= a + 0.5 for a, b in zip(rpp, rpp[1:], strict=False)) else 'no'} "
+                   f"too: {'yes' if all(b <= a + 0.5 for a, b in pairwise(rpp)) else 'no'} "
                    f"({' -> '.join(f'{x:.1f}' for x in rpp)} s; each refresh restarts it from "
                    "scratch at the same 10 iterations).")
     return out
@@ -444,7 +454,8 @@ def replanning_report(say: Callable[[str], None] = print, case_runs: int = 5,
     seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     lines = ["## Chapter 4: on-line re-planning (cases 4-1..4-5, Monte Carlo of 4.5)", "",
              "Generated by `python -m studies.replanning --out docs/replanning-reproduction.md` "
-             f"in {seconds:.0f} s ({cpu:.0f} CPU s on a shared 2-core machine). Missions as in 4.4.1: QPSO 100 particles, 50 iterations off-line, "
+             f"in {seconds:.0f} s ({cpu:.0f} CPU s on a shared 2-core machine). "
+             "Missions as in 4.4.1: QPSO 100 particles, 50 iterations off-line, "
              "10 per cycle, dt = 64 s, V = 3 m/s from (1, 1) to (500, 500) m in a field re-drawn "
              "every 4 s (scenarios/thesis/case-4-*.toml). PRP = path re-planning with population "
              "reuse (Algorithm 4.1), RPP = reactive path planning (4.3.1), both on the dynamic "

@@ -222,7 +222,8 @@ def _reproduce(budget: RunCounts, progress: Callable[[str], None] | None, outsid
               f"25 x 25 km, V = 2 m/s, (6, 5) -> (18, 18) km; population 100, 8 control points, "
               f"100 iterations; {budget.runs_2_4} runs per planner (thesis: 100). The "
               "evolutionary planners search the full space (FS), as in chapter 2"
-              + (f"; {' and '.join(outside_algos)} run at the same evaluation budget" if outside_algos else "")
+              + (f"; {' and '.join(outside_algos)} run at the same evaluation budget"
+                 if outside_algos else "")
               + ".", ""]
     for case in ("free", "obstacles"):
         s = _scenario(f"table-2.4-{case}.toml", budget)
@@ -236,7 +237,8 @@ def _reproduce(budget: RunCounts, progress: Callable[[str], None] | None, outsid
             parts.append(f"| {r['label']} | {_pm(*t) if t else '-'} | {_pm(r['mean'], r['std'])} | "
                          f"{r['feasible']}/{r['runs']} |")
         parts.append("")
-        for other in ["pso-fs", "ga-fs", "astar", "rrt", "rrtstar"] + [f"{a}-fs" for a in outside_algos]:
+        others = ["pso-fs", "ga-fs", "astar", "rrt", "rrtstar"] + [f"{a}-fs" for a in outside_algos]
+        for other in others:
             v, ev = _beats(records, "qpso-fs", other)
             parts.append(f"- QPSO beats {other.replace('-fs', '').upper()}: {_verdict(v)} ({ev})")
         parts.append("")
@@ -254,16 +256,17 @@ def _reproduce(budget: RunCounts, progress: Callable[[str], None] | None, outsid
                   "| thesis CPU s | ours CPU s | feasible |", "|---|---|---|---|---|---|---|---|"]
         for r in summary["results"]:
             t = TABLE_3_2[dim][r["decomposition"]]
-            name = {"fs": "FS", "cc": "CC" if dim == "2d" else "CS", "ssd": "ASD" if dim == "2d" else "SSD"}[r["decomposition"]]
+            name = {"fs": "FS", "cc": "CC" if dim == "2d" else "CS",
+                    "ssd": "ASD" if dim == "2d" else "SSD"}[r["decomposition"]]
             parts.append(f"| QPSO-{name} | {_pm(t[0], t[1])} | {_pm(r['mean'], r['std'])} | "
-                         f"{_pm(t[2], t[3], '.1f')} | {_pm(r['mean_iterations'], r['std_iterations'], '.1f')} | "
-                         f"{_pm(t[4], t[5], ',.0f')} | {_pm(r['mean_seconds'], r['std_seconds'], '.2f')} | "
+                         f"{_pm(t[2], t[3], '.1f')} | "
+                         f"{_pm(r['mean_iterations'], r['std_iterations'], '.1f')} | "
+                         f"{_pm(t[4], t[5], ',.0f')} | "
+                         f"{_pm(r['mean_seconds'], r['std_seconds'], '.2f')} | "
                          f"{r['feasible']}/{r['runs']} |")
         parts.append("")
         v, ev = _beats(records, "qpso-ssd", "qpso-cc")
         parts.append(f"- SSD finds better paths than CC/CS: {_verdict(v)} ({ev})")
-        res = {r["decomposition"]: r for r in summary["results"]}
-        it_ssd, it_fs = res["ssd"]["mean_iterations"], res["fs"]["mean_iterations"]
         verdict, ev = _lower(records, "qpso-ssd", "qpso-fs", lambda r: float(r.iterations))
         parts.append(f"- SSD converges in fewer iterations than FS: {_verdict(verdict)} ({ev})")
         verdict, ev = _lower(records, "qpso-ssd", "qpso-fs", lambda r: r.cpu_seconds)
@@ -274,15 +277,16 @@ def _reproduce(budget: RunCounts, progress: Callable[[str], None] | None, outsid
 
     # ---- Table 3.3
     parts += ["## Table 3.3: wins and losses over ten scenario classes (3.5.2)", "",
-              f"Each class re-draws what Table 3.3 says for every run; {budget.runs_3_3_2d} runs per "
-              f"class in 2D and {budget.runs_3_3_3d} in 3D (thesis: 1000). A win is the lowest "
+              f"Each class re-draws what Table 3.3 says for every run; {budget.runs_3_3_2d} runs "
+              f"per class in 2D and {budget.runs_3_3_3d} in 3D (thesis: 1000). A win is the lowest "
               "best fitness of FS, CC/CS and SSD on the same run, a loss the highest.", ""]
     for dim, runs in (("2d", budget.runs_3_3_2d), ("3d", budget.runs_3_3_3d)):
         if runs <= 0:
             continue
         parts += [f"### {dim.upper()}", "",
                   "| class | varies | thesis FS w/l | ours | thesis CC/CS w/l | ours | "
-                  "thesis SSD w/l | ours | feasible runs |", "|---|---|---|---|---|---|---|---|---|"]
+                  "thesis SSD w/l | ours | feasible runs |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         total = {d: [0, 0] for d in decomps}
         thesis_total = {d: [0, 0] for d in decomps}
         for k in range(1, budget.classes + 1):
@@ -321,7 +325,8 @@ def _reproduce(budget: RunCounts, progress: Callable[[str], None] | None, outsid
               f"{budget.jobs or 'all'} worker processes; seeds are the scenario files' own.",
               "- Budgets: the scenario files' (thesis values) unless overridden: "
               f"population {budget.population or 'as in the files'}, iterations "
-              f"{budget.iterations or 'as in the files'}, samples {budget.samples or 'as in the files'}.",
+              f"{budget.iterations or 'as in the files'}, samples "
+              f"{budget.samples or 'as in the files'}.",
               "- Regenerate: `make reproduce`; the chapter 5 section alone: `fleet reproduce "
               "--only chapter5` (it replaces that section of the existing report).", ""]
     return "\n".join(parts)
@@ -421,7 +426,8 @@ def _ratio(row: dict) -> str:
     return "-" if r is None else f"{100.0 * r:.2f} %"
 
 
-def _scheme_claims(records: list[RunRecord], s: Scenario, speed: str = "deterministic") -> list[str]:
+def _scheme_claims(records: list[RunRecord], s: Scenario,
+                   speed: str = "deterministic") -> list[str]:
     """The thesis's claims that the optimised points beat the deterministic ones (F, S)."""
     lab = {k: _fleet_label(s, k, speed) for k in FOUR}
     v, ev = _beats(records, lab["mass-centre"], lab["centroid"])
@@ -557,14 +563,13 @@ def _speed_section(budget: RunCounts, progress) -> list[str]:
     parts += _speed_rows(summary, schemes[0], "values") + _speed_rows(summary, schemes[1], "blank")
     parts.append("")
     for scheme in schemes:
+        opt, det = rows[(scheme, "optimised")], rows[(scheme, "deterministic")]
         parts.append(f"- {SCHEME_NAMES[scheme]} point, optimised against deterministic speed: "
-                     f"E {_pct(rows[(scheme, 'optimised')]['E'], rows[(scheme, 'deterministic')]['E'])}, "
-                     f"S {_pct(rows[(scheme, 'optimised')]['S'], rows[(scheme, 'deterministic')]['S'])}, "
-                     f"e {_pct(rows[(scheme, 'optimised')]['e'], rows[(scheme, 'deterministic')]['e'])}, "
-                     f"M {_pct(rows[(scheme, 'optimised')]['M'], rows[(scheme, 'deterministic')]['M'])} "
-                     "(means).")
+                     f"E {_pct(opt['E'], det['E'])}, S {_pct(opt['S'], det['S'])}, "
+                     f"e {_pct(opt['e'], det['e'])}, M {_pct(opt['M'], det['M'])} (means).")
     parts += [f"- The thesis: E {-printed:+.1f} % as printed, but its deterministic E "
-              f"(1,189,017) is not the sum of its own row ({TABLE_5_7_ROW_E['deterministic']:,.0f});"
+              "(1,189,017) is not the sum of its own row "
+              f"({TABLE_5_7_ROW_E['deterministic']:,.0f});"
               f" from the rows E changes by {-own_rows:+.1f} %. S {_pct(opt_e[1], det_e[1])}, "
               f"e {_pct(opt_e[3], det_e[3])}, M {_pct(opt_e[0], det_e[0])}. With speeds of at "
               "least 90 % of full, still-water energy V^3 t ~ V^2 can fall by at most 19 %. "
@@ -596,11 +601,9 @@ def _speed_section(budget: RunCounts, progress) -> list[str]:
               "|---|---|---|---|---|---|---|---|---|"]
     parts += _speed_rows(summary, schemes[0], None)
     parts.append("")
-    r = rows
-    parts.append(f"- Optimised against deterministic speed: E "
-                 f"{_pct(r[(schemes[0], 'optimised')]['E'], r[(schemes[0], 'deterministic')]['E'])}, "
-                 f"e {_pct(r[(schemes[0], 'optimised')]['e'], r[(schemes[0], 'deterministic')]['e'])}, "
-                 f"E + e {_pct(_sum(r[(schemes[0], 'optimised')]), _sum(r[(schemes[0], 'deterministic')]))} "
+    opt, det = rows[(schemes[0], "optimised")], rows[(schemes[0], "deterministic")]
+    parts.append(f"- Optimised against deterministic speed: E {_pct(opt['E'], det['E'])}, "
+                 f"e {_pct(opt['e'], det['e'])}, E + e {_pct(_sum(opt), _sum(det))} "
                  "(thesis: -14.8 %).")
     parts += _speed_claims(records, base, schemes[0], "")
     parts.append("")
@@ -622,7 +625,8 @@ def _study_table(label: str, summaries: list[tuple[str, dict]]) -> list[str]:
             r = rows[(k, "deterministic")]
             cells.append("-" if r["mean"] is None else
                          f"{r['mean']:,.0f} / {r['M']:,.0f} / {r['S']:,.0f}"
-                         + ("" if r["feasible"] == r["runs"] else f" ({r['feasible']}/{r['runs']})"))
+                         + ("" if r["feasible"] == r["runs"]
+                            else f" ({r['feasible']}/{r['runs']})"))
         out.append(f"| {setting} | " + " | ".join(cells) + " |")
     return out + [""]
 
@@ -641,7 +645,8 @@ def _robustness_section(budget: RunCounts, progress) -> list[str]:
         studies.append((what, summary, records))
     parts += _study_table("varying", [(w, sm) for w, sm, _ in studies])
     for what, _, records in studies:
-        parts += [line.replace(": **", f" ({what}): **", 1) for line in _scheme_claims(records, base)]
+        parts += [line.replace(": **", f" ({what}): **", 1)
+                  for line in _scheme_claims(records, base)]
     parts.append("")
 
     # 5.7.2: the population.
@@ -692,11 +697,13 @@ def _robustness_section(budget: RunCounts, progress) -> list[str]:
         sizes.append((n, *_fleet_experiment(s, runs, FOUR, ("deterministic",), progress, speeds)))
     parts += ["### Section 5.7.3: the fleet size", "",
               f"N vehicles evenly on the circle of the three starts (radius 40 km), speeds drawn "
-              f"in 1-3 m/s per run, {runs} runs per scheme and size (thesis: 200, 3-7 vehicles).", ""]
+              f"in 1-3 m/s per run, {runs} runs per scheme and size "
+              "(thesis: 200, 3-7 vehicles).", ""]
     parts += _study_table("vehicles", [(str(n), sm) for n, sm, _ in sizes])
-    (n_lo, _, rec_lo), (n_hi, sum_hi, rec_hi) = sizes[0], sizes[-1]
-    v, ev = _combine([_compare(_values(rec_lo, lab[k], "fitness"), _values(rec_hi, lab[k], "fitness"),
-                               " s") for k in FOUR], [f"{k} {n_lo} vs {n_hi}" for k in FOUR])
+    (n_lo, _, rec_lo), (n_hi, _, rec_hi) = sizes[0], sizes[-1]
+    v, ev = _combine([_compare(_values(rec_lo, lab[k], "fitness"),
+                               _values(rec_hi, lab[k], "fitness"), " s") for k in FOUR],
+                     [f"{k} {n_lo} vs {n_hi}" for k in FOUR])
     parts.append(f"- F grows with the number of vehicles (every scheme): {_verdict(v)} ({ev})")
     parts += [line.replace(": **", f" ({n_lo} vehicles): **", 1)
               for line in _scheme_claims(rec_lo, base)[1:3]]

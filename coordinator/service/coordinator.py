@@ -6,8 +6,8 @@ reported) it asks :mod:`coordinator.service.fleet_view` whether to plan: at miss
 the fleet changed (a vehicle lost or joined, a recovery request) and periodically. Planning runs
 the pure DSSD planner in an executor thread, never on the event loop: the first plan from
 scratch (the same plan ``fleet plan`` makes), every later one from the previous population
-(Algorithm 4.1, :func:`coordinator.planning.fleet_replanning.replan_rendezvous`); the plans go out on ``fleet/<id>/plan`` with this
-coordinator's epoch and an increasing sequence.
+(Algorithm 4.1, :func:`coordinator.planning.fleet_replanning.replan_rendezvous`); the plans go
+out on ``fleet/<id>/plan`` with this coordinator's epoch and an increasing sequence.
 
 In lockstep the coordinator is a participant: it acknowledges a round tick only once it has
 decided, and published, any plan, so the simulated fleet does not move while it thinks and a

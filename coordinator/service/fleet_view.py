@@ -92,7 +92,8 @@ def plan_reason(view: FleetView, stamp_ns: int, replan_period_ns: int) -> str | 
     return None
 
 
-def planned(view: FleetView, members: list[str], stamp_ns: int, consumed: int | None = None) -> FleetView:
+def planned(view: FleetView, members: list[str], stamp_ns: int,
+            consumed: int | None = None) -> FleetView:
     """The view once a plan for ``members`` at ``stamp_ns`` is out; the first ``consumed``
     changes (those known when planning began; all by default) are answered by it."""
     rest = () if consumed is None else view.changes[consumed:]

@@ -113,7 +113,8 @@ def plan_json(tmp_path: Path, text: str, *extra: str, expect_rc: int = 0) -> dic
 
 # --------------------------------------------------------------------------- help
 
-@pytest.mark.parametrize("args", [[], ["plan"], ["field"], ["bench"]], ids=lambda a: " ".join(a) or "top")
+@pytest.mark.parametrize("args", [[], ["plan"], ["field"], ["bench"]],
+                         ids=lambda a: " ".join(a) or "top")
 def test_help_exits_zero(tmp_path, args):
     r = run_cli(*args, "--help", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -178,7 +179,8 @@ def test_field_unreadable_ocean_file_exits_2_with_one_line(tmp_path):
 
 BAD_EDITS = [
     ("unknown-top", lambda t: "colour = 1\n" + t, "colour"),
-    ("unknown-ocean", lambda t: t.replace("vortices = 4", "vortices = 4\nbogus = 1"), "ocean.bogus"),
+    ("unknown-ocean", lambda t: t.replace("vortices = 4", "vortices = 4\nbogus = 1"),
+     "ocean.bogus"),
     ("unknown-vehicle", lambda t: t.replace('kind = "auv"', 'kind = "auv"\ncolour = "red"'),
      "vehicles[0].colour"),
     ("population-type", lambda t: t.replace("population = 30", 'population = "many"'),
@@ -198,7 +200,8 @@ BAD_EDITS = [
     ("dims-four", lambda t: t.replace("seed = 5", "seed = 5\ndims = 4"), "dims"),
     ("no-rendezvous", lambda t: t.replace('[rendezvous]\nscheme = "fixed"\n'
                                           'point = [4500.0, 4400.0]', ""), "rendezvous"),
-    ("shell-divisor", lambda t: t.replace("population = 30", "population = 30\npoints_per_shell = 4"),
+    ("shell-divisor",
+     lambda t: t.replace("population = 30", "population = 30\npoints_per_shell = 4"),
      "planner.points_per_shell"),
     ("duplicate-id", lambda t: t + '\n[[vehicles]]\nid = "auv1"\nstart = [1.0, 1.0]\nspeed = 1.0\n',
      "vehicles[1].id"),
@@ -371,7 +374,8 @@ def test_two_vehicle_fleet_figures(tmp_path):
     # A fleet is planned jointly (DSSD): each speed within its default window 0.9-1.0 of full.
     assert 0.9 * 2.0 - 1e-12 <= v1 <= 2.0 and 0.9 * 1.0 - 1e-12 <= v2 <= 1.0
     # still water: at least the straight-line times at the chosen speeds
-    assert t1 >= 1300.0 / v1 * (1 - 1e-9) and t2 >= math.dist((2800, 2800), (1500, 1500)) / v2 * (1 - 1e-9)
+    assert (t1 >= 1300.0 / v1 * (1 - 1e-9)
+            and t2 >= math.dist((2800, 2800), (1500, 1500)) / v2 * (1 - 1e-9))
     assert report["M"] == pytest.approx(t1 + t2, rel=1e-12)
     assert report["S"] == pytest.approx(abs(t1 - t2), rel=1e-9)
     assert report["E"] == pytest.approx(v1 ** 3 * t1 + v2 ** 3 * t2, rel=1e-12)

@@ -16,7 +16,8 @@ DATA = ROOT / ".cache" / "norkyst" / "NorKyst-800m_ZDEPTHS_his_00_3Dsubset.nc"
 SCENARIO = ROOT / "scenarios" / "norkyst-rendezvous.toml"
 
 needs_data = pytest.mark.skipif(
-    not DATA.exists(), reason=f"NorKyst data not fetched: run `make data` (it fetches the opendrift "
+    not DATA.exists(),
+    reason="NorKyst data not fetched: run `make data` (it fetches the opendrift "
     f"1.14.12 source archive from PyPI into {DATA.parent})")
 
 

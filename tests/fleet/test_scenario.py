@@ -46,7 +46,8 @@ def dump_toml(data: dict) -> str:
     """A small TOML writer: top-level scalars, [tables] and [[arrays of tables]]."""
     lines, tables = [], []
     for k, v in data.items():
-        if isinstance(v, dict) or (isinstance(v, list) and v and all(isinstance(x, dict) for x in v)):
+        if isinstance(v, dict) or (isinstance(v, list) and v
+                                   and all(isinstance(x, dict) for x in v)):
             tables.append((k, v))
         else:
             lines.append(f"{k} = {_value(v)}")
@@ -129,7 +130,8 @@ def test_minimal_2d_scenario_takes_the_documented_defaults(tmp_path):
     assert s.ocean.uniform is None and s.ocean.file is None
     # vehicle
     (v,) = s.vehicles
-    assert (v.id, v.kind, v.start, v.speed, v.drag_constant) == ("auv1", "auv", (100.0, 200.0), 1.5, 1.0)
+    assert (v.id, v.kind, v.start, v.speed, v.drag_constant) == ("auv1", "auv", (100.0, 200.0),
+                                                                  1.5, 1.0)
     # rendezvous
     assert s.rendezvous.scheme == "fixed"
     assert s.rendezvous.point == (9000.0, 7000.0)
@@ -282,7 +284,8 @@ BAD_2D = [
      "no such key"),
     ("unknown-obstacle-key", _set("obstacles[0].radius", 5.0), "obstacles[0].radius", "5.0",
      "no such key"),
-    ("unknown-planner-key", _set("planner.particles", 10), "planner.particles", "10", "no such key"),
+    ("unknown-planner-key", _set("planner.particles", 10), "planner.particles", "10",
+     "no such key"),
     ("unknown-rendezvous-key", _set("rendezvous.time", 10), "rendezvous.time", "10", "no such key"),
     ("unknown-table", _set("weather", {"wind": 3}), "weather", "{'wind': 3}", "no such key"),
     ("population-type", _set("planner.population", "many"), "planner.population", "'many'",
@@ -291,7 +294,8 @@ BAD_2D = [
      "an integer"),
     ("population-one", _set("planner.population", 1), "planner.population", "1",
      "an integer >= 2"),
-    ("iterations-zero", _set("planner.iterations", 0), "planner.iterations", "0", "an integer >= 1"),
+    ("iterations-zero", _set("planner.iterations", 0), "planner.iterations", "0",
+     "an integer >= 1"),
     ("control-points-too-many", _set("planner.control_points", 65), "planner.control_points", "65",
      "[1, 64]"),
     ("samples-one", _set("planner.samples", 1), "planner.samples", "1", "an integer in [2,"),
@@ -378,8 +382,8 @@ BAD_2D = [
      "[1500.0, 1500.0]", "no point: the centroid scheme chooses it"),
     ("scheme-mass-centre-with-point", _set("rendezvous.scheme", "mass-centre"),
      "rendezvous.point", "[1500.0, 1500.0]", "no point: the mass-centre scheme chooses it"),
-    ("waiting-weight-negative", _set("rendezvous.waiting_weight", -1.0), "rendezvous.waiting_weight",
-     "-1.0", "a number >= 0"),
+    ("waiting-weight-negative", _set("rendezvous.waiting_weight", -1.0),
+     "rendezvous.waiting_weight", "-1.0", "a number >= 0"),
     ("dims-four", _set("dims", 4), "dims", "4", "an integer in [2, 3]"),
     ("dims-one", _set("dims", 1), "dims", "1", "an integer in [2, 3]"),
     ("dims-string", _set("dims", "2"), "dims", "'2'", "an integer"),

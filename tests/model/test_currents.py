@@ -152,7 +152,8 @@ def test_vertical_velocity_peak_at_centre(eta):
 
 @pytest.mark.parametrize("seed", range(5))
 def test_default_ocean_peak_current(seed):
-    grid = vortex_ocean(VortexOcean((99000.0, 99000.0), (100, 100), 50), np.random.default_rng(seed))
+    grid = vortex_ocean(VortexOcean((99000.0, 99000.0), (100, 100), 50),
+                        np.random.default_rng(seed))
     assert grid.u.shape == (1, 1, 100, 100)
     assert grid.dims == 2
     speed = grid.max_speed()

@@ -286,7 +286,8 @@ def test_world_default_bounds():
     np.testing.assert_array_equal(w3.lower, [0.0, 0.0, -300.0])
     np.testing.assert_array_equal(w3.upper, [10000.0, 8000.0, 0.0])
     with pytest.raises(ValueError):
-        World(uniform_grid((100.0, 100.0), (0.0, 0.0)), lower=np.zeros(2), upper=np.array([1.0, 0.0]))
+        World(uniform_grid((100.0, 100.0), (0.0, 0.0)), lower=np.zeros(2),
+              upper=np.array([1.0, 0.0]))
 
 
 def test_point_problem_open_water_without_terrain():
@@ -324,7 +325,8 @@ def test_point_problem_below_seabed_3d():
 
 
 def test_point_problem_inside_obstacle():
-    obs = Obstacles(np.array([[2000.0, 2000.0], [7000.0, 3000.0]]), np.array([[10.0, 0.0], [0.0, 0.0]]),
+    obs = Obstacles(np.array([[2000.0, 2000.0], [7000.0, 3000.0]]),
+                    np.array([[10.0, 0.0], [0.0, 0.0]]),
                     np.array([300.0, 200.0]), np.array([0.0, 1.0]))
     w = world_2d(obstacles=obs)
     assert w.point_problem(np.array([7000.0, 3450.0])) is None         # radius 400 m at t = 0

@@ -142,12 +142,12 @@ def test_pyswarms_steps_are_the_library_loop():
     initial, _ = start(30)
     r = settings.minimise(bowl, LOWER, UPPER, initial, np.random.default_rng(7))
     GlobalBestPSO, _ = external._pyswarms()
-    with external.global_numpy_seed(int(np.random.default_rng(7).integers(2**32))):
-        with external._pyswarms_logging_contained():
-            opt = GlobalBestPSO(30, 5, {"c1": 2.0, "c2": 2.0, "w": 0.7},
-                                bounds=(LOWER.copy(), UPPER.copy()), init_pos=initial.copy())
-            cost, pos = opt.optimize(lambda x: bowl(x, None), settings.iterations + 1,
-                                     verbose=False)
+    with (external.global_numpy_seed(int(np.random.default_rng(7).integers(2**32))),
+          external._pyswarms_logging_contained()):
+        opt = GlobalBestPSO(30, 5, {"c1": 2.0, "c2": 2.0, "w": 0.7},
+                            bounds=(LOWER.copy(), UPPER.copy()), init_pos=initial.copy())
+        cost, pos = opt.optimize(lambda x: bowl(x, None), settings.iterations + 1,
+                                 verbose=False)
     assert np.array_equal(np.asarray(opt.cost_history), r.history)
     assert cost == r.best_fitness and np.array_equal(pos, r.best)
 

@@ -51,7 +51,8 @@ def test_oblique_uniform_current_matches_the_ground_speed_solution():
     along = cu * e[0] + cv * e[1]
     cross = cu * -e[1] + cv * e[0]
     expected = np.linalg.norm(goal - start) / (along + math.sqrt(v * v - cross * cross))
-    assert evaluate_points(line(start, goal), v, world).time[0] == pytest.approx(expected, rel=1e-12)
+    time = evaluate_points(line(start, goal), v, world).time[0]
+    assert time == pytest.approx(expected, rel=1e-12)
 
 
 def test_3d_uniform_current_along_the_dive():
@@ -63,7 +64,8 @@ def test_3d_uniform_current_along_the_dive():
     along = c @ e
     cross2 = c @ c - along ** 2
     expected = np.linalg.norm(d) / (along + math.sqrt(v * v - cross2))
-    assert evaluate_points(line(start, goal), v, world).time[0] == pytest.approx(expected, rel=1e-12)
+    time = evaluate_points(line(start, goal), v, world).time[0]
+    assert time == pytest.approx(expected, rel=1e-12)
 
 
 def test_a_current_the_vehicle_cannot_stem_is_a_violation():
@@ -107,8 +109,8 @@ def test_time_varying_current_is_taken_when_the_vehicle_is_there():
     x = np.linspace(0, 20000.0, 3)
     full = np.ones((2, 1, 3, 3))
     # Along-track current 0 at t = 0, 1 m/s from t = 10000 s on (linear in between).
-    grid = CurrentGrid(x, x, np.zeros(1), np.array([0.0, 10000.0]), full * np.array([0.0, 1.0])[:, None, None, None],
-                       full * 0.0, full * 0.0)
+    grid = CurrentGrid(x, x, np.zeros(1), np.array([0.0, 10000.0]),
+                       full * np.array([0.0, 1.0])[:, None, None, None], full * 0.0, full * 0.0)
     world = World(grid)
     path = line([0.0, 5000.0], [10000.0, 5000.0], 20001)
     # dx/dt = 1 + t/10000 -> x(t) = t + t^2/20000; x = 10000 at t = 10000 (sqrt(3) - 1).
@@ -193,7 +195,8 @@ def test_ssd_keeps_every_control_point_inside_its_shell(start, goal, m, angle, s
     assert np.all(r >= shell / omega * length - 1e-6 * length)
     assert np.all(r <= (shell + 1) / omega * length + 1e-6 * length)
     heading = np.arctan2(goal[1] - start[1], goal[0] - start[0])
-    off = (np.arctan2(ctrl[..., 1] - start[1], ctrl[..., 0] - start[0]) - heading + np.pi) % (2 * np.pi) - np.pi
+    bearing = np.arctan2(ctrl[..., 1] - start[1], ctrl[..., 0] - start[0])
+    off = (bearing - heading + np.pi) % (2 * np.pi) - np.pi
     assert np.all(np.abs(off) <= angle + 1e-9)
 
 
@@ -251,7 +254,8 @@ def sphere(x, bound=None):
 def test_qpso_best_fitness_never_increases_and_finds_the_minimum():
     lower, upper = np.full(5, -2.0), np.full(5, 2.0)
     rng = np.random.default_rng(0)
-    res = minimise(sphere, lower, upper, lower + rng.random((60, 5)) * 4, QPSOSettings(60, 150), rng)
+    res = minimise(sphere, lower, upper, lower + rng.random((60, 5)) * 4, QPSOSettings(60, 150),
+                   rng)
     assert np.all(np.diff(res.history) <= 0)
     assert res.best_fitness < 1e-6
     np.testing.assert_allclose(res.best, 0.3, atol=1e-3)
@@ -367,7 +371,8 @@ def test_cost_kernel_applies_the_world_point_rule():
     from sim_ocean.model.world import point_blocked
     rng = np.random.default_rng(3)
     grid = uniform_grid((20000.0, 20000.0, 300.0), (0.0, 0.0, 0.0))
-    obstacles = Obstacles(rng.uniform(2000, 18000, (6, 3)) * [1, 1, -0.01], rng.normal(0, 0.1, (6, 3)),
+    obstacles = Obstacles(rng.uniform(2000, 18000, (6, 3)) * [1, 1, -0.01],
+                          rng.normal(0, 0.1, (6, 3)),
                           rng.uniform(300, 1500, 6), rng.uniform(0, 0.05, 6))
     terrain = fbm_terrain(grid.x, grid.y, rng, land_fraction=0.1, max_depth=250.0)
     world = World(grid, obstacles, terrain, terrain_clearance=5.0)

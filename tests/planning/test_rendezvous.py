@@ -163,7 +163,8 @@ def _closest_approach(plan, world, point, approach):
     times = np.linspace(0.0, min(ca[-1], cb[-1]), 2000)
     xa = np.column_stack([np.interp(times, ca, pa[:, k]) for k in range(2)])
     xb = np.column_stack([np.interp(times, cb, pb[:, k]) for k in range(2)])
-    far = (np.linalg.norm(xa - point, axis=1) > approach) & (np.linalg.norm(xb - point, axis=1) > approach)
+    far = ((np.linalg.norm(xa - point, axis=1) > approach)
+           & (np.linalg.norm(xb - point, axis=1) > approach))
     return float(np.min(np.linalg.norm(xa - xb, axis=1)[far]))
 
 

@@ -26,6 +26,7 @@ from sim_ocean.model.world import World
 
 START = np.array([1.0, 1.0])
 GOAL = np.array([500.0, 500.0])
+DEFAULT_SETTINGS = ReplanSettings()
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +37,7 @@ def eddies() -> World:
     return World(grid)
 
 
-def offline(world, settings=ReplanSettings(), seed=0, goal=GOAL):
+def offline(world, settings=DEFAULT_SETTINGS, seed=0, goal=GOAL):
     return replan(ReplanProblem(world, START, 0.0, goal, 3.0), None, settings,
                   np.random.default_rng(seed))
 
@@ -61,7 +62,8 @@ def test_shell_trimming_keeps_every_control_point_ahead_of_the_vehicle():
     assert (s.first, s.count) == (3, 9)
     assert s.radii[:2] == pytest.approx([200.0, 4 * w])
     # A sliver thinner than 10 % of a shell goes with the shells behind.
-    s = advance_shells(shells, START + (4 * w - 0.05 * w) * (GOAL - START) / np.linalg.norm(GOAL - START), GOAL)
+    sliver = START + (4 * w - 0.05 * w) * (GOAL - START) / np.linalg.norm(GOAL - START)
+    s = advance_shells(shells, sliver, GOAL)
     assert (s.first, s.count) == (4, 8)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -405,6 +406,8 @@ def _forged_plan() -> bytes:
 
 @pytest.mark.slow
 def test_with_authentication_an_unauthorised_peer_cannot_command_a_vehicle(tmp_path):
+    import zenoh
+
     from protocols.mcap_log import read_log
     from protocols.messages import decode
     proc = subprocess.Popen(FLEET + ["run", str(DEFAULT), "--out", str(tmp_path), "--secure",
@@ -416,7 +419,7 @@ def test_with_authentication_an_unauthorised_peer_cannot_command_a_vehicle(tmp_p
     time.sleep(4.0)                                           # the mission is under way
     meta = json.loads((tmp_path / "metadata.json").read_text())
     hub = meta["hub"]
-    with pytest.raises(Exception):                            # no credentials: no connection
+    with pytest.raises(zenoh.ZError):                         # no credentials: no connection
         _intruder(tmp_path / "security", hub, None)
     thief = _intruder(tmp_path / "security", hub, "auv2")     # a vehicle's stolen credentials
     for _ in range(20):
@@ -480,10 +483,8 @@ class _PartitionProxy:
             self.ready.set()
             while True:
                 await asyncio.sleep(3600)
-        try:
+        with contextlib.suppress(RuntimeError):
             self.loop.run_until_complete(main())
-        except RuntimeError:
-            pass
 
 
 @pytest.mark.slow

@@ -99,7 +99,7 @@ def test_a_recorder_killed_mid_run_loses_at_most_its_last_second(tmp_path):
         session.close()
     assert check_log(out) is not None                          # killed: no summary
     fixed = tmp_path / "fixed.mcap"
-    result = recover(out, fixed)
+    recover(out, fixed)
     got = [decode(m.payload).message.plan_seq
            for m in read_log(fixed, lambda topic: topic.startswith("fleet/"))]
     assert got == list(range(len(got)))

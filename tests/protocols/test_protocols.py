@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import msgpack
@@ -43,7 +44,7 @@ def test_every_message_round_trips(message):
     payload = encode(message, "sender-1", 42, 5_000_000_000)
     env = decode(payload, type(message))
     assert (env.sender, env.seq, env.stamp_ns) == ("sender-1", 42, 5_000_000_000)
-    for name, spec in message.SPECS.items():
+    for name in message.SPECS:
         a, b = getattr(message, name), getattr(env.message, name)
         if isinstance(a, np.ndarray):
             assert b.shape == a.shape and np.array_equal(b, a)
@@ -85,7 +86,8 @@ BAD = {
     "negative stamp": _raw(NAV, stamp_ns=-5),
     "out of range": _raw(NAV, body__speed_water=1e6),
     "short array data": _raw(NAV, body__position={"dtype": "<f8", "shape": [3], "data": b"\0" * 8}),
-    "huge array claim": _raw(NAV, body__position={"dtype": "<f8", "shape": [10**9, 3], "data": b""}),
+    "huge array claim": _raw(NAV, body__position={"dtype": "<f8", "shape": [10**9, 3],
+                                                  "data": b""}),
     "not a map": msgpack.packb([1, 2, 3]),
     "not msgpack": b"\xc1\xff\x00garbage",
     "empty": b"",
@@ -121,10 +123,8 @@ def test_inbox_counts_rejections_and_replays_and_never_raises():
 @settings(max_examples=300, deadline=None)
 @given(st.binary(max_size=400))
 def test_random_bytes_never_escape_the_decoder(payload):
-    try:
+    with contextlib.suppress(MessageRejected):
         decode(payload)
-    except MessageRejected:
-        pass
 
 
 _leaf = st.one_of(st.none(), st.booleans(), st.integers(-2**63, 2**64 - 1), st.floats(),

@@ -146,7 +146,8 @@ class Mutator:
         raise ValueError(name)
 
 
-def _receivers(loop: asyncio.AbstractEventLoop) -> dict[str, tuple[Callable, str, type, str, Callable]]:
+def _receivers(loop: asyncio.AbstractEventLoop
+               ) -> dict[str, tuple[Callable, str, type, str, Callable]]:
     """name -> (handler, key, expected kind, sender, rejected-count getter)."""
     from agents.local_planner import LocalPlanner, LocalPlanning
     from fleet.components import agent_service, coordinator_service, sim_service
@@ -275,7 +276,8 @@ def main() -> int:
     crashes = sum(r["crashes"] for r in results.values())
     for name, r in results.items():
         print(f"{name:<24} sent {r['sent']:>8}  crashes {r['crashes']}  "
-              + "  ".join(f"{k} {v}" for k, v in r.items() if k not in ("sent", "crashes", "by_mutation")))
+              + "  ".join(f"{k} {v}" for k, v in r.items()
+                          if k not in ("sent", "crashes", "by_mutation")))
     print(f"{len(results)} receivers, {crashes} crashes, {seconds:.0f} s")
     if args.json:
         Path(args.json).write_text(json.dumps({"results": results, "seconds": seconds}, indent=1))

@@ -67,8 +67,8 @@ async def test_malformed_and_unauthorised_messages_are_counted_and_the_mission_g
         rogue.publish(keys.state("ghost"), encode(VehicleState(
             "ghost", "auv", np.zeros(3), np.zeros(3), 0.0, 0.0, 0.0, "following", 0, 0),
             "ghost", 1, 0))                                                        # unknown vehicle
-        rogue.publish(keys.nav("auv1"), encode(NavSample(
-            "auv1", 0, np.zeros(3), np.zeros(3), 0.0, np.zeros(3), 0.0, 0.0), "sim", 1, 0))  # replay
+        rogue.publish(keys.nav("auv1"), encode(NavSample(                          # replay
+            "auv1", 0, np.zeros(3), np.zeros(3), 0.0, np.zeros(3), 0.0, 0.0), "sim", 1, 0))
         rogue.publish(keys.CLOCK, encode(Clock(0, 1, True, 0.0), "sim", 1, 0))   # stale clock
     fleet = await run_memory_fleet(during=attack)
     assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}

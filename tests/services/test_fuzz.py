@@ -32,7 +32,8 @@ def test_ten_thousand_malformed_messages_per_receiver_crash_nothing_and_are_all_
 _any = st.recursive(st.one_of(st.none(), st.booleans(), st.integers(), st.floats(),
                               st.text(max_size=10), st.binary(max_size=30)),
                     lambda inner: st.one_of(st.lists(inner, max_size=4),
-                                            st.dictionaries(st.text(max_size=6), inner, max_size=4)),
+                                            st.dictionaries(st.text(max_size=6), inner,
+                                                            max_size=4)),
                     max_leaves=10)
 
 

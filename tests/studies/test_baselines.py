@@ -31,7 +31,8 @@ def sphere(x, bound=None):
 def test_optimisers_converge_on_a_convex_toy_cost(settings, tolerance):
     lower, upper = np.full(5, -2.0), np.full(5, 2.0)
     rng = np.random.default_rng(0)
-    res = settings.minimise(sphere, lower, upper, lower + rng.random((settings.population, 5)) * 4, rng)
+    initial = lower + rng.random((settings.population, 5)) * 4
+    res = settings.minimise(sphere, lower, upper, initial, rng)
     assert res.best_fitness < tolerance
     np.testing.assert_allclose(res.best, 0.3, atol=math.sqrt(tolerance) * 3)
     assert np.all(np.diff(res.history) <= 0)
@@ -147,7 +148,8 @@ def test_montecarlo_redraws_instances_and_runs_in_parallel():
     assert [c.label for c in cells] == ["qpso-ssd", "qpso-fs", "astar"]
     serial = run_montecarlo(scenario, 3, cells, jobs=1)
     parallel = run_montecarlo(scenario, 3, cells, jobs=2)
-    assert [(r.cell, r.run, r.fitness) for r in serial] == [(r.cell, r.run, r.fitness) for r in parallel]
+    assert ([(r.cell, r.run, r.fitness) for r in serial]
+            == [(r.cell, r.run, r.fitness) for r in parallel])
     # Different runs meet different instances; the same run is the same instance for every cell.
     astar = {r.run: r.fitness for r in serial if r.cell.algorithm == "astar"}
     assert len(set(astar.values())) == 3
@@ -157,12 +159,14 @@ def test_montecarlo_cli_json_and_bad_names(tmp_path, capsys):
     path = tmp_path / "mc.toml"
     path.write_text(SMALL)
     assert main(["montecarlo", str(path), "--runs", "2", "--algorithms", "qpso,grid8",
-                 "--decompositions", "asd", "--jobs", "1", "--json", "--out", str(tmp_path / "o")]) == 0
+                 "--decompositions", "asd", "--jobs", "1", "--json",
+                 "--out", str(tmp_path / "o")]) == 0
     out = json.loads(capsys.readouterr().out)
     labels = [r["label"] for r in out["results"]]
     assert labels == ["qpso-ssd", "grid8"]
     for r in out["results"]:
-        assert {"algorithm", "decomposition", "mean", "std", "mean_iterations", "mean_seconds"} <= set(r)
+        assert {"algorithm", "decomposition", "mean", "std", "mean_iterations",
+                "mean_seconds"} <= set(r)
     assert set(out["wins"]) == set(labels) and set(out["losses"]) == set(labels)
     for name in ("results.json", "results.md", "fitness.png", "convergence.png"):
         assert (tmp_path / "o" / name).stat().st_size > 0

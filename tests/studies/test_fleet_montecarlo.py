@@ -128,7 +128,8 @@ def test_resize_fleet_keeps_the_thesis_triangle():
     same = resize_fleet(base, 3)
     want = sorted(tuple(round(c) for c in v.start) for v in base.vehicles)
     got = sorted(tuple(round(c) for c in v.start) for v in same.vehicles)
-    assert max(abs(a - b) for p, q in zip(want, got, strict=False) for a, b in zip(p, q, strict=False)) <= 10
+    assert max(abs(a - b) for p, q in zip(want, got, strict=False)
+               for a, b in zip(p, q, strict=False)) <= 10
     seven = resize_fleet(base, 7)
     assert [v.id for v in seven.vehicles][3:] == ["v4", "v5", "v6", "v7"]
     centre = np.array([50000.0, 40000.0])
@@ -155,7 +156,8 @@ def test_cli_json_and_bad_flags(tmp_path, capsys):
     path = tmp_path / "tiny.toml"
     path.write_text(TINY)
     assert main(["montecarlo", str(path), "--runs", "2", "--jobs", "1", "--json",
-                 "--schemes", "centroid,optimized-mass-centre", "--speed", "deterministic,optimized",
+                 "--schemes", "centroid,optimized-mass-centre",
+                 "--speed", "deterministic,optimized",
                  "--vary-speeds", "1,2", "--vary-starts", "500", "--out", str(tmp_path / "o")]) == 0
     out = json.loads(capsys.readouterr().out)
     assert [(r["scheme"], r["speed"]) for r in out["results"]] == [

@@ -25,7 +25,8 @@ def test_reproduce_writes_every_table_at_tiny_counts(tmp_path, capsys):
 
 def rec(label: str, run: int, fitness: float) -> RunRecord:
     algorithm, _, decomposition = label.partition("-")
-    return RunRecord(Cell(algorithm, decomposition or None), run, True, fitness, fitness, 1, 0.0, ())
+    return RunRecord(Cell(algorithm, decomposition or None), run, True, fitness, fitness, 1, 0.0,
+                     ())
 
 
 def test_verdicts_follow_the_numbers():
@@ -57,7 +58,8 @@ def test_chapter5_section_alone_replaces_itself_and_keeps_the_rest(tmp_path, cap
         assert heading in first
     # The thesis's figures stand beside ours.
     assert "| Centroid | 85,144 | 11,928 | 14.01 % |" in first
-    assert "| Optimised mass-centre | deterministic | 62,332 | 1,784 | 1,189,017 | 14,224 |" in first
+    assert ("| Optimised mass-centre | deterministic | 62,332 | 1,784 | 1,189,017 | 14,224 |"
+            in first)
     assert main(args) == 0                       # a second run replaces the section
     second = out.read_text()
     assert second.count(BEGIN_5) == 1 and second.count(END_5) == 1
