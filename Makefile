@@ -20,6 +20,8 @@ $(STAMP): pyproject.toml
 
 lint: install
 	$(BIN)/lint-imports
+	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 test: install lint
 	$(BIN)/python -m pytest -q
