@@ -22,7 +22,7 @@ import numpy as np
 
 from fleet.mission_figures import MissionRecord, VehicleRecord, mission_figures, newest_plan
 from protocols import keys
-from protocols.mcap_log import LogError, read_log, read_metadata
+from protocols.mcap_log import LogError, log_files, read_log_set, read_metadata, read_summary
 from protocols.messages import (CurrentForecast, FleetEvent, MessageRejected, NavSample,
                                 ObstacleReport, Plan, VehicleState, decode)
 from protocols.units import NS
@@ -53,19 +53,22 @@ class RunLog:
 
 
 def load_run(path: str | Path) -> RunLog:
-    """Decode what the analysis needs; raises :class:`LogError` for a damaged file."""
+    """Decode what the analysis needs from a log: ``path`` and the rest of its split set beside
+    it (:func:`protocols.mcap_log.log_files`), merged in log-time order; raises
+    :class:`LogError` for a damaged or missing file."""
+    files = log_files(path)
     try:
-        meta = read_metadata(path).get("run", {})
+        meta = read_metadata(files[0]).get("run", {})
     except Exception as exc:
         raise LogError(f"{path}: damaged log ({type(exc).__name__}: {exc}); try "
                        f"`fleet log recover {path} --out FIXED.mcap`") from None
     run = RunLog(str(path), meta)
-    counts = _channel_counts(path)
+    counts = _channel_counts(files)
     run.messages = sum(counts.values())
     run.mavlink_frames = sum(n for topic, n in counts.items() if topic.endswith("/mavlink"))
     needed = ("nav", "state", "plan", "obstacles", "events", "currents")
-    for m in read_log(path, lambda topic: not topic.startswith("foxglove/")
-                      and topic.rsplit("/", 1)[-1] in needed):
+    for m in read_log_set(files, lambda topic: not topic.startswith("foxglove/")
+                          and topic.rsplit("/", 1)[-1] in needed):
         try:
             env = decode(m.payload)
         except MessageRejected:
@@ -92,15 +95,13 @@ def load_run(path: str | Path) -> RunLog:
     return run
 
 
-def _channel_counts(path: str | Path) -> dict[str, int]:
-    """Messages per topic from the log's statistics (no need to read them all)."""
-    from mcap.reader import make_reader
-    with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
-    if summary is None or summary.statistics is None:
-        return {}
-    per = summary.statistics.channel_message_counts
-    return {c.topic: per.get(i, 0) for i, c in summary.channels.items()}
+def _channel_counts(files: list[Path]) -> dict[str, int]:
+    """Messages per topic from the files' statistics (no need to read them all)."""
+    counts: dict[str, int] = defaultdict(int)
+    for f in files:
+        for topic, n in read_summary(f).counts.items():
+            counts[topic] += n
+    return dict(counts)
 
 
 def _path_length(track: list[tuple[float, np.ndarray]], t0: float, t1: float) -> float:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -67,9 +68,39 @@ def cmd_agent(args: argparse.Namespace) -> int:
         "coordinator": coordinator_service(scenario, bus)}))
 
 
+def _size(text: str) -> int:
+    """``--split-bytes``: bytes, or with a K, M or G suffix (binary: 1K = 1024)."""
+    from protocols.mcap_log import MIN_SPLIT_BYTES
+    units = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30}
+    t = text.strip().upper().removesuffix("B").removesuffix("I")
+    scale = units.get(t[-1:], 1)
+    try:
+        value = float(t[:-1] if t[-1:] in units else t) * scale
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a size in bytes, e.g. 1G, 512M or "
+                                         "1000000 (0: never split)") from None
+    if value != int(value) or (value != 0 and not value >= MIN_SPLIT_BYTES):
+        raise argparse.ArgumentTypeError(f"{text!r}: 0 (never split) or a whole number of bytes "
+                                         f">= {MIN_SPLIT_BYTES} (one chunk)")
+    return int(value)
+
+
+def _seconds(text: str) -> float:
+    """``--split-seconds``: 0 (never) or at least a second."""
+    from protocols.mcap_log import MIN_SPLIT_SECONDS
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (value == 0 or value >= MIN_SPLIT_SECONDS) or math.isinf(value):
+        raise argparse.ArgumentTypeError(f"{text!r}: 0 (never split) or seconds >= "
+                                         f"{MIN_SPLIT_SECONDS:g}")
+    return value
+
+
 def cmd_recorder(args: argparse.Namespace) -> int:
     from fleet.components import serve
-    from ground.recorder import Recorder
+    from ground.recorder import DEFAULT_SPLIT_BYTES, DEFAULT_SPLIT_SECONDS, Recorder
     metadata = {}
     if args.metadata:
         try:
@@ -78,13 +109,21 @@ def cmd_recorder(args: argparse.Namespace) -> int:
             raise FleetInputError(f"{args.metadata}: cannot read the metadata JSON ({exc})") \
                 from None
     origin = None
+    split_bytes, split_seconds = DEFAULT_SPLIT_BYTES, DEFAULT_SPLIT_SECONDS
     if args.scenario:
         metadata.setdefault("scenario_file", args.scenario)
         _, scenario = _scenario(args)
         origin = scenario.origin
+        if scenario.run.log_split_bytes is not None:
+            split_bytes = scenario.run.log_split_bytes
+        if scenario.run.log_split_seconds is not None:
+            split_seconds = scenario.run.log_split_seconds
+    split_bytes = split_bytes if args.split_bytes is None else args.split_bytes
+    split_seconds = split_seconds if args.split_seconds is None else args.split_seconds
     return serve("recorder", _edge(args), lambda bus: Recorder(
         bus, Path(args.out), metadata, origin=origin,
-        metadata_file=Path(args.metadata) if args.metadata else None))
+        metadata_file=Path(args.metadata) if args.metadata else None,
+        split_bytes=split_bytes, split_seconds=split_seconds))
 
 
 def cmd_mavlink(args: argparse.Namespace) -> int:
@@ -97,20 +136,55 @@ def cmd_mavlink(args: argparse.Namespace) -> int:
     return serve("mavlink", _edge(args), lambda bus: MavlinkBridge(bus, target))
 
 
-def cmd_log_recover(args: argparse.Namespace) -> int:
-    from protocols.mcap_log import LogError, recover
-    source = Path(args.input)
-    if not source.is_file():
-        raise FleetInputError(f"{source}: no such log file")
-    if Path(args.out).resolve() == source.resolve():
-        raise FleetInputError("--out must differ from the input (the input is kept as it is)")
+def _log_files(arg: str, recorded: bool = False) -> list[Path]:
+    """The files of the log an argument names: a run directory (the log its summary.json
+    names, ``run-recovered.mcap`` after a recorder kill, else or when ``recorded`` its
+    run.mcap) or a log file with the rest of its split set beside it."""
+    from protocols.mcap_log import LogError, log_files
+    path = Path(arg)
+    if path.is_dir():
+        name = "run.mcap"
+        try:
+            named = json.loads((path / "summary.json").read_text()).get("log")
+        except (OSError, ValueError, AttributeError):
+            named = None
+        if not recorded and isinstance(named, str) and (path / named).is_file():
+            name = named
+        if not (path / name).is_file():
+            raise FleetInputError(f"{arg}: no run.mcap in this directory")
+        path = path / name
+    elif not path.exists():
+        raise FleetInputError(f"{arg}: no such log file or run directory")
     try:
-        result = recover(source, args.out)
+        return log_files(path)
     except LogError as exc:
         raise FleetInputError(str(exc)) from None
-    state = "whole" if result.damage is None else f"damaged, {result.damage}"
-    print(f"{source}: {state}")
-    print(f"wrote {args.out}: {result.messages} messages on {result.channels} channels, "
+
+
+def _log_set(args: list[str], recorded: bool = False) -> list[Path]:
+    """The files of several log arguments (:func:`_log_files`), each once."""
+    files: list[Path] = []
+    for arg in args:
+        files += [p for p in _log_files(arg, recorded)
+                  if p.resolve() not in {f.resolve() for f in files}]
+    return files
+
+
+def cmd_log_recover(args: argparse.Namespace) -> int:
+    from protocols.mcap_log import LogError, check_log, recover
+    sources = _log_set(args.input, recorded=True)
+    try:
+        result = recover(sources, args.out)
+    except LogError as exc:
+        raise FleetInputError(str(exc)) from None
+    for source in sources:
+        why = check_log(source)
+        print(f"{source}: {'whole' if why is None else 'damaged, ' + why}")
+    if result.damage:
+        print(f"damage: {result.damage}")
+    more = f" (+ {len(result.files) - 1} more files: {Path(result.files[1]).name} ...)" \
+        if len(result.files) > 1 else ""
+    print(f"wrote {args.out}{more}: {result.messages} messages on {result.channels} channels, "
           f"{result.metadata} metadata records")
     return EXIT_OK if result.messages else EXIT_FAILURE
 
@@ -121,11 +195,10 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from fleet.analysis import analyze, load_run, side_by_side, text_report
     from protocols.mcap_log import LogError
     runs = []
-    for path in args.logs:
-        if not Path(path).is_file():
-            raise FleetInputError(f"{path}: no such log file")
+    for arg in args.logs:
+        files = _log_files(arg)
         try:
-            run = load_run(path)
+            run = load_run(files[0])
         except LogError as exc:
             raise FleetInputError(str(exc)) from None
         runs.append((run, analyze(run)))
@@ -149,15 +222,14 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from fleet.components import serve
     from ground.replay import Replayer
     from protocols.mcap_log import check_log
-    if not Path(args.log).is_file():
-        raise FleetInputError(f"{args.log}: no such log file")
-    why = check_log(args.log)
-    if why:
-        raise FleetInputError(f"{args.log}: {why}; try `fleet log recover {args.log} --out "
-                              "FIXED.mcap`")
+    files = _log_set(args.logs)
+    for f in files:
+        why = check_log(f)
+        if why:
+            raise FleetInputError(f"{f}: {why}; try `fleet log recover {f} --out FIXED.mcap`")
     if not args.speed > 0:
         raise FleetInputError(f"--speed must be > 0, got {args.speed}")
-    return serve("replay", _edge(args), lambda bus: Replayer(bus, args.log, args.speed,
+    return serve("replay", _edge(args), lambda bus: Replayer(bus, files, args.speed,
                                                              args.force, not args.no_tokens))
 
 
@@ -298,8 +370,16 @@ def add_runtime_commands(sub) -> None:
 
     p = sub.add_parser("recorder", help="record every bus message to an MCAP file")
     _zenoh_args(p)
-    p.add_argument("--out", required=True, metavar="FILE.mcap", help="the log file")
+    p.add_argument("--out", required=True, metavar="FILE.mcap",
+                   help="the log file (the first of its split set: FILE-0001.mcap, ... beside "
+                   "it; an earlier set of that name is replaced)")
     p.add_argument("--metadata", metavar="FILE.json", help="key/value metadata to record")
+    p.add_argument("--split-bytes", type=_size, metavar="SIZE",
+                   help="start the next file of the set once a file reaches SIZE bytes (K, M, G "
+                   "suffixes; 0: never); default the scenario's [run] log_split_bytes, else 1G")
+    p.add_argument("--split-seconds", type=_seconds, metavar="S",
+                   help="start the next file after S seconds of recording (0: never); default "
+                   "the scenario's [run] log_split_seconds, else 3600")
     p.set_defaults(func=cmd_recorder)
 
     p = sub.add_parser("mavlink", help="bridge every vehicle's MAVLink to a ground station (UDP)",
@@ -315,8 +395,11 @@ def add_runtime_commands(sub) -> None:
                        "original timing divided by --speed, declaring the vehicles' liveliness "
                        "tokens meanwhile, so that a coordinator, the MAVLink bridge or an "
                        "analyser sees the run as if live. Refused when one of the log's vehicles "
-                       "is live on the bus, unless --force.")
-    p.add_argument("log", metavar="LOG.mcap")
+                       "is live on the bus, unless --force. LOG is a log file (with the rest of "
+                       "its split set, LOG-0001.mcap ..., found beside it), a run directory "
+                       "(its run.mcap, or the log its summary.json names) or several files: "
+                       "all are played merged in log-time order.")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="log file(s) or a run directory")
     _zenoh_args(p, scenario=False)
     p.add_argument("--speed", type=float, default=1.0, help="time scale (default 1: real time)")
     p.add_argument("--force", action="store_true", help="replay even if a vehicle is live")
@@ -327,8 +410,12 @@ def add_runtime_commands(sub) -> None:
                        description="Per vehicle: departure, planned and executed arrival, "
                        "waiting, energy, waiting energy, path length, minimum clearance to "
                        "obstacles and to other vehicles; for the fleet M, S, E and e, from the "
-                       "log alone. Two logs are put side by side.")
-    p.add_argument("logs", nargs="+", metavar="LOG.mcap", help="one or two run logs")
+                       "log alone. Two logs are two runs, put side by side. A run's log is its "
+                       "directory (its run.mcap, or the log its summary.json names) or its "
+                       "first file, run.mcap: the rest of a split set (run-0001.mcap, ...) is "
+                       "found beside it.")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="one or two runs: a run directory or a "
+                   "log's first file")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="tracks over the current, obstacles, the "
                    "rendezvous point and the arrival timeline")
@@ -340,10 +427,14 @@ def add_runtime_commands(sub) -> None:
                         help="rewrite the readable part of a damaged log as a valid file",
                         description="Stream-read every record of IN that is readable (a log cut "
                         "short by a crash ends in a partial chunk) and write them to OUT as a "
-                        "valid, indexed MCAP file. Exit 0 when messages were recovered, 1 when "
-                        "none were.")
-    q.add_argument("input", metavar="IN.mcap")
-    q.add_argument("--out", required=True, metavar="OUT.mcap")
+                        "valid, indexed MCAP file. A split set (IN its first file with "
+                        "IN-0001.mcap ... beside it, a run directory, or several files) is "
+                        "recovered file by file into the set OUT, OUT-0001.mcap, ... Exit 0 "
+                        "when messages were recovered, 1 when none were.")
+    q.add_argument("input", nargs="+", metavar="IN",
+                   help="log file(s) or a run directory")
+    q.add_argument("--out", required=True, metavar="OUT.mcap",
+                   help="the recovered log (the first file of the recovered set)")
     q.set_defaults(func=cmd_log_recover)
 
     p = sub.add_parser("security", help="credentials and access control for a fleet")

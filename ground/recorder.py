@@ -4,6 +4,8 @@ It subscribes to ``**`` and appends each payload, unchanged, to its key's channe
 (:class:`protocols.mcap_log.LogWriter`), flushing at least every ``flush_period`` seconds; on
 SIGINT/SIGTERM it writes the summary and index so the file is complete. A metadata record holds
 the scenario, the seed, the versions and whatever the launcher passes (component pids, hosts).
+The log is split at ``split_bytes`` or after ``split_seconds`` (``run-0001.mcap``, ...), each
+file complete and carrying the metadata; the writer's memory does not grow with the log.
 """
 
 from __future__ import annotations
@@ -23,17 +25,24 @@ from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS
 
 log = logging.getLogger("recorder")
 
+DEFAULT_SPLIT_BYTES = 1 << 30        # 1 GiB
+DEFAULT_SPLIT_SECONDS = 3600.0       # an hour: a 3-day soak is 72 files
+
 
 class Recorder:
     def __init__(self, bus: Bus, path: Path, metadata: dict[str, str],
                  flush_period: float = 0.25, origin: GeodeticOrigin | None = None,
-                 metadata_file: Path | None = None) -> None:
+                 metadata_file: Path | None = None, split_bytes: int = DEFAULT_SPLIT_BYTES,
+                 split_seconds: float = DEFAULT_SPLIT_SECONDS) -> None:
         self.bus = bus
         self.path = path
         self.metadata = metadata
         self.flush_period = flush_period
         self.origin = origin or GeodeticOrigin(0.0, 0.0)
         self.metadata_file = metadata_file
+        self.split_bytes = split_bytes
+        self.split_seconds = split_seconds
+        self._components_written = False
         self.mirrored = 0
         self.writer: LogWriter | None = None
         self.received = 0
@@ -77,8 +86,9 @@ class Recorder:
         self.mirrored += 1
 
     def _components(self) -> None:
-        """The launcher's component list (pids, hosts), written once they had started."""
-        if self.metadata_file is None:
+        """The launcher's component list (pids, hosts), written once they had started (at the
+        first split or at the end; the writer carries it into every later file)."""
+        if self.metadata_file is None or self._components_written:
             return
         try:
             data = json.loads(self.metadata_file.read_text())
@@ -88,11 +98,22 @@ class Recorder:
         if isinstance(data.get("components_started"), dict):
             self.writer.metadata("components", {k: json.dumps(v) for k, v in
                                                 data["components_started"].items()})
+            self._components_written = True
+
+    def open(self) -> None:
+        """Start the log: its first file and the run's metadata record."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.writer = LogWriter(self.path, split_bytes=self.split_bytes,
+                                split_seconds=self.split_seconds, before_split=self._components)
+        self.writer.metadata("run", self.metadata)
+
+    def close(self) -> None:
+        """Finish the log: the components record, then the last file's summary and index."""
+        self._components()
+        self.writer.finish()
 
     async def run(self, stop: asyncio.Event) -> dict:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.writer = LogWriter(self.path)
-        self.writer.metadata("run", self.metadata)
+        self.open()
         sub = self.bus.subscribe(keys.ALL, self._on_sample)
         token = self.bus.declare_token(keys.alive("recorder"))
         try:
@@ -104,9 +125,8 @@ class Recorder:
         finally:
             sub.close()
             token.close()
-            self._components()
-            self.writer.finish()
-        log.info("recorded %d messages (%d bytes, %d undecodable) to %s", self.received,
-                 self.bytes, self.writer.undecodable, self.path)
+            self.close()
+        log.info("recorded %d messages (%d bytes, %d undecodable) to %s (%d files)",
+                 self.received, self.bytes, self.writer.undecodable, self.path, self.writer.files)
         return {"messages": self.received, "bytes": self.bytes, "mirrored": self.mirrored,
-                "path": str(self.path)}
+                "path": str(self.path), "files": [str(p) for p in self.writer.paths]}

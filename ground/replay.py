@@ -1,7 +1,8 @@
 """``fleet replay``: a recorded run back onto the bus, on its original keys and timing.
 
 Messages go out in log-time order, unchanged (msgpack messages and raw MAVLink frames alike),
-spaced by their recorded wall-clock gaps divided by ``speed``, so that a coordinator, the
+the files of a split set (or several logs) merged and streamed as they are read, spaced by their
+recorded wall-clock gaps divided by ``speed``, so that a coordinator, the
 ground-station bridge or an analyser downstream sees the run as if it were live. The vehicles'
 liveliness tokens are declared for the duration, as live vehicles would. A replay onto a bus
 where one of the log's vehicles is live is refused unless ``force`` is given: two sources of
@@ -13,21 +14,25 @@ from __future__ import annotations
 import asyncio
 import logging
 import time
+from collections.abc import Sequence
+from pathlib import Path
 
 from protocols import keys
 from protocols.errors import BadInput
-from protocols.mcap_log import read_log
+from protocols.mcap_log import read_log_set, read_summary
 
 log = logging.getLogger("replay")
 
 
 class Replayer:
-    def __init__(self, bus, path: str, speed: float = 1.0, force: bool = False,
-                 tokens: bool = True, settle: float = 1.0) -> None:
+    def __init__(self, bus, path: str | Path | Sequence[str | Path], speed: float = 1.0,
+                 force: bool = False, tokens: bool = True, settle: float = 1.0) -> None:
         if not speed > 0:
             raise BadInput(f"--speed must be > 0, got {speed}")
         self.bus = bus
-        self.path = path
+        self.paths = [Path(path)] if isinstance(path, (str, Path)) else [Path(p) for p in path]
+        self.path = str(self.paths[0]) if len(self.paths) == 1 else \
+            f"{self.paths[0]} (+{len(self.paths) - 1} files)"
         self.speed = speed
         self.force = force
         self.tokens = tokens
@@ -48,9 +53,15 @@ class Replayer:
 
     async def run(self, stop: asyncio.Event) -> dict:
         # The Foxglove mirrors are the recorder's own; only what crossed the bus goes back.
-        messages = [m for m in read_log(self.path) if not m.key.startswith("foxglove/")]
-        vehicles = sorted({v for m in messages if (v := keys.vehicle_of(m.key))
-                           and m.key.startswith("fleet/")})
+        def bus_topic(topic: str) -> bool:
+            return not topic.startswith("foxglove/")
+        counts: dict[str, int] = {}
+        for p in self.paths:
+            for topic, n in read_summary(p).counts.items():
+                counts[topic] = counts.get(topic, 0) + n
+        total = sum(n for topic, n in counts.items() if bus_topic(topic))
+        vehicles = sorted({v for topic in counts if (v := keys.vehicle_of(topic))
+                           and topic.startswith("fleet/")})
         clash = sorted(set(vehicles) & await self._live_names())
         if clash and not self.force:
             raise BadInput(f"refusing to replay {self.path}: {', '.join(clash)} "
@@ -58,11 +69,13 @@ class Replayer:
         tokens = [self.bus.declare_token(keys.alive(v)) for v in vehicles] if self.tokens else []
         await asyncio.sleep(0.3)   # let subscribers see the tokens before the first message
         started = time.monotonic()
-        first = messages[0].log_time_ns if messages else 0
+        first: int | None = None
         try:
-            for m in messages:
+            for m in read_log_set(self.paths, bus_topic):
                 if stop.is_set():
                     break
+                if first is None:
+                    first = m.log_time_ns
                 due = started + (m.log_time_ns - first) / 1e9 / self.speed
                 delay = due - time.monotonic()
                 if delay > 0:
@@ -75,5 +88,5 @@ class Replayer:
                 t.close()
         wall = time.monotonic() - started
         log.info("replayed %d messages of %s in %.1f s", self.sent, self.path, wall)
-        return {"messages": self.sent, "of": len(messages), "wall_seconds": wall,
-                "vehicles": vehicles, "speed": self.speed}
+        return {"messages": self.sent, "of": total, "wall_seconds": wall,
+                "vehicles": vehicles, "speed": self.speed, "files": len(self.paths)}

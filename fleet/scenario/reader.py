@@ -247,7 +247,9 @@ def _parse_run(t: Table) -> RunSpec:
         lookahead=t.number("lookahead", d.lookahead, lo=0.0, lo_open=True),
         agent_replan_period=t.number("agent_replan_period", d.agent_replan_period, lo=0.0),
         mavlink_period=t.number("mavlink_period", None, lo=0.0) if t.has("mavlink_period")
-        else t.number("state_period", d.state_period, lo=dt))
+        else t.number("state_period", d.state_period, lo=dt),
+        log_split_bytes=_log_split(t, "log_split_bytes", 65536, "an integer number of bytes"),
+        log_split_seconds=_log_split(t, "log_split_seconds", 1.0, "seconds"))
     for name in ("state_period", "mavlink_period"):
         ratio = getattr(spec, name) / spec.dt
         if abs(ratio - round(ratio)) > 1e-9:
@@ -257,6 +259,16 @@ def _parse_run(t: Table) -> RunSpec:
         raise t.error("warp", spec.warp, "> 0 (times real time) when lockstep = false")
     t.done()
     return spec
+
+
+def _log_split(t: Table, name: str, least: float, kind: str):
+    """``[run] log_split_bytes`` / ``log_split_seconds``: 0 (never) or at least ``least``."""
+    if not t.has(name):
+        return None
+    v = t.integer(name, lo=0) if name.endswith("bytes") else t.number(name, lo=0.0)
+    if 0 < v < least:
+        raise t.error(name, v, f"0 (never split) or {kind} >= {least:g}")
+    return v
 
 
 def _parse_rendezvous(t: Table, dims: int) -> RendezvousTerms:

@@ -106,6 +106,8 @@ class RunSpec:
     lookahead: float = 200.0
     agent_replan_period: float = 0.0
     mavlink_period: float = 10.0
+    log_split_bytes: int | None = None       # None: the recorder's default (1 GiB); 0: never
+    log_split_seconds: float | None = None   # None: the recorder's default (3600 s); 0: never
 
 
 @dataclass(frozen=True)
