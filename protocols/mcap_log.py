@@ -699,13 +699,12 @@ def read_summary(path: str | Path) -> LogSummary:
     """
     with _open(path) as f:
         try:
-            summary = make_reader(f).get_summary()
+            summary = make_reader(f).get_summary() if _ends_in_magic(f) else None
         except Exception as exc:
             raise LogError(f"{path}: damaged log ({type(exc).__name__}: {exc}); try "
                            f"`fleet log recover {path} --out FIXED.mcap`") from None
     if summary is None or summary.statistics is None:
-        raise LogError(f"{path}: no summary or index (the writer did not finish: a crash?); "
-                       f"try `fleet log recover {path} --out FIXED.mcap`")
+        raise LogError(f"{path}: {UNFINISHED}; try `fleet log recover {path} --out FIXED.mcap`")
     per = summary.statistics.channel_message_counts
     counts: dict[str, int] = {}
     for i, c in summary.channels.items():
@@ -827,6 +826,18 @@ def recover(source: str | Path | Sequence[str | Path], target: str | Path) -> Re
                     tuple(str(t) for t in targets))
 
 
+UNFINISHED = "it has no summary or index (the writer did not finish: a crash?)"
+
+
+def _ends_in_magic(f: IO[bytes]) -> bool:
+    """Whether an open log ends as a finished one does, in the footer's magic (rewound)."""
+    size = f.seek(0, 2)
+    f.seek(max(0, size - len(MAGIC)))
+    tail = f.read(len(MAGIC))
+    f.seek(0)
+    return size >= 2 * len(MAGIC) and tail == MAGIC
+
+
 def check_log(path: str | Path) -> str | None:
     """Why a file is not a complete, indexed log.
 
@@ -842,10 +853,12 @@ def check_log(path: str | Path) -> str | None:
     """
     try:
         with open(path, "rb") as f:
+            if not _ends_in_magic(f):
+                return UNFINISHED
             reader = make_reader(f)
             summary = reader.get_summary()
             if summary is None:
-                return "it has no summary or index (the writer did not finish: a crash?)"
+                return UNFINISHED
     except OSError as exc:
         return f"cannot open ({exc.strerror})"
     except Exception as exc:

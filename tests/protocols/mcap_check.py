@@ -33,7 +33,7 @@ def check_mcap(path: Path) -> dict:
     data = path.read_bytes()
     assert data[:8] == b"\x89MCAP0\r\n" and data[-8:] == b"\x89MCAP0\r\n"
     footer = len(data) - 8 - 29
-    opcode, length, summary_start, offsets_start, crc = struct.unpack_from("<BQQQI", data, footer)
+    opcode, length, summary_start, _, crc = struct.unpack_from("<BQQQI", data, footer)
     assert opcode == FOOTER and length == 20 and summary_start > 0
     assert zlib.crc32(data[summary_start:footer + 25]) == crc, "summary CRC"
     with open(path, "rb") as f:

@@ -8,13 +8,16 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 import zenoh
 from mcap.reader import make_reader
 
-from protocols.mcap_log import LogError, LogWriter, check_log, read_log, read_metadata, recover
+from mcap_check import check_mcap
+from protocols.mcap_log import (LogError, LogWriter, check_log, log_files, read_log,
+                                read_log_set, read_metadata, recover)
 from protocols.messages import VehicleState, decode, encode
 from protocols.zenoh_bus import Endpoints, zenoh_config
 
@@ -55,7 +58,7 @@ def test_a_truncated_log_is_diagnosed_and_recovered(tmp_path):
     w.finish()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
-    assert "no summary" in check_log(cut) or check_log(cut)
+    assert check_log(cut) == "it has no summary or index (the writer did not finish: a crash?)"
     with pytest.raises(LogError, match="fleet log recover"):
         list(read_log(cut))
     fixed = tmp_path / "fixed.mcap"
@@ -66,14 +69,17 @@ def test_a_truncated_log_is_diagnosed_and_recovered(tmp_path):
     assert seqs == list(range(result.messages))                  # a prefix, nothing reordered
 
 
-@pytest.mark.slow
-def test_a_recorder_killed_mid_run_loses_at_most_its_last_second(tmp_path):
+def _record(tmp_path, seconds: float, flags: tuple[str, ...] = (),
+            sig: int = signal.SIGKILL) -> tuple[Path, list[float], float]:
+    """A real recorder process fed states at 200 Hz for ``seconds``, then sent ``sig``:
+    its log's first file, the send times and when the signal went."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     out = tmp_path / "run.mcap"
     rec = subprocess.Popen([sys.executable, "-m", "fleet", "recorder", "--out", str(out),
-                            "--listen", f"tcp/127.0.0.1:{port}"], stderr=subprocess.DEVNULL)
+                            "--listen", f"tcp/127.0.0.1:{port}", *flags],
+                           stderr=subprocess.DEVNULL)
     session = zenoh.open(zenoh_config(Endpoints(connect=(f"tcp/127.0.0.1:{port}",),
                                                 connect_timeout_s=30.0)))
     try:
@@ -87,19 +93,25 @@ def test_a_recorder_killed_mid_run_loses_at_most_its_last_second(tmp_path):
         sent = []
         started = time.monotonic()
         k = 0
-        while time.monotonic() - started < 4.0:               # 200 Hz for four seconds
+        while time.monotonic() - started < seconds:           # 200 Hz
             pub.put(encode(_state(k), "auv1", k + 1, k))
             sent.append(time.monotonic())
             k += 1
             time.sleep(0.005)
-        rec.send_signal(signal.SIGKILL)
-        killed = time.monotonic()
+        rec.send_signal(sig)
+        signalled = time.monotonic()
         rec.wait(timeout=10)
     finally:
         session.close()
+    return out, sent, signalled
+
+
+@pytest.mark.slow
+def test_a_recorder_killed_mid_run_loses_at_most_its_last_second(tmp_path):
+    out, sent, killed = _record(tmp_path, 4.0)
     assert check_log(out) is not None                          # killed: no summary
     fixed = tmp_path / "fixed.mcap"
-    result = recover(out, fixed)
+    recover(out, fixed)
     got = [decode(m.payload).message.plan_seq
            for m in read_log(fixed, lambda topic: topic.startswith("fleet/"))]
     assert got == list(range(len(got)))
@@ -108,3 +120,31 @@ def test_a_recorder_killed_mid_run_loses_at_most_its_last_second(tmp_path):
     assert len(got) >= 0.7 * len(sent)
     (tmp_path / "figures.json").write_text(json.dumps({"sent": len(sent), "kept": len(got),
                                                        "lost_s": killed - lost_from}))
+
+
+@pytest.mark.slow
+def test_a_recorder_splitting_every_second_writes_whole_files_and_a_kill_loses_its_last_second(
+        tmp_path):
+    stopped = tmp_path / "stopped"
+    stopped.mkdir()
+    out, sent, _ = _record(stopped, 3.5, ("--split-seconds", "1"), signal.SIGTERM)
+    files = log_files(out)
+    assert 3 <= len(files) <= 5, files
+    counts = [check_mcap(f)["topics"]["fleet/auv1/state"] for f in files]
+    got = [decode(m.payload).message.plan_seq
+           for m in read_log_set(files, lambda topic: topic == "fleet/auv1/state")]
+    assert got == list(range(len(sent))) and sum(counts) == len(sent)    # none lost or twice
+    assert all(n >= 100 for n in counts[:-1]), counts                    # ~1 s each at 200 Hz
+    killed_dir = tmp_path / "killed"
+    killed_dir.mkdir()
+    out, sent, killed = _record(killed_dir, 3.5, ("--split-seconds", "1"))
+    files = log_files(out)
+    assert [check_log(f) is None for f in files] == [True] * (len(files) - 1) + [False]
+    fixed = killed_dir / "fixed.mcap"
+    result = recover(out, fixed)
+    assert len(result.files) == len(files)
+    got = [decode(m.payload).message.plan_seq
+           for m in read_log_set(log_files(fixed), lambda topic: topic == "fleet/auv1/state")]
+    assert got == list(range(len(got)))
+    lost_from = sent[len(got)] if len(got) < len(sent) else killed
+    assert killed - lost_from <= 1.0, (len(got), len(sent))
