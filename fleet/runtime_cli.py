@@ -77,8 +77,10 @@ def _size(text: str) -> int:
     try:
         value = float(t[:-1] if t[-1:] in units else t) * scale
     except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text!r}: a size in bytes, e.g. 1G, 512M or "
-                                         "1000000 (0: never split)") from None
+                                         "1000000 (0: never split)")
     if value != int(value) or (value != 0 and not value >= MIN_SPLIT_BYTES):
         raise argparse.ArgumentTypeError(f"{text!r}: 0 (never split) or a whole number of bytes "
                                          f">= {MIN_SPLIT_BYTES} (one chunk)")
@@ -171,17 +173,14 @@ def _log_set(args: list[str], recorded: bool = False) -> list[Path]:
 
 
 def cmd_log_recover(args: argparse.Namespace) -> int:
-    from protocols.mcap_log import LogError, check_log, recover
+    from protocols.mcap_log import LogError, recover
     sources = _log_set(args.input, recorded=True)
     try:
         result = recover(sources, args.out)
     except LogError as exc:
         raise FleetInputError(str(exc)) from None
-    for source in sources:
-        why = check_log(source)
+    for source, why in zip(sources, result.damaged, strict=True):
         print(f"{source}: {'whole' if why is None else 'damaged, ' + why}")
-    if result.damage:
-        print(f"damage: {result.damage}")
     more = f" (+ {len(result.files) - 1} more files: {Path(result.files[1]).name} ...)" \
         if len(result.files) > 1 else ""
     print(f"wrote {args.out}{more}: {result.messages} messages on {result.channels} channels, "

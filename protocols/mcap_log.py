@@ -736,13 +736,15 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
 class Recovery:
     """What :func:`recover` salvaged: messages, channels (distinct topics), metadata records,
     where and why the input stopped being readable (None when it was whole; for a set, each
-    damaged file's reason after its name) and the files written."""
+    damaged file's reason after its name), the files written and, per source file, why it
+    stopped being readable (None: whole)."""
 
     messages: int
     channels: int
     metadata: int
     damage: str | None
     files: tuple[str, ...] = field(default=())
+    damaged: tuple[str | None, ...] = field(default=())
 
 
 def _recover_file(source: Path, target: Path) -> tuple[int, set[str], int, str | None]:
@@ -814,16 +816,18 @@ def recover(source: str | Path | Sequence[str | Path], target: str | Path) -> Re
                        "write it elsewhere")
     for p in sources:
         _open(p).close()
+    first.parent.mkdir(parents=True, exist_ok=True)
     _remove_companions(first)
-    messages, metadata, topics, damage = 0, 0, set(), []
+    messages, metadata, topics, damaged = 0, 0, set(), []
     for src, dst in zip(sources, targets, strict=True):
         n, t, m, why = _recover_file(src, dst)
         messages, metadata = messages + n, metadata + m
         topics |= t
-        if why is not None:
-            damage.append(why if len(sources) == 1 else f"{src.name}: {why}")
+        damaged.append(why)
+    damage = [why if len(sources) == 1 else f"{src.name}: {why}"
+              for src, why in zip(sources, damaged, strict=True) if why is not None]
     return Recovery(messages, len(topics), metadata, "; ".join(damage) or None,
-                    tuple(str(t) for t in targets))
+                    tuple(str(t) for t in targets), tuple(damaged))
 
 
 UNFINISHED = "it has no summary or index (the writer did not finish: a crash?)"

@@ -144,7 +144,7 @@ def test_fleet_log_recover_on_a_run_directory_writes_the_recovered_set(logs, tmp
 
 
 def test_recorder_split_flags_below_their_floor_exit_2(capsys):
-    for flags in (["--split-bytes", "1000"], ["--split-bytes", "lots"],
+    for flags in (["--split-bytes", "1000"], ["--split-bytes", "lots"], ["--split-bytes", "inf"],
                   ["--split-seconds", "0.5"], ["--split-seconds", "-1"]):
         with pytest.raises(SystemExit) as info:
             main(["recorder", "--out", "x.mcap", *flags])
