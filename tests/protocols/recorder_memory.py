@@ -11,8 +11,8 @@ resident set size, and with ``trace`` tracemalloc's traced bytes (three times sl
 ``--library`` drives the ``mcap`` library's own writer the same way instead, for the figure
 before the change.
 
-``python tests/protocols/recorder_memory.py --flushes 100000 [--trace] [--library]`` prints
-the figures as JSON.
+``python tests/protocols/recorder_memory.py --flushes 100000 [--trace] [--library]
+[--per-flush N]`` prints the figures as JSON.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import gc
 import json
+import math
 import os
 import sys
 import tempfile
@@ -84,7 +85,7 @@ def _memory(trace: bool) -> dict[str, int]:
 
 
 def drive_recorder(directory: Path, flushes: int, checkpoints: tuple[int, ...],
-                   trace: bool = False) -> dict:
+                   trace: bool = False, per_flush: int = 1) -> dict:
     """``flushes`` samples into a recorder that flushes after each; memory at the checkpoints.
 
     Parameters
@@ -97,6 +98,8 @@ def drive_recorder(directory: Path, flushes: int, checkpoints: tuple[int, ...],
         After how many flushes to read the memory.
     trace : bool
         Also tracemalloc's traced bytes (slower).
+    per_flush : int
+        Samples per flush (a real run's chunk holds about 14 channels' messages).
 
     Returns
     -------
@@ -113,10 +116,14 @@ def drive_recorder(directory: Path, flushes: int, checkpoints: tuple[int, ...],
         rec.open()
         memory = {}
         started = time.perf_counter()
+        n = 0
         for i in range(flushes):
-            key, payload = round_[i % len(round_)]
-            rec._last_flush = -1.0          # the policy flushes when flush_period has passed
-            rec._on_sample(key, payload)
+            for j in range(per_flush):
+                key, payload = round_[n % len(round_)]
+                n += 1
+                # The policy flushes once flush_period has passed: at the last sample only.
+                rec._last_flush = -1.0 if j == per_flush - 1 else math.inf
+                rec._on_sample(key, payload)
             if i + 1 in checkpoints:
                 memory[i + 1] = _memory(trace)
         seconds = time.perf_counter() - started
@@ -130,7 +137,7 @@ def drive_recorder(directory: Path, flushes: int, checkpoints: tuple[int, ...],
 
 
 def drive_library(directory: Path, flushes: int, checkpoints: tuple[int, ...],
-                  trace: bool = False) -> dict:
+                  trace: bool = False, per_flush: int = 1) -> dict:
     """The same traffic through the ``mcap`` library's writer, flushed after each message (the
     recorder's writer before issue 13)."""
     from mcap.writer import CompressionType, Writer
@@ -144,9 +151,12 @@ def drive_library(directory: Path, flushes: int, checkpoints: tuple[int, ...],
             cids = {key: w.register_channel(key, "msgpack", 0) for key, _ in round_}
             memory = {}
             started = time.perf_counter()
+            n = 0
             for i in range(flushes):
-                key, payload = round_[i % len(round_)]
-                w.add_message(cids[key], 10**18 + i, payload, i)
+                for _ in range(per_flush):
+                    key, payload = round_[n % len(round_)]
+                    w.add_message(cids[key], 10**18 + n, payload, n)
+                    n += 1
                 w.flush()
                 if i + 1 in checkpoints:
                     memory[i + 1] = _memory(trace)
@@ -155,7 +165,7 @@ def drive_library(directory: Path, flushes: int, checkpoints: tuple[int, ...],
     finally:
         if trace:
             tracemalloc.stop()
-    return {"memory": memory, "chunks": flushes, "messages": flushes, "seconds": seconds,
+    return {"memory": memory, "chunks": flushes, "messages": n, "seconds": seconds,
             "log_bytes": (directory / "library.mcap").stat().st_size}
 
 
@@ -164,11 +174,13 @@ def main() -> int:
     ap.add_argument("--flushes", type=int, default=100_000)
     ap.add_argument("--library", action="store_true", help="the mcap library's writer instead")
     ap.add_argument("--trace", action="store_true", help="also tracemalloc's traced bytes")
+    ap.add_argument("--per-flush", type=int, default=1, metavar="N",
+                    help="samples per flush (default 1; a real run's chunks hold ~14)")
     args = ap.parse_args()
     points = (args.flushes // 10, args.flushes)
     drive = drive_library if args.library else drive_recorder
     with tempfile.TemporaryDirectory() as tmp:
-        r = drive(Path(tmp), args.flushes, points, args.trace)
+        r = drive(Path(tmp), args.flushes, points, args.trace, args.per_flush)
     first, last = r["memory"][points[0]], r["memory"][points[-1]]
     span = points[1] - points[0]
     r["growth"] = {k: last[k] - first[k] for k in last}
