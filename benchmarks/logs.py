@@ -25,7 +25,7 @@ import numpy as np
 import zenoh
 
 from fleet.analysis import analyze, load_run
-from fleet.launcher import free_port
+from fleet.launcher import ANY_LOOPBACK_PORT, wait_ready
 from protocols import keys
 from protocols.mavlink_codec import MavlinkSender, Telemetry
 from protocols.mcap_log import LogWriter, read_log
@@ -45,12 +45,14 @@ def _cpu_seconds(pid: int) -> float:
 
 
 def bench_recorder(vehicles: int = 50, rate: float = 10.0, seconds: float = 10.0) -> dict:
-    port = free_port()
     with tempfile.TemporaryDirectory(prefix="fleet-rec-") as tmp:
         out = Path(tmp) / "bench.mcap"
+        ready = Path(tmp) / "recorder.ready.json"
         rec = subprocess.Popen([sys.executable, "-m", "fleet", "recorder", "--out", str(out),
-                                "--listen", f"tcp/127.0.0.1:{port}"], stderr=subprocess.DEVNULL)
-        session = zenoh.open(zenoh_config(Endpoints(connect=(f"tcp/127.0.0.1:{port}",),
+                                "--listen", ANY_LOOPBACK_PORT, "--ready-file", str(ready)],
+                               stderr=subprocess.DEVNULL)
+        endpoint = wait_ready(ready, rec)["listen"][0]   # the port the system gave it
+        session = zenoh.open(zenoh_config(Endpoints(connect=(endpoint,),
                                                     connect_timeout_s=30.0)))
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and not list(

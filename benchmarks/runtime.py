@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from fleet.launcher import DEFAULT_SCENARIO, Launcher, free_port
+from fleet.launcher import ANY_LOOPBACK_PORT, DEFAULT_SCENARIO, Launcher
 from fleet.scenario.reader import load_scenario
 from protocols import keys
 from protocols.inbox import Outbox
 from protocols.messages import VehicleState, decode
-from protocols.zenoh_bus import Endpoints, ZenohBus, open_session
+from protocols.zenoh_bus import Endpoints, ZenohBus, listening, open_session
 
 PROBE_MESSAGES = 2000
 PROBE_RATE = 200.0
@@ -48,11 +48,12 @@ def bench_run(scenario: str | None = None) -> dict:
 
 def state_latency(count: int = PROBE_MESSAGES, rate: float = PROBE_RATE) -> dict:
     """One-way latency of state messages between two processes on loopback (ms)."""
-    ep = f"tcp/127.0.0.1:{free_port()}"
 
     async def listen() -> list[float]:
         loop = asyncio.get_running_loop()
-        bus = ZenohBus("probe-sub", open_session(Endpoints(listen=(ep,))), loop)
+        session = open_session(Endpoints(listen=(ANY_LOOPBACK_PORT,), report_listening=True))
+        ep = listening(session)[0]             # the port the system gave the listener
+        bus = ZenohBus("probe-sub", session, loop)
         got: list[float] = []
         done = asyncio.Event()
 

@@ -3,7 +3,10 @@
 ``fleet sim``, ``fleet coordinator``, ``fleet agent --id ID`` and ``fleet recorder`` all go
 through :func:`serve`: parse at the edge (scenario, endpoints), open one Zenoh session, run the
 service until SIGINT/SIGTERM (or until it is done), close, and write its statistics as JSON when
-asked. A session that cannot reach its endpoint exits 1 within the connect timeout.
+asked. A session that cannot reach its endpoint exits 1 within the connect timeout. With a
+ready file, the component writes the endpoints it really listens on there once its session is
+open and its service built (``--listen tcp/127.0.0.1:0``: the port the system gave it), which
+is how ``fleet run`` learns the hub's endpoint and that each component has started.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from fleet.random_streams import Stream, stream
 from fleet.scenario.specs import Scenario
 from fleet.scenario.world import build_world
 from protocols.executor import DaemonExecutor
-from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, open_session
+from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, listening, open_session
 
 MAVLINK_KEY_ENV = "FLEET_MAVLINK_KEY"   # passphrase of the fleet's MAVLink signing key
 LAUNCHER_PID_ENV = "FLEET_LAUNCHER_PID"
@@ -56,6 +59,22 @@ class Edge:
     endpoints: Endpoints
     stats: Path | None = None
     log_level: str = "INFO"
+    ready_file: Path | None = None     # written once the session is open (report_ready)
+
+
+def report_ready(path: Path, name: str, session, endpoints: Endpoints) -> dict:
+    """Write ``{"component", "pid", "listen": [the endpoints really listened on]}`` to
+    ``path`` (whole or not at all: written aside, then renamed); the report."""
+    report = {"component": name, "pid": os.getpid(),
+              "listen": list(listening(session, endpoints.mode))}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        aside = path.with_name(path.name + ".part")
+        aside.write_text(json.dumps(report))
+        aside.replace(path)
+    except OSError as exc:
+        raise TransportError(f"cannot write the ready file {path}: {exc}") from None
+    return report
 
 
 def setup_logging(name: str, level: str) -> None:
@@ -80,13 +99,16 @@ def serve(name: str, edge: Edge, build: Callable[[ZenohBus], object]) -> int:
         if lifecycle.requested:          # asked to stop while still starting up
             stop.set()
         session = await loop.run_in_executor(None, open_session, edge.endpoints)
-        bus = ZenohBus(name, session, loop)
+        bus = ZenohBus(name, session, loop, block_timeout_s=edge.endpoints.block_timeout_s)
         try:
             service = build(bus)
+            if edge.ready_file is not None:   # the session is open and the service built
+                await loop.run_in_executor(None, report_ready, edge.ready_file, name, session,
+                                           edge.endpoints)
             stats = await service.run(stop)
         finally:
             bus.close()
-        return stats
+        return {**stats, "bus": bus.stats()}
 
     try:
         stats = asyncio.run(main())
@@ -118,7 +140,8 @@ def sim_service(scenario: Scenario, bus, time_limit: float | None = None,
     from sim_ocean.service.simulator import OceanSimulator, SimSettings
     run = scenario.run
     world = build_world(scenario)
-    hulls = {v.id: Hull(v.id, v.kind, v.speed, v.drag_constant, v.motion) for v in scenario.vehicles}
+    hulls = {v.id: Hull(v.id, v.kind, v.speed, v.drag_constant, v.motion)
+             for v in scenario.vehicles}
     sea = initial_sea(world, {v.id: np.asarray(v.start, float) for v in scenario.vehicles})
     limit = time_limit or run.time_limit or default_time_limit(scenario)
     settings = SimSettings(dt=run.dt, lockstep=run.lockstep, warp=run.warp, time_limit=limit,

@@ -2,7 +2,14 @@
 
 Every component is its own ``python -m fleet`` process and Zenoh peer on its own loopback
 endpoint, connected to the simulator's (multicast scouting off; peers find each other through
-the sessions they share). The launcher starts the recorder, the simulator, the coordinator and
+the sessions they share). No port is chosen in advance: every component listens on
+``tcp/127.0.0.1:0``, so the system gives it a free port at bind, and writes the endpoint it got
+to a ready file; the launcher starts the hub (the simulator, or the router under ``--secure``),
+reads its endpoint, then starts the others connected to it and waits until each is ready. A
+component that exits before it is ready is started again (``LAUNCH_ATTEMPTS`` in all); one that
+still cannot start is a :class:`LaunchError`, not a mission result.
+
+The launcher starts the recorder, the simulator, the coordinator and
 one agent per vehicle, then watches the bus as one more peer: it stops the run once every
 vehicle of the latest plan has arrived (or the sim time limit passes, or a component dies),
 sends SIGTERM to every child, waits for them to finish their files and writes
@@ -13,6 +20,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import os
 import signal
 import socket
@@ -31,17 +39,60 @@ from fleet.run_summary import BusObservations, ChildRecord, RunRecord, summarise
 from fleet.scenario.specs import Scenario
 from protocols import keys
 from protocols.inbox import Inbox, Outbox
+from protocols.errors import ProtocolError
 from protocols.messages import Clock, FleetEvent, Plan, VehicleState
 from protocols.units import NS
-from protocols.zenoh_bus import Endpoints, ZenohBus, open_session
+from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, open_session
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "default.toml"
+ANY_LOOPBACK_PORT = "tcp/127.0.0.1:0"   # the system picks a free port when the listener binds
+LAUNCH_ATTEMPTS = 3                     # starts of a component before its launch has failed
+EXIT_BAD_INPUT = 2                      # a component that refuses its input is not retried
+READY_TIMEOUT = 60.0                    # seconds a started component has to open its session
+
+log = logging.getLogger("launcher")
+
+
+class LaunchError(ProtocolError):
+    """A component could not start (after its retries): ``fleet run`` exits 1 with this."""
 
 
 def free_port() -> int:
+    """A port that was free a moment ago. Racy: it can be taken (even handed out again by
+    this very call) before whoever is told the number binds it, so nothing in the fleet uses
+    it any more; listen on :data:`ANY_LOOPBACK_PORT` and read the port back instead
+    (:func:`wait_ready`)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def read_ready(path: Path) -> dict | None:
+    """A component's ready report (:func:`fleet.components.report_ready`), None before it."""
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        return None
+
+
+def wait_ready(path: Path, process: subprocess.Popen, timeout: float = READY_TIMEOUT) -> dict:
+    """Wait for a component started with ``--ready-file path`` to report; its report.
+
+    Raises
+    ------
+    LaunchError
+        When it exits first or does not report within ``timeout`` seconds.
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        report = read_ready(path)
+        if report is not None:
+            return report
+        if process.poll() is not None:
+            raise LaunchError(f"it exited with code {process.returncode} before it was ready")
+        if time.monotonic() > deadline:
+            raise LaunchError(f"it did not open its session within {timeout:.0f} s")
+        time.sleep(0.02)
 
 
 @dataclass
@@ -56,17 +107,43 @@ class Child:
     killed: bool = False             # by a fault drill: its death is expected
     hung: bool = False
     pids: list[int] = field(default_factory=list)
+    ready: Path | None = None        # the component writes its endpoints here once it is up
+    hub: bool = False                # the others connect to it (the simulator, or the router)
+    launch_attempts: int = 0
 
-    def start(self, env: dict) -> None:
+    def start(self, env: dict, retry: bool = False) -> None:
+        """Start the process. ``retry``: again after a start that failed, still the same
+        launch (the log goes on; the failed process does not count as a restart)."""
         if self.name != "coordinator":   # the planner uses every core; the others need one
             env = {**env, "NUMBA_NUM_THREADS": env.get("NUMBA_NUM_THREADS", "1")}
         self.log.parent.mkdir(parents=True, exist_ok=True)
-        with open(self.log, "ab" if self.pids else "wb") as out:
+        if self.ready is not None:
+            self.ready.unlink(missing_ok=True)
+        if retry and self.pids:
+            self.pids.pop()
+        else:
+            self.launch_attempts = 0
+        with open(self.log, "ab" if self.pids or retry else "wb") as out:
             self.process = subprocess.Popen(self.argv, stdout=out, stderr=subprocess.STDOUT,
                                             env=env, start_new_session=True)
         self.started = time.monotonic()
         self.killed = False
+        self.launch_attempts += 1
         self.pids.append(self.process.pid)
+
+    def ready_report(self) -> dict | None:
+        """What it reported once its session was open (None: not yet)."""
+        return read_ready(self.ready) if self.ready is not None else None
+
+    def why_not_started(self) -> str:
+        """The last line its log holds (the component's own one-line error), or its code."""
+        try:
+            lines = [line.strip() for line in self.log.read_text(errors="replace").splitlines()]
+        except OSError:
+            lines = []
+        last = next((line for line in reversed(lines) if line), "")
+        code = self.process.returncode if self.process is not None else None
+        return " ".join(last.split()) or f"exited with code {code}"
 
     def kill(self) -> None:
         """SIGKILL the component (its whole process group), as a crash would."""
@@ -154,27 +231,31 @@ class Launcher:
         self.watch = Watch(tuple(v.id for v in scenario.vehicles))
         self.inbox = Inbox("launcher")
         self.stop_reason = ""
+        self.hub = ""                     # the hub's endpoint, once it has reported it
 
     # ---- processes ---------------------------------------------------------------------------
-    def _argv(self, component: list[str], port: int, hub: str | None, stats: Path,
+    def _argv(self, component: list[str], stats: Path, ready: Path,
               identity: str = "") -> list[str]:
+        """The command line of a component, but for the hub's endpoint (:meth:`_connect`)."""
         scenario = [] if component[0] in ("mavlink", "router") else [str(self.scenario_path)]
-        argv = [sys.executable, "-m", "fleet", *component, *scenario, "--stats", str(stats)]
+        argv = [sys.executable, "-m", "fleet", *component, *scenario, "--stats", str(stats),
+                "--ready-file", str(ready)]
         if self.secure:   # every component a client of the router, with its own credentials
             config = self.security["router" if component[0] == "router" else identity]
             argv += ["--zenoh-config", str(config)]
             if component[0] == "router":
-                return argv + ["--listen", hub]
-            return argv + ["--mode", "client", "--connect", hub]
-        argv += ["--listen", f"tcp/127.0.0.1:{port}"]
-        if hub:
-            argv += ["--connect", hub]
-        return argv
+                return argv + ["--listen", ANY_LOOPBACK_PORT]
+            return argv + ["--mode", "client"]
+        return argv + ["--listen", ANY_LOOPBACK_PORT]
 
-    def plan_children(self) -> str:
-        ports = {}
-        sim_port = self.sim_port = free_port()
-        hub = f"tcp/127.0.0.1:{sim_port}"
+    @staticmethod
+    def _connect(child: Child, hub: str) -> None:
+        """Point a child (not the hub) at the hub's endpoint, once that is known."""
+        if "--connect" not in child.argv:
+            child.argv += ["--connect", hub]
+
+    def plan_children(self) -> None:
+        """The children to start (:meth:`start_children`), none started yet."""
         specs = [("recorder", "recorder", ["recorder", "--out", str(self.out / "run.mcap"),
                                            "--metadata", str(self.out / "metadata.json")]),
                  ("sim", "sim", ["sim", "--wait-for", "recorder", "--wait-for", "launcher"]
@@ -199,39 +280,82 @@ class Launcher:
             from fleet.security import init
             self.security = init(self.scenario, self.out / "security", self.coordinator_on)
             specs.insert(0, ("router", "router", ["router"]))
+        hub_name = "router" if self.secure else "sim"
         for name, role, component in specs:
-            port = sim_port if name == ("router" if self.secure else "sim") else free_port()
-            ports[name] = port
             stats = self.out / "components" / f"{name}.json"
-            hub_of = None if (name == "sim" and not self.secure) else hub
+            ready = self.out / "components" / f"{name}.ready.json"
             identity = "coordinator" if name == "coordinator" else name
-            argv = self._argv(component, port, hub_of, stats, identity)
-            self.children.append(Child(name, role, argv, self.out / "logs" / f"{name}.log"))
+            argv = self._argv(component, stats, ready, identity)
+            self.children.append(Child(name, role, argv, self.out / "logs" / f"{name}.log",
+                                       ready=ready, hub=name == hub_name))
+
+    def start_children(self) -> str:
+        """Start the hub, then the others connected to it; the hub's endpoint."""
+        hub = self.start_hub()
+        self.start_others(hub)
         return hub
 
-    def start_children(self) -> None:
+    def start_hub(self) -> str:
+        """Start the hub (the simulator, or the router when secure) and wait until it listens;
+        the endpoint it reported (the port the system gave it)."""
         env = dict(os.environ)
         env["PYTHONUNBUFFERED"] = "1"
         env[LAUNCHER_PID_ENV] = str(os.getpid())   # the children stop if the launcher dies
         self.env = env
-        # The hub (the simulator, or the router when secure) listens first; the rest connect.
-        hub = "router" if self.secure else "sim"
-        rank = {hub: 0, "sim": 1, "recorder": 2}
-        order = sorted(self.children, key=lambda c: rank.get(c.name, 3))
-        for child in order:
-            child.start(env)
-            if child.name == hub:
-                self._wait_listening(self.sim_port, child)
+        hub = next(c for c in self.children if c.hub)
+        report = self._start_ready([hub])[hub.name]
+        endpoints = [ep for ep in report.get("listen", ()) if ep.startswith("tcp/")]
+        if not endpoints:
+            raise LaunchError(f"{hub.name} could not start: it reported no TCP endpoint "
+                              f"({report.get('listen')})")
+        self.hub = endpoints[0]
+        return self.hub
 
-    def _wait_listening(self, port: int, child: Child, timeout: float = 60.0) -> None:
-        """Block until the simulator accepts connections (or has died, or the timeout)."""
+    def start_others(self, hub: str) -> None:
+        """Start every child but the hub, connected to ``hub``, and wait until each is up."""
+        rank = {"sim": 1, "recorder": 2}
+        order = sorted((c for c in self.children if not c.hub),
+                       key=lambda c: rank.get(c.name, 3))
+        for child in order:
+            self._connect(child, hub)
+        self._start_ready(order)
+
+    def _start_ready(self, children: list[Child],
+                     timeout: float = READY_TIMEOUT) -> dict[str, dict]:
+        """Start ``children`` and wait until every one has opened its session (its ready file);
+        one that exits first is started again, up to ``LAUNCH_ATTEMPTS`` starts in all, unless
+        it refused its input (exit 2: it would refuse it again). Their reports by name.
+
+        Raises
+        ------
+        LaunchError
+            When one still cannot start, or is not ready within ``timeout`` seconds.
+        """
+        for child in children:
+            child.start(self.env)
+        waiting = list(children)
+        reports: dict[str, dict] = {}
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline and child.alive():
-            try:
-                with socket.create_connection(("127.0.0.1", port), timeout=0.2):
-                    return
-            except OSError:
-                time.sleep(0.05)
+        while waiting:
+            for child in list(waiting):
+                report = child.ready_report()
+                if report is not None:
+                    reports[child.name] = report
+                    waiting.remove(child)
+                elif not child.alive():
+                    why = child.why_not_started()
+                    refused = child.process is not None and \
+                        child.process.returncode == EXIT_BAD_INPUT
+                    if refused or child.launch_attempts >= LAUNCH_ATTEMPTS:
+                        raise LaunchError(f"{child.name} could not start: {why}")
+                    log.info("%s exited before it was ready (%s); starting it again",
+                             child.name, why)
+                    child.start(self.env, retry=True)
+            if waiting and time.monotonic() > deadline:
+                raise LaunchError(f"{waiting[0].name} could not start: no session within "
+                                  f"{timeout:.0f} s")
+            time.sleep(0.02)
+        return reports
 
     def stop_children(self, grace: float = 10.0) -> None:
         for c in self.children:          # a hung drill target cannot answer SIGTERM
@@ -298,8 +422,7 @@ class Launcher:
         if self.secure:
             return Endpoints("client", (), (hub,), 30.0,
                              config_file=str(self.security["launcher"]))
-        return Endpoints(listen=(f"tcp/127.0.0.1:{free_port()}",), connect=(hub,),
-                         connect_timeout_s=30.0)
+        return Endpoints(listen=(ANY_LOOPBACK_PORT,), connect=(hub,), connect_timeout_s=30.0)
 
     async def _watch(self, hub: str) -> None:
         loop = asyncio.get_running_loop()
@@ -454,21 +577,38 @@ class Launcher:
 
     # ---- the run -----------------------------------------------------------------------------
     def run(self) -> dict:
+        """Launch, watch, stop, summarise; the summary.
+
+        Raises
+        ------
+        LaunchError
+            When a component (or the launcher's own session) could not start: every child
+            started is stopped and no summary is written (the run never began).
+        """
         self.out.mkdir(parents=True, exist_ok=True)
-        hub = self.plan_children()
+        (self.out / "summary.json").unlink(missing_ok=True)   # an older run's is not this one
+        self.plan_children()
         wall_start = time.monotonic()
         metadata = self._metadata()
-        metadata["hub"] = hub
-        (self.out / "metadata.json").write_text(json.dumps(metadata))
-        self.start_children()
+        try:
+            hub = self.start_hub()
+            metadata["hub"] = hub              # before the recorder starts: it records this
+            (self.out / "metadata.json").write_text(json.dumps(metadata))
+            self.start_others(hub)
+        except BaseException:
+            self.stop_children()
+            raise
         metadata["components_started"] = {c.name: {"pid": c.pid, "role": c.role,
-                                                   "host": socket.gethostname()}
+                                                   "host": socket.gethostname(),
+                                                   "launch_attempts": c.launch_attempts}
                                           for c in self.children}
         (self.out / "metadata.json").write_text(json.dumps(metadata))
         try:
             asyncio.run(self._watch(hub))
         except KeyboardInterrupt:
             self.stop_reason = "interrupted"
+        except TransportError as exc:   # the launcher's own session
+            raise LaunchError(f"launcher could not start: {exc}") from None
         finally:
             self.stop_children()
         wall = time.monotonic() - wall_start

@@ -24,14 +24,16 @@ def _endpoints(args: argparse.Namespace):
         if config and not Path(config).is_file():
             raise FleetInputError(f"--zenoh-config {config}: no such file")
         return Endpoints(args.mode, tuple(args.listen or ()), tuple(args.connect or ()),
-                         args.connect_timeout, config_file=config)
+                         args.connect_timeout, config_file=config,
+                         report_listening=bool(getattr(args, "ready_file", None)))
     except ValueError as exc:
         raise FleetInputError(str(exc)) from None
 
 
 def _edge(args: argparse.Namespace):
     from fleet.components import Edge
-    return Edge(_endpoints(args), Path(args.stats) if args.stats else None, args.log_level)
+    return Edge(_endpoints(args), Path(args.stats) if args.stats else None, args.log_level,
+                Path(args.ready_file) if getattr(args, "ready_file", None) else None)
 
 
 def _scenario(args: argparse.Namespace):
@@ -185,7 +187,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from fleet.launcher import Launcher
+    from fleet.launcher import Launcher, LaunchError
     from fleet.run_summary import summary_text
     path, scenario = _scenario(args)
     out = Path(args.out) if args.out else Path("out") / f"run-{scenario.name}"
@@ -209,7 +211,11 @@ def cmd_run(args: argparse.Namespace) -> int:
                         coordinator_on=args.coordinator_on, mavlink_udp=args.mavlink_udp,
                         faults=faults, standby=args.standby_coordinator,
                         restart_after=args.restart_after, secure=args.secure, soak=args.soak)
-    summary = launcher.run()
+    try:
+        summary = launcher.run()
+    except LaunchError as exc:   # not a mission result: no summary was written
+        print(f"fleet run: launch failed: {' '.join(str(exc).split())}", file=sys.stderr)
+        return EXIT_FAILURE
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
@@ -236,6 +242,9 @@ def _zenoh_args(p: argparse.ArgumentParser, scenario: bool = True) -> None:
                    help="a Zenoh configuration file (credentials, access control, TLS); the "
                    "flags above override its mode and endpoints")
     p.add_argument("--stats", metavar="FILE.json", help="write the component's statistics on exit")
+    p.add_argument("--ready-file", metavar="FILE.json",
+                   help="once the session is open, write the endpoints it really listens on "
+                   "here (with --listen tcp/127.0.0.1:0 the system picks a free port)")
     p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
 
 

@@ -2,8 +2,10 @@
 
 zenoh-python calls back on its own threads and has no asyncio API, so every callback only
 copies the payload and hands it to the event loop with ``call_soon_threadsafe``; queries run in
-the default executor. Configuration is explicit: endpoints given, multicast scouting off, so a
-process talks only to the peers it was told about.
+the default executor. Publishing never blocks the loop either: :meth:`ZenohBus.publish` appends
+to a bounded queue that one sender thread per bus drains in order (see :class:`_Sender`).
+Configuration is explicit: endpoints given, multicast scouting off, so a process talks only to
+the peers it was told about.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import asyncio
 import collections
 import json
 import logging
+import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -41,6 +45,12 @@ class Endpoints:
         The link lease: a hung peer is noticed after one.
     config_file : str, optional
         A Zenoh JSON5 file (credentials, TLS); the fields above override it.
+    block_timeout_s : float
+        How long a message that must not be dropped may wait for room towards one peer; a peer
+        that takes nothing for that long is disconnected (lost), so a put never blocks longer.
+    report_listening : bool
+        Enable the session's admin space, so that :func:`listening` can tell the endpoints it
+        really listens on (``tcp/127.0.0.1:0`` lets the system pick a free port at bind).
     """
 
     mode: str = "peer"
@@ -49,6 +59,8 @@ class Endpoints:
     connect_timeout_s: float = 5.0
     lease_ms: int = 800
     config_file: str | None = None   # a Zenoh JSON5 file (credentials, TLS); flags override it
+    block_timeout_s: float = 5.0
+    report_listening: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -57,6 +69,8 @@ class Endpoints:
             if "/" not in ep:
                 raise ValueError(f"endpoint {ep!r}: expected PROTOCOL/ADDRESS, "
                                  "e.g. tcp/127.0.0.1:7447")
+        if not self.block_timeout_s > 0:
+            raise ValueError(f"block timeout {self.block_timeout_s}: expected seconds > 0")
 
 
 def zenoh_config(ep: Endpoints) -> zenoh.Config:
@@ -81,6 +95,12 @@ def zenoh_config(ep: Endpoints) -> zenoh.Config:
     # its liveliness tokens vanish with it. Keep-alives go out four times a lease.
     conf.insert_json5("transport/link/tx/lease", str(int(ep.lease_ms)))
     conf.insert_json5("transport/link/tx/keep_alive", "4")
+    # A put that may not drop waits at most this long for a peer's queue; then Zenoh closes
+    # the link to that peer (it is lost: its tokens vanish) and the put goes on to the others.
+    conf.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close",
+                      str(int(ep.block_timeout_s * 1e6)))
+    if ep.report_listening:   # read-only: the locators, the link state and the metrics
+        conf.insert_json5("adminspace/enabled", "true")
     if ep.connect:
         ms = int(ep.connect_timeout_s * 1000)
         conf.insert_json5("connect/timeout_ms",
@@ -120,6 +140,175 @@ def open_session(ep: Endpoints) -> zenoh.Session:
         raise TransportError(f"cannot open a Zenoh session ({ep.mode}, {where}): {exc}") from None
 
 
+def listening(session: zenoh.Session, mode: str = "peer", timeout: float = 2.0) -> tuple[str, ...]:
+    """The endpoints a session really listens on, a port 0 resolved to the one it was given.
+
+    Parameters
+    ----------
+    session : zenoh.Session
+        A session opened with ``report_listening`` (its admin space enabled).
+    mode : str
+        The session's mode (``peer`` or ``router``; a client listens on nothing).
+    timeout : float
+        Seconds to wait for the session's own admin space to answer.
+
+    Returns
+    -------
+    tuple of str
+        Its listening locators, e.g. ``("tcp/127.0.0.1:41147",)``.
+
+    Raises
+    ------
+    TransportError
+        When the admin space does not answer (it was not enabled).
+    """
+    if mode == "client":
+        return ()
+    for reply in session.get(f"@/{session.zid()}/{mode}", timeout=timeout):
+        if reply.ok is not None:
+            return tuple(json.loads(reply.ok.payload.to_bytes()).get("locators", ()))
+    raise TransportError("the session's admin space did not answer: open it with "
+                         "report_listening to learn the endpoints it listens on")
+
+
+def droppable(key: str) -> bool:
+    """Telemetry (MAVLink frames) may be dropped under congestion; nothing else may."""
+    return key.endswith("/mavlink")
+
+
+class _Sender:
+    """The one thread that puts a bus's messages, so that the event loop never waits.
+
+    The loop appends ``(key, payload)`` to a queue (O(1), no lock held across a put); the
+    thread drains it in order, so the order per key (and overall) is the order of publishing.
+    A message that must not be dropped (everything but MAVLink) is declared with Zenoh's
+    ``BLOCK`` congestion control: its put waits for room, for at most ``block_timeout_s``
+    towards one peer, after which Zenoh closes the link to that peer; the put then goes on and
+    that peer is counted and logged as lost. The queue holds ``capacity`` messages: beyond that
+    telemetry is dropped (counted) and a control message is still queued (counted as over
+    capacity), so nothing that matters is lost and the loop never blocks.
+    """
+
+    SLOW_PUT_S = 0.1
+
+    def __init__(self, name: str, session: zenoh.Session, capacity: int,
+                 block_timeout_s: float) -> None:
+        self.name = name
+        self.session = session
+        self.capacity = capacity
+        self.block_timeout_s = block_timeout_s
+        self.queue: collections.deque[tuple[str, bytes]] = collections.deque()
+        self.publishers: dict[str, zenoh.Publisher] = {}
+        self.sent = 0
+        self.failed = 0
+        self.telemetry_dropped = 0
+        self.over_capacity = 0
+        self.pending_max = 0
+        self.put_max_s = 0.0
+        self.slow_puts = 0                  # puts that waited more than SLOW_PUT_S for room
+        self.lost: list[tuple[str, float, float]] = []   # puts that outwaited the block
+        #                                                    timeout: key, start, seconds
+        self.closed_peers: collections.deque[tuple[float, str]] = collections.deque(maxlen=64)
+        self._wake = threading.Event()
+        self._stop = False
+        self._warned = False
+        self._events: zenoh.TransportEventsListener | None = None
+        try:
+            self._events = session.info.declare_transport_events_listener(self._on_transport)
+        except (zenoh.ZError, AttributeError) as exc:   # only to name a lost peer
+            log.debug("%s: no transport events (%s)", name, exc)
+        self._thread = threading.Thread(target=self._run, name=f"{name}-sender", daemon=True)
+        self._thread.start()
+
+    def hand_off(self, key: str, payload: bytes) -> None:
+        """Queue a message (from the event loop; never waits)."""
+        n = len(self.queue)
+        if n >= self.capacity:
+            if droppable(key):
+                self.telemetry_dropped += 1
+                return
+            self.over_capacity += 1
+            if not self._warned:
+                self._warned = True
+                log.warning("%s: %d messages wait to be sent (capacity %d): a peer is slow; "
+                            "control messages are kept, telemetry is dropped",
+                            self.name, n, self.capacity)
+        elif self._warned and n < self.capacity // 2:
+            self._warned = False
+        self.queue.append((key, payload))
+        self.pending_max = max(self.pending_max, n + 1)
+        self._wake.set()
+
+    def _on_transport(self, event) -> None:
+        if event.kind == zenoh.SampleKind.DELETE:
+            self.closed_peers.append((time.monotonic(), str(event.transport.zid)))
+
+    def _run(self) -> None:
+        queue = self.queue
+        while True:
+            self._wake.wait()
+            self._wake.clear()       # a message queued from here on sets it again
+            while queue:
+                key, payload = queue.popleft()
+                self._send(key, payload)
+            if self._stop:
+                return
+
+    def _send(self, key: str, payload: bytes) -> None:
+        try:
+            pub = self.publishers.get(key)
+            if pub is None:
+                pub = self.publishers[key] = self.session.declare_publisher(
+                    key, congestion_control=zenoh.CongestionControl.DROP if droppable(key)
+                    else zenoh.CongestionControl.BLOCK)
+            started = time.monotonic()
+            pub.put(payload)
+        except zenoh.ZError as exc:   # the session is closing
+            self.failed += 1
+            log.debug("%s: put on %s failed: %s", self.name, key, exc)
+            return
+        took = time.monotonic() - started
+        self.sent += 1
+        self.put_max_s = max(self.put_max_s, took)
+        if took > self.SLOW_PUT_S:
+            self.slow_puts += 1
+        if took >= 0.9 * self.block_timeout_s:
+            self.lost.append((key, started, took))
+            log.warning("%s: a put on %s waited %.1f s for a peer that took nothing; Zenoh "
+                        "disconnected that peer: it is lost to this component",
+                        self.name, key, took)
+
+    def _lost_peers(self) -> list[dict]:
+        """Each put that outwaited the block timeout, with the peers whose transport closed
+        meanwhile (Zenoh reports the close a little after the put goes on)."""
+        closed = list(self.closed_peers)
+        return [{"key": key, "blocked_s": round(took, 3),
+                 "peers": sorted({zid for t, zid in closed
+                                  if started <= t <= started + took + 1.0})}
+                for key, started, took in self.lost]
+
+    def flush(self, timeout: float) -> int:
+        """Stop the thread once everything queued is sent (or after ``timeout``); the number
+        of messages left unsent."""
+        self._stop = True
+        self._wake.set()
+        self._thread.join(timeout)
+        if self._events is not None:
+            try:
+                self._events.undeclare()
+            except zenoh.ZError as exc:
+                log.debug("%s: transport events: %s", self.name, exc)
+        return len(self.queue) + (1 if self._thread.is_alive() else 0)
+
+    def stats(self) -> dict:
+        return {"sent": self.sent, "failed": self.failed, "pending": len(self.queue),
+                "pending_max": self.pending_max, "capacity": self.capacity,
+                "telemetry_dropped": self.telemetry_dropped,
+                "over_capacity": self.over_capacity, "put_max_ms": round(self.put_max_s * 1e3, 3),
+                "slow_puts": self.slow_puts, "peers_lost": len(self.lost),
+                "lost": self._lost_peers()}
+
+
 class _Undeclare:
     """A :class:`protocols.bus.Subscription` that undeclares a Zenoh entity once."""
 
@@ -147,18 +336,27 @@ class ZenohBus:
         Its open session (closed by :meth:`close`).
     loop : asyncio.AbstractEventLoop, optional
         The loop its handlers run on (the current one when None).
+    capacity : int
+        Messages the sender's queue holds before telemetry is dropped (:class:`_Sender`).
+    block_timeout_s : float
+        The session's block timeout (:class:`Endpoints`): how long one put may wait for a
+        peer before that peer is disconnected; :meth:`close` waits about that long to flush.
     """
 
+    CAPACITY = 10_000
+
     def __init__(self, name: str, session: zenoh.Session,
-                 loop: asyncio.AbstractEventLoop | None = None) -> None:
+                 loop: asyncio.AbstractEventLoop | None = None, capacity: int = CAPACITY,
+                 block_timeout_s: float = 5.0) -> None:
         self.name = name
         self.session = session
         self.loop = loop or asyncio.get_event_loop()
-        self._publishers: dict[str, zenoh.Publisher] = {}
         self.published = 0
         self.closed = False
         self._pending: collections.deque = collections.deque()
         self._scheduled = False
+        self.block_timeout_s = block_timeout_s
+        self._sender = _Sender(name, session, capacity, block_timeout_s)
 
     @classmethod
     def open(cls, name: str, ep: Endpoints) -> ZenohBus:
@@ -176,22 +374,24 @@ class ZenohBus:
         ZenohBus
             The bus.
         """
-        return cls(name, open_session(ep))
+        return cls(name, open_session(ep), block_timeout_s=ep.block_timeout_s)
 
     def publish(self, key: str, payload: bytes) -> None:
-        """See :meth:`protocols.bus.Bus.publish`; MAVLink is dropped under congestion."""
+        """See :meth:`protocols.bus.Bus.publish`: handed to the sender thread, never waits.
+
+        Telemetry (MAVLink) may be dropped under congestion; everything else (the lockstep's
+        commands and acks, plans, states) waits in the sender's queue for room rather than
+        vanish, in the order published, unless the peer it waits for is lost.
+        """
         if self.closed:
             return
-        pub = self._publishers.get(key)
-        if pub is None:
-            # Telemetry may be dropped under congestion; everything else (the lockstep's
-            # commands and acks, plans, states) waits for room rather than vanish.
-            drop = key.endswith("/mavlink")
-            pub = self._publishers[key] = self.session.declare_publisher(
-                key, congestion_control=zenoh.CongestionControl.DROP if drop
-                else zenoh.CongestionControl.BLOCK)
-        pub.put(payload)
+        self._sender.hand_off(key, bytes(payload))
         self.published += 1
+
+    def stats(self) -> dict:
+        """What the sender did: sent, dropped telemetry, queue high-water mark, the longest put
+        (ms) and the peers lost because they took nothing for the block timeout."""
+        return {"published": self.published, **self._sender.stats()}
 
     def _handoff(self, handler: Callable, *args) -> None:
         """Queue a callback for the event loop; wake the loop once per batch, not per sample.
@@ -258,10 +458,14 @@ class ZenohBus:
         return await self.loop.run_in_executor(None, get)
 
     def close(self) -> None:
-        """See :meth:`protocols.bus.Bus.close`: the session is closed."""
+        """See :meth:`protocols.bus.Bus.close`: what was published is sent first (waiting at
+        most about one block timeout), then the session is closed."""
         if self.closed:
             return
         self.closed = True
+        unsent = self._sender.flush(self.block_timeout_s + 1.0)
+        if unsent:
+            log.warning("%s: %d messages not sent before closing", self.name, unsent)
         try:
             self.session.close()
         except zenoh.ZError as exc:
