@@ -318,13 +318,14 @@ class Launcher:
                        key=lambda c: rank.get(c.name, 3))
         for child in order:
             self._connect(child, hub)
-        self._start_ready(order)
+        self._start_ready(order, tuple(c for c in self.children if c.hub))
 
-    def _start_ready(self, children: list[Child],
+    def _start_ready(self, children: list[Child], needed: tuple[Child, ...] = (),
                      timeout: float = READY_TIMEOUT) -> dict[str, dict]:
         """Start ``children`` and wait until every one has opened its session (its ready file);
         one that exits first is started again, up to ``LAUNCH_ATTEMPTS`` starts in all, unless
-        it refused its input (exit 2: it would refuse it again). Their reports by name.
+        it refused its input (exit 2: it would refuse it again). The ``needed`` ones (the hub)
+        must stay up meanwhile. Their reports by name.
 
         Raises
         ------
@@ -337,6 +338,10 @@ class Launcher:
         reports: dict[str, dict] = {}
         deadline = time.monotonic() + timeout
         while waiting:
+            for hub in needed:
+                if not hub.alive():
+                    raise LaunchError(f"{hub.name} exited while the others started: "
+                                      f"{hub.why_not_started()}")
             for child in list(waiting):
                 report = child.ready_report()
                 if report is not None:
