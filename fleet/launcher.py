@@ -38,8 +38,8 @@ from fleet.mission_figures import newest_plan
 from fleet.run_summary import BusObservations, ChildRecord, RunRecord, summarise
 from fleet.scenario.specs import Scenario
 from protocols import keys
-from protocols.inbox import Inbox, Outbox
 from protocols.errors import ProtocolError
+from protocols.inbox import Inbox, Outbox
 from protocols.messages import Clock, FleetEvent, Plan, VehicleState
 from protocols.units import NS
 from protocols.zenoh_bus import Endpoints, TransportError, ZenohBus, open_session

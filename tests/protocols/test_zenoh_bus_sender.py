@@ -130,7 +130,7 @@ def test_a_subscriber_whose_callback_blocks_does_not_stall_the_publishers_loop()
 
 
 def test_a_sigstopped_subscriber_does_not_stall_the_publishers_loop():
-    async def main() -> tuple[float, dict, bool, bool]:
+    async def main() -> tuple[float, ZenohBus, bool, bool]:
         bus, endpoint = _publisher(block_timeout_s=2.0)
         child, zid = _subscriber(endpoint, "stop")
         try:
@@ -140,15 +140,16 @@ def test_a_sigstopped_subscriber_does_not_stall_the_publishers_loop():
                                on_first=lambda: os.kill(child.pid, signal.SIGSTOP))
             late = ticker.stop()
             gone = zid not in {str(z) for z in bus.session.info.peers_zid()}
-            return late, bus.stats(), connected, gone
+            return late, bus, connected, gone
         finally:
             _end(child)
-            bus.close()
+            bus.close()                       # flushes what is still queued
 
-    late, stats, connected, gone = asyncio.run(main())
+    late, bus, connected, gone = asyncio.run(main())
+    stats = bus.stats()
     assert connected and gone, "the stopped peer was connected, then dropped (lease or block)"
     assert late < 0.5, f"the loop was {late * 1e3:.0f} ms late ({stats})"
-    assert stats["sent"] + stats["pending"] == stats["published"], stats
+    assert stats["sent"] == stats["published"] and stats["pending"] == 0, stats
 
 
 def test_a_slow_subscriber_gets_every_message_in_order_and_the_loop_keeps_ticking():
