@@ -4,8 +4,9 @@ start is started again or reported as a launch error, never as a mission result.
 The old launcher chose each component's port with ``free_port()`` (bind port 0, close, pass the
 number on) and the component bound it a second or more later: meanwhile the kernel could hand
 that port to any outgoing connection. In a private network namespace with 200 ephemeral ports
-(the back-to-back runs' own connections and TIME_WAITs filling them), 8 runs in 20 failed within
-3 s with "Address already in use" ("NOT ALL MET (recorder exited with code 1)").
+(the back-to-back runs' own connections and TIME_WAITs filling them), 7 and 8 runs in 20 (two
+batches) failed within 4.4 s with "Address already in use" ("NOT ALL MET (recorder exited with
+code 1)"); on the host's own network the same batch of 20 passed, the failure being by chance.
 """
 
 from __future__ import annotations
