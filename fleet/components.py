@@ -59,7 +59,7 @@ class Edge:
     endpoints: Endpoints
     stats: Path | None = None
     log_level: str = "INFO"
-    ready_file: Path | None = None     # written once the session is open (report_ready)
+    ready_file: Path | None = None     # written once the session is open and the service built
 
 
 def report_ready(path: Path, name: str, session, endpoints: Endpoints) -> dict:
