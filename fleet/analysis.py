@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fleet.mission_figures import MissionRecord, VehicleRecord, mission_figures, newest_plan
+from fleet.mission_figures import (MissionRecord, VehicleRecord, membership, mission_figures,
+                                   newest_plan, plan_counts)
 from protocols import keys
 from protocols.mcap_log import LogError, read_log, read_metadata
 from protocols.messages import (CurrentForecast, FleetEvent, MessageRejected, NavSample,
@@ -145,11 +146,16 @@ def _vehicle_separation(run: RunLog, vid: str, t1: float) -> float | None:
 
 
 def mission_record(run: RunLog) -> MissionRecord:
-    """What the log says happened, for :func:`mission_figures`: a vehicle's energy at departure
-    is that of its last state stamped at or before its first plan's valid-from time."""
+    """What the log says happened, for :func:`mission_figures`: the scenario's vehicles (from the
+    log's metadata) must all meet; a vehicle's energy at departure is that of its last state
+    stamped at or before its first plan's valid-from time; losses, rejoins and the plan counts
+    come from the logged events."""
     drag = _drag_constants(run.metadata)
+    scenario = scenario_vehicles(run)
+    ids = list(scenario) + sorted((set(run.nav) | set(run.states)) - set(scenario))
+    joined = membership(run.events)
     vehicles = {}
-    for vid in sorted(set(run.nav) | set(run.states)):
+    for vid in ids:
         states = run.states.get(vid, [])
         arrived = next((s for _, s in states if s.mode == "arrived" and s.arrived_ns >= 0), None)
         first = run.first_plans.get(vid)
@@ -160,9 +166,27 @@ def mission_record(run: RunLog) -> MissionRecord:
             arrived.arrived_ns / NS if arrived is not None else None,
             before[-1].energy if before else 0.0,
             arrived.energy if arrived is not None else None,
-            drag.get(vid, 1.0))
+            drag.get(vid, 1.0), joined.get(vid, (None, None)))
     newest = newest_plan(run.last_plans.values())
-    return MissionRecord(vehicles, frozenset(newest.fleet) if newest is not None else frozenset())
+    published, rounds = plan_counts(run.events)
+    return MissionRecord(
+        vehicles, frozenset(scenario),
+        tuple(float(x) for x in newest.rendezvous_point) if newest is not None else None,
+        published, rounds)
+
+
+def scenario_vehicles(run: RunLog) -> tuple[str, ...]:
+    """The scenario's vehicles, in its order, as the launcher recorded them in the log's
+    metadata (``vehicles``; older logs: the keys of ``drag_constants``); a log without either
+    falls back to the vehicles the simulator navigated and those that reported a state."""
+    for key in ("vehicles", "drag_constants"):
+        try:
+            ids = json.loads(run.metadata.get(key, ""))
+        except ValueError:
+            continue
+        if isinstance(ids, (list, dict)) and ids:
+            return tuple(str(v) for v in ids)
+    return tuple(sorted(set(run.nav) | set(run.states)))
 
 
 def _drag_constants(metadata: dict) -> dict[str, float]:
@@ -185,6 +209,7 @@ def analyze(run: RunLog) -> dict:
         out_vehicles[vid] = {
             "departure_s": f.departure_s,
             "planned_arrival_s": v.planned_arrival_s,
+            "replanned_arrival_s": v.replanned_arrival_s,
             "arrival_s": f.arrival_s,
             "met": f.met,
             "travel_time_s": f.travel_time_s,
@@ -196,14 +221,15 @@ def analyze(run: RunLog) -> dict:
             "min_obstacle_clearance_m": _obstacle_clearance(run, vid, t1),
             "min_vehicle_separation_m": _vehicle_separation(run, vid, t1),
         }
-    point = None
-    if run.last_plans:
-        point = [float(x) for x in next(iter(run.last_plans.values())).rendezvous_point]
+    point = list(record.rendezvous_point) if record.rendezvous_point is not None else None
     return {"log": run.path, "scenario": run.metadata.get("scenario"),
             "seed": _int(run.metadata.get("seed")), "all_met": figures.all_met,
+            "not_met": dict(figures.not_met),
             "sim_seconds": run.end_t, "M": figures.M, "S": figures.S, "E": figures.E,
             "e": figures.e, "S_over_M": figures.S_over_M,
-            "rendezvous_point": point, "plans": len({p.plan_id for p in run.last_plans.values()}),
+            "rendezvous_point": point, "plans": record.plans_published,
+            "plans_published": record.plans_published,
+            "planning_rounds": record.planning_rounds,
             "vehicles": out_vehicles, "events": run.events,
             "messages": run.messages, "invalid_messages": run.invalid,
             "mavlink_frames": run.mavlink_frames}
@@ -221,7 +247,8 @@ def side_by_side(a: dict, b: dict) -> str:
     rows = [("all met", a["all_met"], b["all_met"]),
             ("sim seconds", a["sim_seconds"], b["sim_seconds"]),
             ("M s", a["M"], b["M"]), ("S s", a["S"], b["S"]), ("E", a["E"], b["E"]),
-            ("e", a["e"], b["e"])]
+            ("e", a["e"], b["e"]),
+            ("plans published", a["plans_published"], b["plans_published"])]
     for vid in sorted(set(a["vehicles"]) | set(b["vehicles"])):
         va, vb = a["vehicles"].get(vid, {}), b["vehicles"].get(vid, {})
         rows.append((f"{vid} arrival s", va.get("arrival_s"), vb.get("arrival_s")))
@@ -243,16 +270,23 @@ def _fmt(v) -> str:
         return "-"
     if isinstance(v, bool):
         return "yes" if v else "no"
+    if isinstance(v, int):
+        return f"{v:,}"
     return f"{v:,.2f}" if abs(v) < 100 else f"{v:,.0f}"
 
 
 def text_report(r: dict) -> str:
+    """The readable report of one run; "first plan" and "latest plan" are the arrivals the
+    vehicle's first and latest plans promised."""
     lines = [f"{r['log']}: scenario {r['scenario']} (seed {r['seed']}), "
-             f"{'all met' if r['all_met'] else 'NOT all met'}, {r['sim_seconds'] / 3600:.2f} h",
-             f"  {'vehicle':<8}{'planned s':>11}{'arrived s':>11}{'wait s':>8}{'energy':>10}"
-             f"{'path km':>9}{'obst m':>8}{'sep m':>8}"]
+             f"{'all met' if r['all_met'] else 'NOT all met'}, {r['sim_seconds'] / 3600:.2f} h, "
+             f"{r['plans_published']} plans published ({r['planning_rounds']} planning rounds)"]
+    lines += [f"  not met: {vid}: {why}" for vid, why in r.get("not_met", {}).items()]
+    lines.append(f"  {'vehicle':<8}{'first plan s':>14}{'latest plan s':>15}{'arrived s':>11}"
+                 f"{'wait s':>8}{'energy':>10}{'path km':>9}{'obst m':>8}{'sep m':>8}")
     for vid, v in r["vehicles"].items():
-        lines.append(f"  {vid:<8}{_fmt(v['planned_arrival_s']):>11}{_fmt(v['arrival_s']):>11}"
+        lines.append(f"  {vid:<8}{_fmt(v['planned_arrival_s']):>14}"
+                     f"{_fmt(v['replanned_arrival_s']):>15}{_fmt(v['arrival_s']):>11}"
                      f"{_fmt(v['waiting_s']):>8}{_fmt(v['energy']):>10}"
                      f"{_fmt(_km(v['path_length_m'])):>9}{_fmt(v['min_obstacle_clearance_m']):>8}"
                      f"{_fmt(v['min_vehicle_separation_m']):>8}")

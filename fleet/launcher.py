@@ -5,8 +5,9 @@ endpoint, connected to the simulator's (multicast scouting off; peers find each 
 the sessions they share). The launcher starts the recorder, the simulator, the coordinator and
 one agent per vehicle, then watches the bus as one more peer: it stops the run once every
 vehicle of the latest plan has arrived (or the sim time limit passes, or a component dies),
-sends SIGTERM to every child, waits for them to finish their files and writes
-``DIR/summary.json``.
+sends SIGTERM to every child, waits for them to finish their files, reads the log with
+``fleet analyze``'s code and writes ``DIR/summary.json`` (``all_met`` only when every vehicle of
+the scenario arrived).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 
 from fleet.components import LAUNCHER_PID_ENV
 from fleet.faults import Drill, FaultSpec
-from fleet.mission_figures import newest_plan
+from fleet.mission_figures import MissionRecord, newest_plan
 from fleet.run_summary import BusObservations, ChildRecord, RunRecord, summarise
 from fleet.scenario.specs import Scenario
 from protocols import keys
@@ -97,9 +98,10 @@ class Child:
 
 @dataclass
 class Watch:
-    """What the launcher learns from the bus."""
+    """What the launcher learns from the bus: enough to decide when to stop, and the fallback
+    record of the run when its log does not hold all of it (after a recorder drill)."""
 
-    vehicles: tuple[str, ...]
+    vehicles: tuple[str, ...]           # the scenario's: every one must meet
     sim_t: float = 0.0
     sim_running: bool = True
     first_plans: dict[str, Plan] = field(default_factory=dict)
@@ -110,19 +112,33 @@ class Watch:
     energy_at_departure: dict[str, float] = field(default_factory=dict)
     events: list[dict] = field(default_factory=list)
     lost: dict[str, float] = field(default_factory=dict)
+    # (stamp_ns, energy) of each state before the vehicle's first plan: its energy at departure
+    # is that of the last one stamped at or before the plan's valid-from (as fleet analyze does)
+    early_energy: dict[str, list[tuple[int, float]]] = field(default_factory=dict)
 
-    def fleet(self) -> set[str]:
+    def expected(self) -> set[str]:
+        """The vehicles that must meet: every vehicle of the scenario, restarted ones and
+        those the latest plan dropped included."""
+        return set(self.vehicles)
+
+    def latest_fleet(self) -> set[str]:
         """The vehicles the latest plan expects at the rendezvous."""
         newest = newest_plan(self.plans.values())
         return set(newest.fleet) if newest is not None else set(self.vehicles)
 
     def all_met(self) -> bool:
-        return bool(self.plans) and self.fleet() <= set(self.arrivals)
+        """Every vehicle of the scenario has arrived."""
+        return bool(self.plans) and self.expected() <= set(self.arrivals)
+
+    def latest_plan_met(self) -> bool:
+        """Every vehicle of the latest plan has arrived: the coordinator ends the mission there,
+        with or without the vehicles that plan dropped."""
+        return bool(self.plans) and self.latest_fleet() <= set(self.arrivals)
 
     def observations(self) -> BusObservations:
         """A frozen copy of what has been seen so far."""
         return BusObservations(
-            self.vehicles, self.sim_t, frozenset(self.fleet()), dict(self.first_plans),
+            self.vehicles, self.sim_t, frozenset(self.expected()), dict(self.first_plans),
             dict(self.plans), dict(self.states), dict(self.arrivals),
             dict(self.energy_at_departure), dict(self.energy_at_arrival), tuple(self.events))
 
@@ -154,6 +170,10 @@ class Launcher:
         self.watch = Watch(tuple(v.id for v in scenario.vehicles))
         self.inbox = Inbox("launcher")
         self.stop_reason = ""
+        self.log = "run.mcap"                      # the file that holds the run's data
+        self.mission: MissionRecord | None = None  # the log's record (see _read_log)
+        self.log_note: str | None = None
+        self.log_recovered: dict | None = None
 
     # ---- processes ---------------------------------------------------------------------------
     def _argv(self, component: list[str], port: int, hub: str | None, stats: Path,
@@ -268,8 +288,9 @@ class Launcher:
             p = env.message
             if p.vehicle not in self.watch.first_plans:
                 self.watch.first_plans[p.vehicle] = p
-                state = self.watch.states.get(p.vehicle)   # what it spent before it set off
-                self.watch.energy_at_departure[p.vehicle] = state.energy if state else 0.0
+                early = self.watch.early_energy.pop(p.vehicle, [])   # spent before it set off
+                before = [energy for stamp, energy in early if stamp <= p.valid_from_ns]
+                self.watch.energy_at_departure[p.vehicle] = before[-1] if before else 0.0
             old = self.watch.plans.get(p.vehicle)
             if old is None or (p.epoch, p.sequence) > (old.epoch, old.sequence):
                 self.watch.plans[p.vehicle] = p
@@ -280,6 +301,8 @@ class Launcher:
             return
         s = env.message
         self.watch.states[s.vehicle] = s
+        if s.vehicle not in self.watch.first_plans:
+            self.watch.early_energy.setdefault(s.vehicle, []).append((env.stamp_ns, s.energy))
         if s.mode == "arrived" and s.arrived_ns >= 0 and s.vehicle not in self.watch.arrivals:
             self.watch.arrivals[s.vehicle] = s.arrived_ns / NS
             self.watch.energy_at_arrival[s.vehicle] = s.energy
@@ -337,8 +360,9 @@ class Launcher:
             if time.monotonic() - last_sampled > 2.0:
                 last_sampled = time.monotonic()
                 self._sample_memory()
-            if self.watch.all_met() and not self.soak:
-                self.stop_reason = "all vehicles met"
+            reason = None if self.soak else self._met_reason()
+            if reason is not None:
+                self.stop_reason = reason
                 out.send(keys.EVENTS, FleetEvent("mission-complete", "fleet"),
                          int(self.watch.sim_t * NS))
                 await asyncio.sleep(0.3)
@@ -350,6 +374,17 @@ class Launcher:
             if self.progress and time.monotonic() - last_shown > 0.5:
                 last_shown = time.monotonic()
                 self._show_progress()
+
+    def _met_reason(self) -> str | None:
+        """Why the mission is over at the rendezvous, if it is: every vehicle of the scenario
+        met, or every vehicle of the latest plan did (the coordinator ends the mission there)
+        while the plan had dropped some (lost, not back in time); ``all_met`` then says no."""
+        if self.watch.all_met():
+            return "all vehicles met"
+        if self.watch.latest_plan_met():
+            missing = [v for v in self.watch.vehicles if v not in self.watch.arrivals]
+            return f"the latest plan's vehicles met; {', '.join(missing)} not among them"
+        return None
 
     def _stop_reason(self, started: float) -> str | None:
         """Why the run must stop short of the rendezvous now, if it must (after this poll's
@@ -472,14 +507,38 @@ class Launcher:
         finally:
             self.stop_children()
         wall = time.monotonic() - wall_start
+        self._read_log()
         summary = self.summary(wall)
-        if any(d.spec.target == "recorder" and d.killed_wall for d in self.drills):
-            from protocols.mcap_log import recover  # the killed recorder left a partial file
-            result = recover(self.out / "run.mcap", self.out / "run-recovered.mcap")
-            summary["log"] = "run-recovered.mcap"
-            summary["log_recovered"] = {"messages": result.messages, "damage": result.damage}
         (self.out / "summary.json").write_text(json.dumps(summary, indent=1))
         return summary
+
+    def _read_log(self) -> None:
+        """Once the recorder has stopped: the log's record of the run, read with the code of
+        ``fleet analyze``, for the summary's executed figures. After a recorder drill the log
+        ends at the kill: its readable part is rewritten as ``run-recovered.mcap`` (the file
+        that holds the run's data) and the figures come from the bus instead."""
+        from fleet.analysis import load_run, mission_record
+        from protocols.mcap_log import LogError, recover
+        drill = next((d for d in self.drills if d.spec.target == "recorder" and d.killed_wall),
+                     None)
+        if drill is not None:       # the killed recorder left a partial file
+            result = recover(self.out / "run.mcap", self.out / "run-recovered.mcap")
+            self.log = "run-recovered.mcap"
+            self.log_recovered = {"messages": result.messages, "damage": result.damage}
+            when = (f" at t = {drill.killed_sim:.0f} s" if drill.killed_sim is not None else "")
+            self.log_note = (f"the recorder was killed by the drill {drill.spec.text}{when}, "
+                             f"so {self.log} ends there")
+            return
+        try:
+            self.mission = mission_record(load_run(self.out / self.log))
+        except (LogError, OSError) as exc:
+            self.log_note = f"{self.log} could not be read ({exc})"
+            return
+        seen = set(self.watch.arrivals)
+        logged = {v for v, r in self.mission.vehicles.items() if r.arrival_s is not None}
+        if seen != logged:
+            self.log_note = (f"the bus showed arrivals of {', '.join(sorted(seen)) or 'none'}, "
+                             f"the log of {', '.join(sorted(logged)) or 'none'}")
 
     def _metadata(self) -> dict:
         import platform
@@ -490,6 +549,7 @@ class Launcher:
                 "seed": self.scenario.seed, "python": platform.python_version(),
                 "fleet": version("fleet-rendezvous"), "eclipse-zenoh": version("eclipse-zenoh"),
                 "host": socket.gethostname(),
+                "vehicles": json.dumps([v.id for v in self.scenario.vehicles]),
                 "drag_constants": json.dumps({v.id: v.drag_constant
                                               for v in self.scenario.vehicles}),
                 "components": ", ".join(c.name for c in self.children)}
@@ -499,7 +559,8 @@ class Launcher:
         return RunRecord(self.scenario.name, self.scenario.seed, self.stop_reason, self.out,
                          self.watch.observations(), tuple(c.record() for c in self.children),
                          self._component_stats(), self.coordinator_on,
-                         tuple(d.report() for d in self.drills), self.memory_report())
+                         tuple(d.report() for d in self.drills), self.memory_report(),
+                         self.mission, self.log, self.log_note, self.log_recovered)
 
     def _component_stats(self) -> dict[str, dict]:
         """The statistics file every child wrote ({} when missing or unreadable)."""

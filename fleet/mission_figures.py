@@ -1,18 +1,27 @@
 """The executed figures of a mission, in the terms of chapter 5: the one place they are computed.
 
-``fleet run`` (``summary.json``, from what the launcher saw on the bus) and ``fleet analyze``
-(from the MCAP log) each observe what happened and reduce it to a :class:`MissionRecord`;
+``fleet analyze`` reduces the MCAP log to a :class:`MissionRecord`; ``fleet run`` does the same
+with the same code once its recorder has stopped (``summary.json`` is computed from the log, and
+from what the launcher saw on the bus only when the log is incomplete, after a recorder drill).
 :func:`mission_figures` turns that record into the figures, with the same rules for both:
 
 - a vehicle departs at its first plan's valid-from time (0 when it never had a plan) and
   arrives at its first ``arrived`` state; its travel time T_i is the difference;
-- the fleet has met when every vehicle the latest plan expects, and every vehicle that arrived,
-  has arrived; only then are the waits and the fleet sums defined;
+- the fleet has met when every vehicle of the scenario (``MissionRecord.expected``), and every
+  other vehicle that arrived, has arrived: a vehicle the latest plan dropped (lost, never
+  rejoined) still counts; only then are the waits and the fleet sums defined; each vehicle
+  that has not arrived gets a reason (``MissionFigures.not_met``);
 - the wait of a vehicle is dT_i = max_j T_j - T_i over the arrival times (5-4);
 - its energy is the energy it used between departure and arrival (5-9), its waiting energy
   V_i^3 K_i dT_i (5-11) with its latest plan's water speed and its drag constant;
 - M = sum T_i (5-3), S = sum dT_i (5-4), E = sum of the energies (5-10), e = sum of the waiting
   energies (5-11), each over the arrived vehicles in the order of their ids.
+
+The plan count has one meaning everywhere (:func:`plan_counts`): ``plans_published`` is the
+number of plans the coordinators published (one per feasible planning round, the first plan
+included; each round sends one plan to every member), ``planning_rounds`` also counts the rounds
+that found no feasible rendezvous and published nothing. Both come from the coordinators'
+``replanned`` events.
 
 The planned counterparts (from the planner's paths) are
 :class:`coordinator.planning.rendezvous.FleetFigures`. This module is pure (no I/O, no clock);
@@ -22,7 +31,7 @@ it lives in the front door because only the front door measures executed runs.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from protocols.messages import Plan
 from protocols.units import NS
@@ -42,12 +51,18 @@ class VehicleRecord:
     planned_arrival_s: float | None = None    # the arrival its first plan promised
     speed_mps: float | None = None            # its latest plan's water speed
     drag_constant: float = 1.0                # K of (5-9) and (5-11)
+    replanned_arrival_s: float | None = None  # the arrival its latest plan promised
+    lost_s: float | None = None               # when a coordinator last declared it lost
+    rejoined_s: float | None = None           # when it rejoined after that loss; None: never
 
     @classmethod
     def from_plans(cls, first: Plan | None, latest: Plan | None, arrival_s: float | None,
                    energy_at_departure: float, energy_at_arrival: float | None,
-                   drag_constant: float = 1.0) -> VehicleRecord:
-        """The record of a vehicle from its first and latest plans and its observations."""
+                   drag_constant: float = 1.0,
+                   membership: tuple[float | None, float | None] = (None, None)
+                   ) -> VehicleRecord:
+        """The record of a vehicle from its first and latest plans and its observations;
+        ``membership`` is (lost_s, rejoined_s) from :func:`membership`."""
         return cls(
             departure_s=first.valid_from_ns / NS if first is not None else None,
             arrival_s=arrival_s,
@@ -55,16 +70,22 @@ class VehicleRecord:
             energy_at_arrival=energy_at_arrival,
             planned_arrival_s=float(first.times_ns[-1] / NS) if first is not None else None,
             speed_mps=float(latest.speed_mps) if latest is not None else None,
-            drag_constant=drag_constant)
+            drag_constant=drag_constant,
+            replanned_arrival_s=float(latest.times_ns[-1] / NS) if latest is not None else None,
+            lost_s=membership[0], rejoined_s=membership[1])
 
 
 @dataclass(frozen=True)
 class MissionRecord:
-    """What happened in a run: every observed vehicle (in the order the figures list them) and
-    the vehicles the latest plan expects at the rendezvous."""
+    """What happened in a run: every observed vehicle (in the order the figures list them),
+    the vehicles that must meet (the scenario's), the newest plan's rendezvous point and the
+    plan counts of :func:`plan_counts`."""
 
     vehicles: Mapping[str, VehicleRecord]
     expected: frozenset[str] = frozenset()
+    rendezvous_point: tuple[float, ...] | None = None
+    plans_published: int = 0
+    planning_rounds: int = 0
 
 
 @dataclass(frozen=True)
@@ -83,7 +104,9 @@ class VehicleFigures:
 
 @dataclass(frozen=True)
 class MissionFigures:
-    """The fleet's executed figures (``None`` unless every expected vehicle arrived)."""
+    """The fleet's executed figures (``None`` unless every expected vehicle arrived);
+    ``not_met`` says, for each expected vehicle that did not arrive, why (as far as the record
+    tells)."""
 
     all_met: bool
     M: float | None
@@ -91,6 +114,7 @@ class MissionFigures:
     E: float | None
     e: float | None
     vehicles: Mapping[str, VehicleFigures]
+    not_met: Mapping[str, str] = field(default_factory=dict)
 
     @property
     def S_over_M(self) -> float | None:
@@ -103,6 +127,34 @@ def newest_plan(plans: Iterable[Plan]) -> Plan | None:
     return max(plans, key=lambda p: (p.epoch, p.sequence), default=None)
 
 
+def _coordinator(event: Mapping) -> bool:
+    return str(event.get("sender", "")).startswith("coordinator")
+
+
+def membership(events: Iterable[Mapping]) -> dict[str, tuple[float | None, float | None]]:
+    """Per vehicle, from the coordinators' ``vehicle-lost`` / ``vehicle-joined`` events
+    (dicts with ``t``, ``event``, ``subject``, ``sender``, in the order they happened): when it
+    was last declared lost and when it rejoined after that (None: it never did)."""
+    out: dict[str, tuple[float | None, float | None]] = {}
+    for e in events:
+        if not _coordinator(e):
+            continue
+        vid, t = str(e.get("subject")), float(e.get("t", 0.0))
+        if e.get("event") == "vehicle-lost":
+            out[vid] = (t, None)
+        elif e.get("event") == "vehicle-joined" and vid in out and out[vid][1] is None:
+            out[vid] = (out[vid][0], t)
+    return out
+
+
+def plan_counts(events: Iterable[Mapping]) -> tuple[int, int]:
+    """(plans published, planning rounds) from the coordinators' ``replanned`` events: a round
+    that found no feasible rendezvous says ``infeasible: ...`` and publishes no plan."""
+    rounds = [e for e in events if e.get("event") == "replanned" and _coordinator(e)]
+    published = [e for e in rounds if not str(e.get("detail", "")).startswith("infeasible")]
+    return len(published), len(rounds)
+
+
 def mission_figures(record: MissionRecord) -> MissionFigures:
     """Departure, arrival, travel time, wait and energy per vehicle, and M (5-3), S (5-4),
     E (5-10) and e (5-11) of the fleet, from what happened."""
@@ -112,8 +164,11 @@ def mission_figures(record: MissionRecord) -> MissionFigures:
     last = max(arrivals.values()) if arrivals else None
     vehicles = {vid: _vehicle_figures(v, last if met else None)
                 for vid, v in record.vehicles.items()}
+    missing = [vid for vid in record.vehicles if vid in fleet and vid not in arrivals]
+    missing += sorted(fleet - set(record.vehicles))
+    not_met = {vid: _why_not(record.vehicles.get(vid)) for vid in missing}
     if not met:
-        return MissionFigures(False, None, None, None, None, vehicles)
+        return MissionFigures(False, None, None, None, None, vehicles, not_met)
     arrived = [vehicles[vid] for vid in sorted(arrivals)]
     energies = [v.energy for v in arrived]
     return MissionFigures(
@@ -123,6 +178,19 @@ def mission_figures(record: MissionRecord) -> MissionFigures:
         E=float(sum(x for x in energies if x is not None)) if None not in energies else None,
         e=float(sum(v.waiting_energy or 0.0 for v in arrived)),
         vehicles=vehicles)
+
+
+def _why_not(v: VehicleRecord | None) -> str:
+    """Why a vehicle that must meet has no arrival, as far as its record tells."""
+    if v is None:
+        return "never observed"
+    if v.lost_s is not None and v.rejoined_s is None:
+        return f"lost at t = {v.lost_s:.0f} s, never rejoined; no arrival"
+    if v.lost_s is not None:
+        return f"lost at t = {v.lost_s:.0f} s, rejoined at t = {v.rejoined_s:.0f} s; no arrival"
+    if v.departure_s is None:
+        return "never planned; no arrival"
+    return "no arrival"
 
 
 def _vehicle_figures(v: VehicleRecord, last: float | None) -> VehicleFigures:

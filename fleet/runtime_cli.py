@@ -214,7 +214,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=1))
     else:
         print(summary_text(summary))
-        print(f"  wrote {out / 'summary.json'} and {out / 'run.mcap'}")
+        print(f"  wrote {out / 'summary.json'} and {out / summary['log']}")
     if args.soak:
         to_the_end = summary["stop_reason"] == "sim time limit reached"
         return EXIT_OK if summary["all_met"] and to_the_end else EXIT_FAILURE

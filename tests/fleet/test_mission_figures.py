@@ -92,7 +92,7 @@ def test_the_newest_plan_is_the_highest_epoch_then_sequence_and_the_first_of_equ
 def test_a_vehicle_record_from_its_plans():
     v = VehicleRecord.from_plans(_plan("a", 1, 1, 30.0, 900.0), _plan("a", 1, 2, speed=1.25),
                                  950.0, 2.0, 12.0, 0.8)
-    assert v == VehicleRecord(30.0, 950.0, 2.0, 12.0, 900.0, 1.25, 0.8)
+    assert v == VehicleRecord(30.0, 950.0, 2.0, 12.0, 900.0, 1.25, 0.8, 1000.0)
     assert VehicleRecord.from_plans(None, None, None, 0.0, None) == VehicleRecord()
 
 
@@ -130,7 +130,11 @@ def test_the_summary_reads_a_plain_record_of_the_run(tmp_path):
     assert s["components"]["a"]["pids"] == [12, 13] and s["components"]["a"]["killed_by_drill"]
     assert s["rejected_messages"] == {"sim": 2}
     assert s["rendezvous_point"] == [10.0, 20.0, 0.0]
-    assert s["faults"] == [{"fault": "kill:a@10"}] and s["events"] == [{"t": 1.0, "event": "x"}]
+    assert s["faults"] == [{"fault": "kill:a@10",
+                            "outcome": "kill:a@10: not carried out (the sim clock never reached "
+                                       "its time)"}]
+    assert s["events"] == [{"t": 1.0, "event": "x"}]
+    assert s["not_met"] == {} and s["figures_from"] == "bus" and s["log"] == "run.mcap"
 
 
 def test_the_analysis_takes_the_energy_at_departure_from_the_last_state_before_it():
@@ -156,3 +160,35 @@ def test_the_summary_does_not_import_the_launcher():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=Path(__file__).resolve().parents[2])
     assert out.stdout.strip() == "False"
+
+
+def test_the_analysis_expects_every_vehicle_of_the_scenario_not_only_the_latest_plans():
+    """c was lost at 500 s and the latest plans (a and b only) dropped it: the log's metadata
+    names the scenario's vehicles, so the run is not all met, and says why."""
+    run = RunLog("hand.mcap", {"vehicles": '["a", "b", "c"]'})
+    run.first_plans.update({v: _plan(v, 1, 1, 0.0, 1000.0, fleet=("a", "b", "c")) for v in "abc"})
+    run.last_plans.update(a=_plan("a", 1, 4, 500.0, 1000.0, fleet=("a", "b")),
+                          b=_plan("b", 1, 5, 500.0, 1100.0, fleet=("a", "b")),
+                          c=run.first_plans["c"])
+    run.states["a"] += [(1000 * NS, _state("a", 50.0, 1000.0))]
+    run.states["b"] += [(1100 * NS, _state("b", 60.0, 1100.0))]
+    run.nav["c"] += [(600.0, np.zeros(3))]
+    run.events += [{"t": 0.0, "event": "replanned", "subject": "coordinator",
+                    "detail": "mission start", "sender": "coordinator"},
+                   {"t": 500.0, "event": "vehicle-lost", "subject": "c", "detail": "",
+                    "sender": "coordinator"},
+                   {"t": 500.0, "event": "replanned", "subject": "coordinator",
+                    "detail": "c lost", "sender": "coordinator"}]
+    run.end_t = 1100.0
+    r = analyze(run)
+    assert list(r["vehicles"]) == ["a", "b", "c"]
+    assert r["all_met"] is False and r["M"] is None and r["E"] is None
+    assert r["not_met"] == {"c": "lost at t = 500 s, never rejoined; no arrival"}
+    assert (r["plans"], r["plans_published"], r["planning_rounds"]) == (2, 2, 2)
+    assert r["vehicles"]["b"]["planned_arrival_s"] == 1000.0
+    assert r["vehicles"]["b"]["replanned_arrival_s"] == 1100.0
+    assert r["rendezvous_point"] == [10.0, 20.0, 0.0]
+    # without the metadata (older logs) the vehicles the simulator navigated count as well
+    old = RunLog("old.mcap", {})
+    old.__dict__.update({k: v for k, v in run.__dict__.items() if k not in ("path", "metadata")})
+    assert analyze(old)["not_met"] == r["not_met"]

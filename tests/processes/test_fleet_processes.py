@@ -245,26 +245,55 @@ def test_sigterm_stops_every_child_and_still_writes_the_summary(tmp_path):
         assert make_reader(f).get_summary() is not None
 
 
+def _analyze(log: Path, *extra: str) -> dict:
+    proc = subprocess.run(FLEET + ["analyze", str(log), "--json", *extra],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+def _assert_summary_is_the_analysis(summary: dict, figures: dict) -> None:
+    """summary.json and `fleet analyze` of the same log: the same executed figures, exactly."""
+    assert summary["figures_from"] == "run.mcap"
+    for key in ("all_met", "M", "S", "E", "e", "S_over_M", "rendezvous_point",
+                "plans_published", "planning_rounds"):
+        assert figures[key] == summary[key], key
+    assert figures["plans"] == summary["replans"] == summary["plans_published"]
+    assert set(figures["not_met"]) == set(summary["not_met"])
+    assert list(figures["vehicles"]) == list(summary["vehicles"])
+    for vid, v in summary["vehicles"].items():
+        a = figures["vehicles"][vid]
+        for key in ("departure_s", "planned_arrival_s", "replanned_arrival_s", "arrival_s",
+                    "met", "travel_time_s", "waiting_s", "energy", "waiting_energy",
+                    "speed_mps"):
+            assert a[key] == v[key], (vid, key)
+
+
 @pytest.mark.slow
 def test_fleet_analyze_of_the_log_agrees_with_the_live_summary(mini_run, tmp_path):
     _, out = mini_run
     summary = json.loads((out / "summary.json").read_text())
-    proc = subprocess.run(FLEET + ["analyze", str(out / "run.mcap"), "--json", "--plot",
-                                   str(tmp_path / "run.png")],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    figures = json.loads(proc.stdout)
+    figures = _analyze(out / "run.mcap", "--plot", str(tmp_path / "run.png"))
     assert figures["all_met"] is summary["all_met"] is True
-    for key in ("M", "S", "E"):
-        assert figures[key] == pytest.approx(summary[key], rel=1e-9)
-    for vid, v in summary["vehicles"].items():
+    assert summary["plans_published"] >= 1 and summary["E"] > 0 and summary["e"] >= 0
+    _assert_summary_is_the_analysis(summary, figures)
+    for vid in summary["vehicles"]:
         a = figures["vehicles"][vid]
-        assert a["arrival_s"] == v["arrival_s"] and a["met"] == v["met"]
-        assert a["planned_arrival_s"] == pytest.approx(v["planned_arrival_s"])
         assert 3000 < a["path_length_m"] < 6000
         assert a["min_obstacle_clearance_m"] > -10.0
     assert (tmp_path / "run.png").stat().st_size > 20_000
     assert figures["invalid_messages"] == 0 and figures["mavlink_frames"] > 0
+
+
+@pytest.mark.slow
+def test_on_the_default_scenario_the_summary_is_the_analysis_of_its_log(tmp_path):
+    proc = subprocess.run(FLEET + ["run", "--out", str(tmp_path), "--json"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    summary = json.loads(proc.stdout)
+    assert summary["all_met"] is True and summary["not_met"] == {}
+    assert summary["plans_published"] >= 5           # the first plan, then every 30 min
+    _assert_summary_is_the_analysis(summary, _analyze(tmp_path / "run.mcap"))
 
 
 def test_fleet_analyze_names_a_damaged_log_and_suggests_recover(tmp_path):
@@ -356,8 +385,40 @@ def test_a_hung_vehicle_is_noticed_through_its_lease(tmp_path):
     code, s = _drill(tmp_path, "--fault", "hang:auv1@25%")
     (f,) = s["faults"]
     assert 0.3 < f["detected_after_s"] <= 1.0 and f["replanned"]
-    assert code == 0 and not s["vehicles"]["auv1"]["met"]
+    assert not s["vehicles"]["auv1"]["met"]          # hung to the end: it cannot arrive
     assert set(s["vehicles"]) - {"auv1"} <= {v for v, x in s["vehicles"].items() if x["met"]}
+    assert code == 1 and s["all_met"] is False and s["M"] is None
+    at = f"{f['killed_at_sim_s']:.0f}"
+    assert s["not_met"] == {"auv1": f"hung by the drill hang:auv1@25% at t = {at} s, never "
+                                    "resumed; no arrival"}
+    assert f["outcome"] == (f"hang:auv1@25%: auv1 hung at t = {at} s, detected after "
+                            f"{f['detected_after_s']:.3f} s, the others re-planned, left hung "
+                            "to the end")
+
+
+@pytest.mark.slow
+def test_a_vehicle_killed_and_never_back_is_not_met_in_the_summary_and_the_analysis(tmp_path):
+    """auv1 killed at 60 % and never restarted: the survivors are re-planned and meet, the run
+    is NOT ALL MET with the reason, and `fleet analyze` of its log says the same."""
+    proc = subprocess.run(FLEET + ["run", "--out", str(tmp_path), "--fault", "kill:auv1@60%",
+                                   "--restart-after", "-1"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    s = json.loads((tmp_path / "summary.json").read_text())
+    (f,) = s["faults"]
+    at = f"{f['killed_at_sim_s']:.0f}"
+    why = f"killed by the drill kill:auv1@60% at t = {at} s, not restarted before the run ended"
+    assert s["all_met"] is False and s["not_met"] == {"auv1": why + "; no arrival"}
+    assert s["stop_reason"] == "the latest plan's vehicles met; auv1 not among them"
+    assert s["vehicles"]["asv1"]["met"] and s["vehicles"]["auv2"]["met"]
+    assert s["vehicles"]["auv1"]["arrival_s"] is None and s["M"] is None
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("fleet run default-fleet (seed 11): NOT ALL MET")
+    assert lines[1] == f"  not met: auv1: {why}; no arrival"
+    assert f"  drill {f['outcome']}" in lines and "not restarted" in f["outcome"]
+    figures = _analyze(tmp_path / "run.mcap")
+    _assert_summary_is_the_analysis(s, figures)
+    assert figures["not_met"]["auv1"].startswith("lost at t = ")
 
 
 @pytest.mark.slow
@@ -376,6 +437,11 @@ def test_the_fleet_carries_on_without_its_recorder_and_the_log_is_recovered(tmp_
     code, s = _drill(tmp_path, "--fault", "kill:recorder@30%")
     assert code == 0 and s["all_met"]
     assert s["log"] == "run-recovered.mcap" and s["log_recovered"]["messages"] > 100
+    assert s["figures_from"] == "bus"                   # the log ends at the kill
+    assert "run-recovered.mcap ends there" in s["figures_note"]
+    assert s["faults"][0]["outcome"].endswith(
+        f"the log was recovered as run-recovered.mcap ({s['log_recovered']['messages']:,} "
+        "messages, up to the kill)")
     assert check_log(tmp_path / "run.mcap") is not None
     assert check_log(tmp_path / "run-recovered.mcap") is None
 
