@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test demo bench reproduce lint clean data fuzz soak
+.PHONY: install test demo bench reproduce docs-figures lint clean data fuzz soak
 
 install: $(STAMP)
 
@@ -33,6 +33,11 @@ bench: install
 
 reproduce: install
 	$(BIN)/fleet reproduce --out docs/reproduction.md
+
+# Every measured figure of docs/runtime.md, reliability.md and logs.md (about 10 minutes: fleet
+# runs, the fault drills, a three-day soak, fifty vehicles, the benchmarks); not run in CI.
+docs-figures: install
+	$(BIN)/python -m benchmarks.runtime_report --out docs/
 
 # The long fuzz run (CI runs 10,000 malformed messages per receiver in the tests).
 fuzz: install
