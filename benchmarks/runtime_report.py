@@ -216,9 +216,20 @@ def _when(*results: dict) -> str:
 
 
 def _verdict(summary: dict) -> str:
+    """All met, or which vehicles did not arrive and why (those with the same reason grouped)."""
     if summary["all_met"]:
         return "all met"
-    return "NOT all met: " + "; ".join(f"{v}: {why}" for v, why in summary["not_met"].items())
+    by_reason: dict[str, list[str]] = {}
+    for vid, why in summary["not_met"].items():
+        by_reason.setdefault(why, []).append(vid)
+    return (f"NOT all met, {len(summary['not_met'])} of {len(summary['vehicles'])} did not "
+            "arrive: " + "; ".join(f"{', '.join(ids)}: {why}" for why, ids in by_reason.items()))
+
+
+def _share(summary: dict) -> str:
+    if summary["all_met"]:
+        return f"executed S {_pct(summary['S_over_M'])} of M"
+    return "no executed S (not all met)"
 
 
 # ---- the blocks ------------------------------------------------------------------------------
@@ -232,8 +243,8 @@ def block_runtime_measured(runs: Runs) -> str:
     rows = [
         ("default fleet (ASV + 2 AUVs, stale forecast, agents re-planning)",
          f"{_verdict(s)}; {s['sim_seconds']:,.0f} s of sim time in {s['wall_seconds']:.1f} s "
-         f"wall ({s['real_time_factor']:.0f}x real time); executed S {_pct(s['S_over_M'])} of "
-         f"M; {s['plans_published']} plans published; first plan "
+         f"wall ({s['real_time_factor']:.0f}x real time); {_share(s)}; "
+         f"{s['plans_published']} plans published; first plan "
          f"{s['planned'].get('planner_seconds') or 0:.1f} s to compute", f"`{d['command']}`"),
         ("lockstep round trip (publish a tick to its last answer)",
          f"p50 {_n(ans.get('p50'), 1)} ms, p90 {_n(ans.get('p90'), 1)} ms, p99 "
@@ -245,7 +256,7 @@ def block_runtime_measured(runs: Runs) -> str:
          f"({latency.get('received', 0):,} of {latency.get('sent', 0):,} received)",
          "`fleet bench run --json`, `state_latency_ms`"),
         ("fifty vehicles",
-         f"{_verdict(fs)}; executed S {_pct(fs['S_over_M'])} of M; {fs['sim_seconds']:,.0f} s "
+         f"{_verdict(fs)}; {_share(fs)}; {fs['sim_seconds']:,.0f} s "
          f"of sim time in {fs['wall_seconds']:.0f} s wall; lockstep round trip p50 "
          f"{_n(fans.get('p50'), 0)} ms with {len(fs['components'])} processes",
          f"`{f['command']}`"),
@@ -284,23 +295,32 @@ def block_runtime_first_plan(runs: Runs) -> str:
 
 
 def block_runtime_own_replanning(runs: Runs) -> str:
+    """The default fleet with and without the agents' own re-planning, against the difference
+    between two runs of the unchanged scenario."""
     with_ = runs.fleet_run("default")
+    again = runs.fleet_run("default-again")
     text = DEFAULT.read_text()
     off = re.sub(r"(?m)^agent_replan_period\s*=.*$", "agent_replan_period = 0.0", text)
     path = runs.work / "default-no-agent-replan.toml"
     path.write_text(off)
     without = runs.fleet_run("no-agent-replan", scenario=path)
-    a, b = without["summary"], with_["summary"]
-    return "\n".join([
-        _when(without, with_), "",
-        "| the default fleet | executed M | executed S | E | command |", "|---|---|---|---|---|",
-        f"| agents not re-planning (`agent_replan_period = 0`) | {_n(a['M'])} s | "
-        f"{_n(a['S'], 1)} s | {_n(a['E'])} | `fleet run DIR/default-no-agent-replan.toml` |",
-        f"| agents re-planning every 600 s (the scenario) | {_n(b['M'])} s | {_n(b['S'], 1)} s | "
-        f"{_n(b['E'])} | `{with_['command']}` |",
-        "", "One seeded run each: the difference between the rows is within what two runs of the "
-        "same scenario differ by on this machine (compare the default fleet's figures in the "
-        "other generated tables)."])
+    a, b, c = without["summary"], with_["summary"], again["summary"]
+    rows = [("agents not re-planning (`agent_replan_period = 0` in a copy of the scenario)", a,
+             "`fleet run COPY.toml`"),
+            ("agents re-planning every 600 s (the scenario)", b, f"`{with_['command']}`"),
+            ("the same, run again", c, f"`{again['command']}`")]
+    lines = [_when(with_, again, without), "",
+             "| the default fleet | executed M | executed S | E | command |",
+             "|---|---|---|---|---|"]
+    lines += [f"| {label} | {_n(r['M'])} s | {_n(r['S'], 1)} s | {_n(r['E'])} | {cmd} |"
+              for label, r, cmd in rows]
+    if None not in (a["S"], b["S"], c["S"]):
+        effect, noise = abs(a["S"] - b["S"]), abs(b["S"] - c["S"])
+        lines += ["", f"The agents' re-planning changed S by {effect:.1f} s; two runs of the "
+                  f"unchanged scenario differed by {noise:.1f} s: "
+                  + ("no effect shown beyond run-to-run variation" if effect <= noise
+                     else "more than run-to-run variation in this one pair of runs") + "."]
+    return "\n".join(lines)
 
 
 def block_runtime_fifty_waiting(runs: Runs) -> str:
@@ -308,8 +328,10 @@ def block_runtime_fifty_waiting(runs: Runs) -> str:
     s = f["summary"]
     planned = s["planned"]
     share = (planned["S"] / planned["M"]) if planned.get("M") else None
+    executed = (_pct(s["S_over_M"], 2) if s["all_met"]
+                else f"not defined ({_verdict(s)})")
     return (f"{_when(f)} Fifty vehicles (`{f['command']}`): planned S {_pct(share, 1)} of M "
-            f"(the first plan), executed {_pct(s['S_over_M'], 2)}.")
+            f"(the first plan), executed {executed}.")
 
 
 DRILLS = (   # (label, flags, scenario: None for the default)

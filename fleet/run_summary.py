@@ -183,12 +183,12 @@ def drill_outcome(f: dict, log: str = "run.mcap", recovered: Mapping | None = No
         if takeover is None:
             parts.append("no coordinator took over")
         else:
-            parts.append(f"taken over after {takeover:.3f} s")
-            parts.append(f"first plan after {first:.2f} s" if first is not None
+            parts.append(f"taken over after {_duration(takeover)}")
+            parts.append(f"first plan after {_duration(first)}" if first is not None
                          else "the new leader published no plan")
     else:
         detected = f.get("detected_after_s")
-        parts.append(f"detected after {detected:.3f} s" if detected is not None
+        parts.append(f"detected after {_duration(detected)}" if detected is not None
                      else "NOT detected")
         parts.append("the others re-planned" if f.get("replanned") else "NOT re-planned")
         if "restarted_after_s" in f:
@@ -205,6 +205,11 @@ def drill_outcome(f: dict, log: str = "run.mcap", recovered: Mapping | None = No
             parts.append("not restarted")
     parts += list(f.get("notes", []))
     return f"{f['fault']}: " + ", ".join(parts)
+
+
+def _duration(seconds: float) -> str:
+    """A wall-clock delay: milliseconds below a tenth of a second, else seconds."""
+    return f"{1000 * seconds:.1f} ms" if seconds < 0.1 else f"{seconds:.2f} s"
 
 
 def _vehicles(bus: BusObservations, mission: MissionRecord, figures: MissionFigures) -> dict:

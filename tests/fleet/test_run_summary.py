@@ -89,7 +89,7 @@ def test_a_restarted_vehicle_that_never_rejoined_is_not_met_and_says_why():
     assert s["rendezvous_point"] == [11.0, 21.0, 0.0]      # the newest plan's (auv2, seq 6)
     assert s["figures_from"] == "bus"
     assert s["faults"][0]["outcome"] == (
-        "kill:auv1@60%: auv1 killed at t = 5570 s, detected after 0.003 s, the others "
+        "kill:auv1@60%: auv1 killed at t = 5570 s, detected after 3.3 ms, the others "
         "re-planned, restarted after 2.0 s, never rejoined")
 
 
@@ -107,7 +107,7 @@ def test_the_text_says_not_all_met_with_the_reason_the_drill_and_both_planned_ar
     assert auv2 == ["auv2", "9150", "9100", "9080", "-", "30280"]
     auv1 = next(line for line in lines if line.strip().startswith("auv1")).split()
     assert auv1 == ["auv1", "9150", "9150", "-", "-", "-"]
-    assert ("  drill kill:auv1@60%: auv1 killed at t = 5570 s, detected after 0.003 s, the "
+    assert ("  drill kill:auv1@60%: auv1 killed at t = 5570 s, detected after 3.3 ms, the "
             "others re-planned, restarted after 2.0 s, never rejoined") in lines
     assert not any(line.startswith("  executed") for line in lines)   # no M, S, E: not met
     assert lines[-1].startswith("  log run.mcap (executed figures from what the launcher saw")
@@ -147,11 +147,11 @@ def test_each_drill_outcome_in_words():
                           "detected_after_s": 0.0021, "replanned": True,
                           "restarted_after_s": 0.31, "rejoined_after_s": 2.74,
                           "replanned_on_rejoin": True}) == (
-        "kill:auv2@25%: auv2 killed at t = 2290 s, detected after 0.002 s, the others "
+        "kill:auv2@25%: auv2 killed at t = 2290 s, detected after 2.1 ms, the others "
         "re-planned, restarted after 0.3 s, rejoined after 2.7 s, re-planned in")
     assert drill_outcome({"fault": "hang:auv1@25%", "target": "auv1", "killed_at_sim_s": 720.0,
                           "detected_after_s": 0.83, "replanned": True}) == (
-        "hang:auv1@25%: auv1 hung at t = 720 s, detected after 0.830 s, the others "
+        "hang:auv1@25%: auv1 hung at t = 720 s, detected after 0.83 s, the others "
         "re-planned, left hung to the end")
     assert drill_outcome({"fault": "kill:auv1@10%", "target": "auv1", "killed_at_sim_s": 900.0,
                           "detected_after_s": None, "replanned": False}) == (
@@ -160,7 +160,7 @@ def test_each_drill_outcome_in_words():
                           "killed_at_sim_s": 780.0, "detected_after_s": 0.008,
                           "replanned": True, "takeover_after_s": 0.008,
                           "first_plan_after_s": 0.30}) == (
-        "kill:coordinator@30%: coordinator killed at t = 780 s, taken over after 0.008 s, "
+        "kill:coordinator@30%: coordinator killed at t = 780 s, taken over after 8.0 ms, "
         "first plan after 0.30 s")
     assert drill_outcome({"fault": "kill:coordinator@30%", "target": "coordinator",
                           "killed_at_sim_s": 2750.0, "detected_after_s": None,

@@ -392,7 +392,7 @@ def test_a_hung_vehicle_is_noticed_through_its_lease(tmp_path):
     assert s["not_met"] == {"auv1": f"hung by the drill hang:auv1@25% at t = {at} s, never "
                                     "resumed; no arrival"}
     assert f["outcome"] == (f"hang:auv1@25%: auv1 hung at t = {at} s, detected after "
-                            f"{f['detected_after_s']:.3f} s, the others re-planned, left hung "
+                            f"{f['detected_after_s']:.2f} s, the others re-planned, left hung "
                             "to the end")
 
 
