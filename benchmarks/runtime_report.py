@@ -217,13 +217,17 @@ def _when(*results: dict) -> str:
 
 def _verdict(summary: dict) -> str:
     """All met, or which vehicles did not arrive and why (those with the same reason grouped)."""
+    missing = summary.get("log_missing_arrivals") or []
+    source = (f" (figures from the bus: `{summary['log']}` lacks {len(missing)} of the arrivals "
+              "the launcher saw)" if missing else "")
     if summary["all_met"]:
-        return "all met"
+        return "all met" + source
     by_reason: dict[str, list[str]] = {}
     for vid, why in summary["not_met"].items():
         by_reason.setdefault(why, []).append(vid)
     return (f"NOT all met, {len(summary['not_met'])} of {len(summary['vehicles'])} did not "
-            "arrive: " + "; ".join(f"{', '.join(ids)}: {why}" for why, ids in by_reason.items()))
+            "arrive: " + "; ".join(f"{', '.join(ids)}: {why}" for why, ids in by_reason.items())
+            + source)
 
 
 def _share(summary: dict) -> str:

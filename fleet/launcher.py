@@ -174,6 +174,7 @@ class Launcher:
         self.mission: MissionRecord | None = None  # the log's record (see _read_log)
         self.log_note: str | None = None
         self.log_recovered: dict | None = None
+        self.log_missing: tuple[str, ...] = ()     # arrivals the bus showed and the log lacks
 
     # ---- processes ---------------------------------------------------------------------------
     def _argv(self, component: list[str], port: int, hub: str | None, stats: Path,
@@ -516,7 +517,8 @@ class Launcher:
         """Once the recorder has stopped: the log's record of the run, read with the code of
         ``fleet analyze``, for the summary's executed figures. After a recorder drill the log
         ends at the kill: its readable part is rewritten as ``run-recovered.mcap`` (the file
-        that holds the run's data) and the figures come from the bus instead."""
+        that holds the run's data) and the figures come from the bus instead; so they do when
+        the log lacks an arrival that the launcher saw on the bus (the recorder missed it)."""
         from fleet.analysis import load_run, mission_record
         from protocols.mcap_log import LogError, recover
         drill = next((d for d in self.drills if d.spec.target == "recorder" and d.killed_wall),
@@ -536,9 +538,16 @@ class Launcher:
             return
         seen = set(self.watch.arrivals)
         logged = {v for v, r in self.mission.vehicles.items() if r.arrival_s is not None}
-        if seen != logged:
-            self.log_note = (f"the bus showed arrivals of {', '.join(sorted(seen)) or 'none'}, "
-                             f"the log of {', '.join(sorted(logged)) or 'none'}")
+        missing = [v for v in self.watch.vehicles if v in seen - logged]
+        if missing:                 # the recorder missed what the bus showed: the log is short
+            self.mission = None
+            self.log_missing = tuple(missing)
+            self.log_note = (f"{self.log} lacks {len(missing)} of the {len(seen)} arrivals that "
+                             f"the launcher saw on the bus ({', '.join(missing)}): the recorder "
+                             "missed those states")
+        elif logged - seen:
+            self.log_note = (f"the launcher's watch missed the arrivals of "
+                             f"{', '.join(sorted(logged - seen))}; the log has them")
 
     def _metadata(self) -> dict:
         import platform
@@ -560,7 +569,8 @@ class Launcher:
                          self.watch.observations(), tuple(c.record() for c in self.children),
                          self._component_stats(), self.coordinator_on,
                          tuple(d.report() for d in self.drills), self.memory_report(),
-                         self.mission, self.log, self.log_note, self.log_recovered)
+                         self.mission, self.log, self.log_note, self.log_recovered,
+                         self.log_missing)
 
     def _component_stats(self) -> dict[str, dict]:
         """The statistics file every child wrote ({} when missing or unreadable)."""

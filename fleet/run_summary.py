@@ -7,10 +7,11 @@ children (:class:`ChildRecord`), the statistics every component wrote, and the f
 reports. :func:`summarise` reads only that record. The executed figures (departure, arrival,
 wait, energy, M, S, E, e, the plan counts) come from :func:`fleet.mission_figures.mission_figures`
 on the log's record, so ``summary.json`` and ``fleet analyze`` of the same log agree exactly;
-only when the log does not hold the whole run (a recorder drill, an unreadable file) are they
-computed, with the same function and rules, from the bus observations, and ``figures_from``
-says so. The bus observations also give what only the launcher knows: the final modes, and the
-drills' and components' facts.
+only when the log does not hold the whole run (a recorder drill, an unreadable file, a log
+that lacks an arrival the launcher saw) are they computed, with the same function and rules,
+from the bus observations, and ``figures_from`` and ``figures_note`` say so. The bus
+observations also give what only the launcher knows: the final modes, and the drills' and
+components' facts.
 
 ``all_met`` is true only when every vehicle of the scenario arrived; ``not_met`` gives, for each
 one that did not, the reason (the drill that killed it, never rejoined, no arrival).
@@ -74,6 +75,7 @@ class RunRecord:
     log: str = "run.mcap"                   # the file (in ``out``) that holds the run's data
     log_note: str | None = None             # why the figures are not the log's
     log_recovered: Mapping | None = None    # after a recorder drill: what recover() kept
+    log_missing: tuple[str, ...] = ()       # arrivals the bus showed and the log lacks
 
 
 def mission_record(bus: BusObservations) -> MissionRecord:
@@ -135,6 +137,8 @@ def summarise(run: RunRecord, wall: float) -> dict:
         summary["figures_note"] = run.log_note
     if run.log_recovered is not None:
         summary["log_recovered"] = dict(run.log_recovered)
+    if run.log_missing:
+        summary["log_missing_arrivals"] = list(run.log_missing)
     return summary
 
 

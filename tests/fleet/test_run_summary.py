@@ -228,3 +228,46 @@ def test_the_watch_stops_at_the_latest_plans_meeting_but_all_met_needs_the_scena
     assert w.observations().expected == frozenset(SCENARIO)
     w.arrivals["auv1"] = 9150.0
     assert w.all_met()
+
+
+def _write_log(path: Path, arrived: dict[str, float]) -> None:
+    """A small log of the mini fleet: a first plan each, then a state each (arrived or not)."""
+    import json
+
+    from protocols import keys
+    from protocols.mcap_log import LogWriter
+    from protocols.messages import encode
+    w = LogWriter(path)
+    w.metadata("run", {"scenario": "mini-fleet", "seed": "5",
+                       "vehicles": json.dumps(list(SCENARIO))})
+    seq = 0
+    for vid in SCENARIO:
+        seq += 1
+        w.write(keys.plan(vid), encode(_plan(vid, seq, 0.0, 2500.0, SCENARIO), "coordinator",
+                                       seq, 0), seq)
+    for vid in SCENARIO:
+        seq += 1
+        t = arrived.get(vid, 2400.0)
+        w.write(keys.state(vid), encode(_state(vid, 100.0, arrived.get(vid)), vid, seq,
+                                        int(t * NS)), seq)
+    w.finish()
+
+
+def test_the_launcher_takes_the_logs_figures_unless_the_log_lacks_an_arrival_it_saw(tmp_path):
+    from fleet.launcher import Launcher
+    from fleet.scenario.reader import load_scenario
+    mini = Path(__file__).resolve().parents[1] / "data" / "mini-fleet.toml"
+    launcher = Launcher(load_scenario(mini), mini, tmp_path)
+    _write_log(tmp_path / "run.mcap", {"asv1": 2450.0, "auv1": 2460.0})
+    launcher.watch.arrivals.update(asv1=2450.0)           # the watch missed auv1's arrival
+    launcher._read_log()
+    assert launcher.mission is not None and launcher.log_missing == ()
+    assert {v for v, r in launcher.mission.vehicles.items() if r.arrival_s} == {"asv1", "auv1"}
+    assert launcher.log_note == "the launcher's watch missed the arrivals of auv1; the log has them"
+    launcher.watch.arrivals.update(auv1=2460.0, auv2=2470.0)   # the bus saw all three arrive
+    launcher._read_log()
+    assert launcher.mission is None and launcher.log_missing == ("auv2",)
+    assert launcher.log_note == ("run.mcap lacks 1 of the 3 arrivals that the launcher saw on "
+                                 "the bus (auv2): the recorder missed those states")
+    s = summarise(launcher.record(), 1.0)
+    assert s["figures_from"] == "bus" and s["log_missing_arrivals"] == ["auv2"]
