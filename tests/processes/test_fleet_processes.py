@@ -565,7 +565,7 @@ def test_a_partition_between_a_vehicle_and_the_fleet_heals_and_the_vehicle_resyn
             time.sleep(0.1)
         time.sleep(2.0)                          # under way on the first plan
         proxy.blocked = True                     # auv1 cut off from everyone
-        time.sleep(2.5)
+        time.sleep(5.0)                          # longer than one lease (3 s)
         proxy.blocked = False                    # healed: its session comes back
     try:
         stats = _deploy(tmp_path, f"tcp/127.0.0.1:{router_port}", scenario=DEFAULT,

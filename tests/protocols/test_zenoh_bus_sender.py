@@ -25,7 +25,7 @@ SUBSCRIBER = r"""
 import json, sys, time
 from protocols.zenoh_bus import Endpoints, open_session
 endpoint, mode = sys.argv[1], sys.argv[2]
-session = open_session(Endpoints(connect=(endpoint,)))
+session = open_session(Endpoints(connect=(endpoint,), lease_ms=800))   # a stopped peer lapses soon
 seen = {}
 first = []
 def on_sample(sample):
