@@ -19,7 +19,7 @@ from coordinator.planning.path import PathSettings
 from coordinator.planning.population import OptimiserSettings
 from coordinator.planning.rendezvous import (DSSDEncoding, FleetVehicle, RendezvousPlan,
                                              RendezvousProblem, encode, plan_rendezvous)
-from coordinator.planning.replanning import SCHEMES
+from coordinator.planning.replanning import SCHEMES, ReplanScheme
 
 
 @dataclass(frozen=True, eq=False)
@@ -200,7 +200,8 @@ def _reused_fleet(enc: DSSDEncoding, previous: FleetReplanState, count: int,
 
 def replan_rendezvous(problem: RendezvousProblem, state: FleetReplanState | None,
                       settings: PathSettings, optimiser: OptimiserSettings,
-                      rng: np.random.Generator, scheme: str = "replan") -> FleetReplan:
+                      rng: np.random.Generator,
+                      scheme: str = ReplanScheme.REPLAN) -> FleetReplan:
     """Re-plan the fleet's rendezvous from every vehicle's current (predicted) state.
 
     The point (a ``fixed`` one may move) and the speeds are chosen again by DSSD-QPSO
@@ -233,7 +234,7 @@ def replan_rendezvous(problem: RendezvousProblem, state: FleetReplanState | None
         raise ValueError(f"unknown re-planning scheme {scheme!r}; valid: {', '.join(SCHEMES)}")
     enc = encode(problem, settings)
     initial, kept, total = None, 0, 0
-    if state is not None and scheme == "replan":
+    if state is not None and scheme == ReplanScheme.REPLAN:
         initial, kept, total = _reused_fleet(enc, state, optimiser.population, rng)
     plan = plan_rendezvous(problem, settings, optimiser, rng, initial=initial,
                            start_in_obstacle=True)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from enum import StrEnum
 
 import numpy as np
 
@@ -41,10 +42,26 @@ from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.target import MovingTarget
 from sim_ocean.model.world import World
 
-SCHEMES = ("replan", "reactive")
+class ReplanScheme(StrEnum):
+    """How a cycle starts its population: Algorithm 4.1's reuse, or 4.3.1's fresh draw."""
+
+    REPLAN = "replan"
+    REACTIVE = "reactive"
+
+
+SCHEMES = tuple(ReplanScheme)
 #: Result statuses: a feasible plan; a plan whose best path still crosses something (followed
 #: at the vehicle's risk, improved next cycle); arrived; no path can exist.
-STATUSES = ("ok", "violating", "arrived", "infeasible")
+class ReplanStatus(StrEnum):
+    """What a cycle found: a plan, a way out of a keep-out region, the goal, or no plan."""
+
+    OK = "ok"
+    VIOLATING = "violating"
+    ARRIVED = "arrived"
+    INFEASIBLE = "infeasible"
+
+
+STATUSES = tuple(ReplanStatus)
 
 
 @dataclass(frozen=True)
@@ -87,7 +104,7 @@ class ReplanSettings:
     population: int = 100
     iterations: int = 10
     initial_iterations: int = 50
-    scheme: str = "replan"
+    scheme: str = ReplanScheme.REPLAN
     opening_angle: float = DEFAULT_OPENING_ANGLE
     adaptive_angle: bool = False
     narrowest_angle: float = math.pi / 6
@@ -253,7 +270,7 @@ class Replan:
     @property
     def feasible(self) -> bool:
         """True for "ok" and "arrived"."""
-        return self.status in ("ok", "arrived")
+        return self.status in (ReplanStatus.OK, ReplanStatus.ARRIVED)
 
     @property
     def travel_time(self) -> float:
@@ -392,11 +409,12 @@ def _reused_population(previous: ReplanState, shells: DynamicShells, dec: Decomp
 
 def _ended(problem: ReplanProblem, goal: np.ndarray, status: str, reason: str | None,
            state: ReplanState | None) -> Replan:
-    path = np.stack([problem.position, goal]) if status != "arrived" else problem.position[None]
+    arrived = status == ReplanStatus.ARRIVED
+    path = problem.position[None] if arrived else np.stack([problem.position, goal])
     times = np.full(len(path), float(problem.time))
-    arrival = float(problem.time) if status == "arrived" else math.nan
+    arrival = float(problem.time) if status == ReplanStatus.ARRIVED else math.nan
     return Replan(status, reason, path, times, problem.speed, arrival, goal,
-                  0.0 if status == "arrived" else math.inf, 0.0, np.zeros(0), 0, state,
+                  0.0 if status == ReplanStatus.ARRIVED else math.inf, 0.0, np.zeros(0), 0, state,
                   problem.arrival_time)
 
 
@@ -429,8 +447,8 @@ def replan(problem: ReplanProblem, state: ReplanState | None, settings: ReplanSe
     world = problem.world
     pos = problem.position
     if not np.all(np.isfinite(pos)) or not math.isfinite(problem.time):
-        return _ended(problem, pos, "infeasible", "the vehicle's position or time is not finite",
-                      state)
+        return _ended(problem, pos, ReplanStatus.INFEASIBLE,
+                      "the vehicle's position or time is not finite", state)
     expected = (state.arrival_time - problem.time if state is not None and
                 math.isfinite(state.arrival_time) else math.nan)
     if not math.isfinite(expected):
@@ -438,19 +456,19 @@ def replan(problem: ReplanProblem, state: ReplanState | None, settings: ReplanSe
         expected = float(np.linalg.norm(g0 - pos)) / problem.speed
     goal = target_goal(problem.goal, problem.time, expected, world.dims)
     if not np.all(np.isfinite(goal)):
-        return _ended(problem, pos, "infeasible", "the goal is not finite", state)
+        return _ended(problem, pos, ReplanStatus.INFEASIBLE, "the goal is not finite", state)
     distance = float(np.linalg.norm(goal - pos))
     if distance <= settings.arrival_radius:
-        return _ended(problem, goal, "arrived", None, state)
+        return _ended(problem, goal, ReplanStatus.ARRIVED, None, state)
     why = world.point_problem(goal, problem.time + expected)
     if why:
-        return _ended(problem, goal, "infeasible", f"target: {why}", state)
+        return _ended(problem, goal, ReplanStatus.INFEASIBLE, f"target: {why}", state)
     # The vehicle is where it is: inside an obstacle's keep-out region (one just detected, or
     # one whose uncertainty grew over it) it plans its way out ("violating"); off the area or
     # on land no path can start.
     why = replace(world, obstacles=Obstacles.none()).point_problem(pos, problem.time)
     if why:
-        return _ended(problem, goal, "infeasible", f"position: {why}", state)
+        return _ended(problem, goal, ReplanStatus.INFEASIBLE, f"position: {why}", state)
 
     reshelled = False
     if state is None:
@@ -472,7 +490,7 @@ def replan(problem: ReplanProblem, state: ReplanState | None, settings: ReplanSe
     m = shells.control_points
     path_settings = settings.path_settings(m)
     sub = PathProblem(world, pos, goal, problem.speed, problem.time, problem.drag_constant)
-    if state is None or reshelled or settings.scheme == "reactive":
+    if state is None or reshelled or settings.scheme == ReplanScheme.REACTIVE:
         initial = dec.initial(settings.population, rng)                 # (4-2), (4-3)
     else:
         initial, _ = _reused_population(state, shells, dec, settings.population, rng)
@@ -487,9 +505,9 @@ def replan(problem: ReplanProblem, state: ReplanState | None, settings: ReplanSe
                       problem.speed)[0])
     new_state = ReplanState(shells, dec.decode(result.pbest), polygon[1:-1], float(times[-1]),
                             initial_distance, 0 if state is None else state.cycle + 1)
-    status, reason = "ok", None
+    status, reason = ReplanStatus.OK, None
     if violation > 0:
-        status = "violating"
+        status = ReplanStatus.VIOLATING
         reason = (f"{violation:.0f} m of the best path cross obstacles, land, the operating-area "
                   "edge or currents the vehicle cannot stem")
     return Replan(status, reason, path, times, speed, float(times[-1]), goal, f, violation,
