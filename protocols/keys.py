@@ -3,7 +3,8 @@
 ``fleet/<id>/...`` is what a vehicle publishes or receives as a member of the fleet;
 ``sim/...`` is the simulated world's side (a real vehicle's sensors and actuators);
 ``ocean/...`` the currents and obstacles the simulator publishes; presence through liveliness
-tokens under ``fleet/alive/``.
+tokens under ``fleet/alive/``. Each key builder takes an id (a vehicle, a lockstep participant or a
+component; see :func:`valid_id`) and returns the key as a string.
 """
 
 from __future__ import annotations
@@ -62,162 +63,52 @@ def check_id(name: str) -> str:
 
 
 def state(vehicle: str) -> str:
-    """``fleet/<vehicle>/state``: the vehicle's state reports to the fleet.
-
-    Parameters
-    ----------
-    vehicle : str
-        The vehicle id.
-
-    Returns
-    -------
-    str
-        The key.
-    """
+    """``fleet/<vehicle>/state``: the vehicle's state reports to the fleet."""
     return f"fleet/{vehicle}/state"
 
 
 def plan(vehicle: str) -> str:
-    """``fleet/<vehicle>/plan``: the coordinator's plans for the vehicle.
-
-    Parameters
-    ----------
-    vehicle : str
-        The vehicle id.
-
-    Returns
-    -------
-    str
-        The key.
-    """
+    """``fleet/<vehicle>/plan``: the coordinator's plans for the vehicle."""
     return f"fleet/{vehicle}/plan"
 
 
 def receipt(vehicle: str) -> str:
-    """``fleet/<vehicle>/receipt``: the vehicle's receipts of the plans it was sent.
-
-    Parameters
-    ----------
-    vehicle : str
-        The vehicle id.
-
-    Returns
-    -------
-    str
-        The key.
-    """
+    """``fleet/<vehicle>/receipt``: the vehicle's receipts of the plans it was sent."""
     return f"fleet/{vehicle}/receipt"
 
 
 def mavlink(vehicle: str) -> str:
-    """``fleet/<vehicle>/mavlink``: the vehicle's MAVLink telemetry frames.
-
-    Parameters
-    ----------
-    vehicle : str
-        The vehicle id.
-
-    Returns
-    -------
-    str
-        The key.
-    """
+    """``fleet/<vehicle>/mavlink``: the vehicle's MAVLink telemetry frames."""
     return f"fleet/{vehicle}/mavlink"
 
 
 def nav(vehicle: str) -> str:
-    """``sim/<vehicle>/nav``: the vehicle's navigation samples (its sensors).
-
-    Parameters
-    ----------
-    vehicle : str
-        The vehicle id.
-
-    Returns
-    -------
-    str
-        The key.
-    """
+    """``sim/<vehicle>/nav``: the vehicle's navigation samples (its sensors)."""
     return f"sim/{vehicle}/nav"
 
 
 def command(vehicle: str) -> str:
-    """``sim/<vehicle>/command``: the water velocity its actuators are to hold.
-
-    Parameters
-    ----------
-    vehicle : str
-        The vehicle id.
-
-    Returns
-    -------
-    str
-        The key.
-    """
+    """``sim/<vehicle>/command``: the water velocity its actuators are to hold."""
     return f"sim/{vehicle}/command"
 
 
 def adcp(vehicle: str) -> str:
-    """``sim/<vehicle>/adcp``: current profiles measured ahead of the vehicle.
-
-    Parameters
-    ----------
-    vehicle : str
-        The vehicle id.
-
-    Returns
-    -------
-    str
-        The key.
-    """
+    """``sim/<vehicle>/adcp``: current profiles measured ahead of the vehicle."""
     return f"sim/{vehicle}/adcp"
 
 
 def detections(vehicle: str) -> str:
-    """``sim/<vehicle>/detections``: the obstacles within its sensor range.
-
-    Parameters
-    ----------
-    vehicle : str
-        The vehicle id.
-
-    Returns
-    -------
-    str
-        The key.
-    """
+    """``sim/<vehicle>/detections``: the obstacles within its sensor range."""
     return f"sim/{vehicle}/detections"
 
 
 def ack(participant: str) -> str:
-    """``sim/ack/<participant>``: a lockstep participant's answers to the clock.
-
-    Parameters
-    ----------
-    participant : str
-        Its name, e.g. ``coordinator``.
-
-    Returns
-    -------
-    str
-        The key.
-    """
+    """``sim/ack/<participant>``: a lockstep participant's answers to the clock."""
     return f"sim/ack/{participant}"
 
 
 def alive(name: str) -> str:
-    """``fleet/alive/<name>``: the liveliness token of a component.
-
-    Parameters
-    ----------
-    name : str
-        A vehicle id or component name.
-
-    Returns
-    -------
-    str
-        The key.
-    """
+    """``fleet/alive/<name>``: the liveliness token of a component."""
     return f"{ALIVE}/{name}"
 
 
