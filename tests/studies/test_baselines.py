@@ -82,9 +82,11 @@ def test_every_named_planner_plans_a_calm_crossing():
     problem = PathProblem(world, np.array([1000.0, 2000.0]), np.array([8500.0, 7000.0]), 2.0)
     best = problem.length / 2.0
     budget = Budget(population=40, iterations=20, rrt_iterations=300)
+    planned = []
     for name in Algorithm:
         if name in ("pyswarms", "cmaes") and not baseline_available(name):
-            pytest.skip(f"{name} is not installed (the baselines extra)")
+            continue   # only the outside optimisers need the baselines extra
+        planned.append(name)
         p = plan(name, problem, PathSettings(4, 200), budget, np.random.default_rng(0))
         assert p.feasible, name
         # Plain RRT is the roughest (thesis Table 2.4: ~47 % above QPSO).
@@ -92,6 +94,7 @@ def test_every_named_planner_plans_a_calm_crossing():
         assert best * (1 - 1e-9) <= p.travel_time <= best * slack, name
         np.testing.assert_allclose(p.path[0], problem.start)
         np.testing.assert_allclose(p.path[-1], problem.goal)
+    assert set(planned) >= set(Algorithm) - {"pyswarms", "cmaes"}   # the graph planners too
 
 
 def record(label_cell, run, fitness, feasible=True):
