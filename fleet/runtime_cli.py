@@ -260,7 +260,9 @@ def cmd_router(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from fleet.launcher import Launcher, LaunchError
     from fleet.run_summary import summary_text
+    from fleet.components import planner_delay
     path, scenario = _scenario(args)
+    planner_delay()   # the test hook's variable is bad input before launch, not a launch failure
     out = Path(args.out) if args.out else Path("out") / f"run-{scenario.name}"
     if args.coordinator_on and args.coordinator_on not in {v.id for v in scenario.vehicles}:
         raise FleetInputError(f"--coordinator-on {args.coordinator_on}: no such vehicle "

@@ -514,3 +514,14 @@ def test_grid8_planner(tmp_path):
     best = 2600.0 / 2.5
     # an axis-aligned track is exact on the 8-connected grid too (up to ~8 % in general)
     assert best * (1 - 1e-9) <= report["vehicles"]["auv1"]["travel_time_s"] <= 1.09 * best
+
+
+def test_a_bad_planner_delay_hook_is_bad_input_before_launch(tmp_path, capsys, monkeypatch):
+    from fleet.cli import main
+    monkeypatch.setenv("FLEET_PLANNER_DELAY", "abc")
+    mini = Path(__file__).parents[1] / "data" / "mini-fleet.toml"
+    out = tmp_path / "run"
+    assert main(["run", str(mini), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["fleet run: FLEET_PLANNER_DELAY='abc': expected seconds in [0, 3600]"]
+    assert not out.exists()
