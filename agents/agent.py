@@ -38,7 +38,8 @@ from agents.plan_book import PlanBook
 from protocols import keys
 from protocols.bus import Bus
 from protocols.inbox import Inbox, Outbox
-from protocols.messages import (Command, CurrentForecast, CurrentProfile, FleetEvent, NavSample,
+from protocols.messages import (Command, CurrentForecast, CurrentProfile, Envelope, FleetEvent,
+                                NavSample,
                                 MessageRejected, ObstacleReport, Plan, PlanReceipt, TargetState,
                                 VehicleState, decode)
 from protocols.units import NS
@@ -100,6 +101,9 @@ class VehicleAgent:
         self._target: tuple[float, TargetState] | None = None   # (stamp s, latest report)
         self.memory = memory if memory is not None else ObstaclePicture()
         self._detections_stamp = -1
+        self._reported_stamp = -1                  # the latest obstacle report sent
+        self._report_sent: ObstacleReport | None = None   # and what it said
+        self._parked_nav = None                    # a sample waiting for its tick's detections
         self.detections_reported = 0
         self._replanned_for: tuple = (None, None)  # (hazard, track) a local re-plan answered
 
@@ -195,6 +199,11 @@ class VehicleAgent:
         if len(seen):
             self.out.send(keys.vehicle_obstacles(self.vid), env.message, env.stamp_ns)
             self.detections_reported += 1
+            self._reported_stamp = env.stamp_ns
+            self._report_sent = env.message
+        parked, self._parked_nav = self._parked_nav, None
+        if parked is not None and parked.stamp_ns == env.stamp_ns:
+            self._take_nav(parked)
 
     def _on_target(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, TargetState, sender="sim")
@@ -213,6 +222,14 @@ class VehicleAgent:
         env = self.inbox.accept(key, payload, NavSample, sender="sim")
         if env is None:
             return
+        if env.message.detections and env.stamp_ns != self._detections_stamp:
+            self._parked_nav = env   # its tick's detections are still on their way
+            return
+        self._take_nav(env)
+
+    def _take_nav(self, env: Envelope) -> None:
+        """Answer a navigation sample whose tick's detections (if any) are in."""
+        key = keys.nav(self.vid)
         nav = env.message
         if nav.vehicle != self.vid:
             self.inbox.reject("wrong-vehicle", key, f"navigation of {nav.vehicle}")
@@ -256,6 +273,9 @@ class VehicleAgent:
         self.repeated_ticks += 1
         if self._planning or self._answer_stamp != self._stamp:
             return
+        if self._reported_stamp == self._stamp and self._report_sent is not None:
+            # the tick's obstacle report goes again too: the state says it went first
+            self.out.send(keys.vehicle_obstacles(self.vid), self._report_sent, self._stamp)
         for key, message in self._answer_sent:   # the command, and the state report if due
             self.out.send(key, message, self._stamp)
 
@@ -293,11 +313,12 @@ class VehicleAgent:
     def _carry_out(self, action: Action, nav: NavSample, stamp_ns: int) -> None:
         match action:
             case SendCommand(water_velocity=velocity):
-                command = Command(self.vid, nav.tick, velocity)
+                state_sent = any(k == keys.state(self.vid) for k, _ in self._answer_sent)
+                command = Command(self.vid, nav.tick, velocity, state_sent)
                 self._answer_sent.append((keys.command(self.vid), command))
                 self.out.send(keys.command(self.vid), command, stamp_ns)
             case ReportState():
-                state = self.state_message(nav)
+                state = self.state_message(nav, self._reported_stamp == stamp_ns)
                 self._answer_sent.append((keys.state(self.vid), state))
                 self.out.send(keys.state(self.vid), state, stamp_ns)
             case PlanApplied(t=t):
@@ -316,12 +337,12 @@ class VehicleAgent:
                 self.out.send(keys.events(self.vid),
                               FleetEvent("recovery-request", self.vid, "surfaced", t), stamp)
 
-    def state_message(self, nav: NavSample) -> VehicleState:
+    def state_message(self, nav: NavSample, obstacles_reported: bool = False) -> VehicleState:
         epoch, seq = (self.book.current.epoch, self.book.current.sequence) \
             if self.book.current is not None else (0, 0)
         return VehicleState(self.vid, self.settings.kind, nav.position, nav.velocity, nav.heading,
                             nav.speed_water, nav.energy, self.mode.value, epoch, seq,
-                            self.arrived_ns)
+                            self.arrived_ns, obstacles_reported)
 
     def publish_state(self, nav: NavSample, stamp_ns: int) -> None:
         self.out.send(keys.state(self.vid), self.state_message(nav), stamp_ns)

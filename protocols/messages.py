@@ -205,13 +205,18 @@ class NavSample(Message):
         Energy used so far, sum V^3 K dt (5-9).
     speed_water : float
         Speed through the water, m/s.
+    detections : bool
+        An obstacle report of the same tick went out before it on ``sim/<id>/detections``:
+        the agent answers the tick only once it has that report (whatever order the two
+        arrive in).
     """
 
     KIND: ClassVar[str] = "nav"
     SPECS: ClassVar[dict[str, Spec]] = {
         "vehicle": ID, "tick": Spec("int", 0, MAX_NS), "position": VEC3, "velocity": VEC3,
         "heading": Spec("float", -10.0, 10.0), "current": VEC3,
-        "energy": Spec("float", 0.0, 1e15), "speed_water": Spec("float", 0.0, 100.0)}
+        "energy": Spec("float", 0.0, 1e15), "speed_water": Spec("float", 0.0, 100.0),
+        "detections": Spec("bool")}
     vehicle: str
     tick: int
     position: np.ndarray
@@ -220,6 +225,7 @@ class NavSample(Message):
     current: np.ndarray
     energy: float
     speed_water: float
+    detections: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -240,6 +246,9 @@ class VehicleState(Message):
         The (epoch, sequence) of the plan it follows; 0, 0 without one.
     arrived_ns : int
         When it arrived at the rendezvous point, sim ns; -1 until then.
+    obstacles_reported : bool
+        A report of what its sensor detected, stamped like this state, went out before it on
+        ``fleet/<id>/obstacles``: the coordinator decides its round only once it has it.
     """
 
     KIND: ClassVar[str] = "state"
@@ -248,7 +257,7 @@ class VehicleState(Message):
         "heading": Spec("float", -10.0, 10.0), "speed_water": Spec("float", 0.0, 100.0),
         "energy": Spec("float", 0.0, 1e15), "mode": Spec("text", choices=MODES),
         "plan_epoch": Spec("int", 0, MAX_NS), "plan_seq": Spec("int", 0, MAX_NS),
-        "arrived_ns": Spec("int", -1, MAX_NS)}
+        "arrived_ns": Spec("int", -1, MAX_NS), "obstacles_reported": Spec("bool")}
     vehicle: str
     kind: str
     position: np.ndarray
@@ -260,6 +269,7 @@ class VehicleState(Message):
     plan_epoch: int
     plan_seq: int
     arrived_ns: int = -1
+    obstacles_reported: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -274,15 +284,20 @@ class Command(Message):
         The lockstep tick it answers.
     water_velocity : ndarray, shape (3,)
         Water-referenced velocity, m/s.
+    state : bool
+        A state report of the same tick went out before it on ``fleet/<id>/state``: the
+        simulator counts the tick answered only once it has that report too (the mission's
+        end is decided on the states), whatever order the two arrive in.
     """
 
     KIND: ClassVar[str] = "command"
     SPECS: ClassVar[dict[str, Spec]] = {
         "vehicle": ID, "tick": Spec("int", 0, MAX_NS),
-        "water_velocity": Spec("array", -100.0, 100.0, (3,))}
+        "water_velocity": Spec("array", -100.0, 100.0, (3,)), "state": Spec("bool")}
     vehicle: str
     tick: int
     water_velocity: np.ndarray
+    state: bool = False
 
 
 @dataclass(frozen=True, eq=False)

@@ -100,6 +100,7 @@ class Coordinator:
         self.view = FleetView.expecting(tuple(self.specs))
         self.currents: CurrentGrid | None = None
         self.picture = charted_picture(chart.obstacles)   # the chart; never the truth
+        self.report_stamps: dict[str, int] = {}   # each vehicle's latest obstacle report fused
         self.committed: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}   # id, path, times
         self.hazards_found = 0
         self.clock: Clock | None = None
@@ -212,6 +213,8 @@ class Coordinator:
             self.inbox.reject("unknown-vehicle", key, f"no vehicle {vid!r} in this mission")
             return
         env = self.inbox.accept(key, payload, ObstacleReport, sender=vid)
+        if env is not None and env.stamp_ns == self.report_stamps.get(vid):
+            return   # the tick's report again (the tick was re-published): fused once
         if env is not None:
             try:
                 seen = obstacles_of(env.message, env.stamp_ns / NS)
@@ -219,6 +222,8 @@ class Coordinator:
                 self.inbox.reject("invalid", key, f"obstacles: {exc}")
                 return
             self.picture = fuse(self.picture, seen, vid)
+            self.report_stamps[vid] = env.stamp_ns
+            self._maybe_round()
 
     def _on_target(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, TargetState, sender="sim")
@@ -281,10 +286,18 @@ class Coordinator:
         stamp = self.round_stamp
         if stamp is None or self.planning:
             return
-        if not round_complete(self.view, stamp):
+        if not round_complete(self.view, stamp) or self._reports_outstanding():
             return
         self.round_stamp = None
         self._decide(stamp)
+
+    def _reports_outstanding(self) -> bool:
+        """A live vehicle's state says an obstacle report of its tick went out before it, and
+        that report is not in yet: the round waits for it (whatever order the two arrive in),
+        so the hazard check sees what the vehicle saw."""
+        return any(m.alive and m.state is not None and m.state.obstacles_reported
+                   and self.report_stamps.get(v) != m.stamp_ns
+                   for v, m in self.view.members.items())
 
     def _resend_unreceipted(self) -> None:
         """A plan whose receipt is late is sent again (a lossy link may have dropped it). A

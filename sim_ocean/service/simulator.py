@@ -105,6 +105,8 @@ class OceanSimulator:
         self.unknown_vehicles = 0
         self.missing_at_start: list[str] = []
         self.tally = MissionTally()
+        self.state_stamps: dict[str, int] = {}     # each vehicle's latest state report
+        self.awaiting_state: dict[str, int] = {}   # a command in, its tick's state not yet
         self.completed_at: float | None = None   # sim s when the mission was complete
         self.wall_started = 0.0
         self.stopping = asyncio.Event()
@@ -131,6 +133,9 @@ class OceanSimulator:
             self.stale_answers += 1
             return
         self.commands[vid] = np.array(cmd.water_velocity, dtype=float)
+        if cmd.state and self.state_stamps.get(vid) != env.stamp_ns:
+            self.awaiting_state[vid] = env.stamp_ns   # answered once its state report is in
+            return
         self.answered.add(vid)
         self._check_answers()
 
@@ -170,6 +175,11 @@ class OceanSimulator:
         env = self.inbox.accept(key, payload, VehicleState, sender=vid)
         if env is not None:
             self.tally = with_state(self.tally, vid, env.message)
+            self.state_stamps[vid] = env.stamp_ns
+            if self.awaiting_state.get(vid) == env.stamp_ns:
+                del self.awaiting_state[vid]
+                self.answered.add(vid)
+                self._check_answers()
 
     def _complete(self) -> bool:
         """Whether the mission is over: say so once, when every vehicle of the newest plan has
@@ -211,12 +221,14 @@ class OceanSimulator:
         for vid, vessel in sea.vessels.items():
             hull = self.hulls[vid]
             obstacles = sea.world.obstacles
-            # The detections go before the navigation sample: the agent has them (and has
-            # reported them to the fleet) before it answers the tick and reports its state.
-            if sea.tick % every_obs == 0 and len(obstacles) and hull is not None:
+            # The navigation sample says whether detections of this tick went out before it:
+            # the agent answers the tick only with them in (and reported to the fleet).
+            sensed = bool(sea.tick % every_obs == 0 and len(obstacles) and hull is not None)
+            if sensed:
                 seen = visible_obstacles(obstacles, vessel.position, sea.t, s.sensor_range)
                 self.out.send(keys.detections(vid), obstacle_report(obstacles, seen), stamp)
-            self.out.send(keys.nav(vid), nav_sample(vid, sea.tick, vessel, currents, sea.t), stamp)
+            self.out.send(keys.nav(vid), nav_sample(vid, sea.tick, vessel, currents, sea.t,
+                                                    sensed), stamp)
             if sea.tick % every_adcp == 0 and s.adcp_bins > 0:
                 points, vel = current_profile(currents, vessel.position, vessel.heading, sea.t,
                                               s.adcp_range, s.adcp_bins)
@@ -274,6 +286,7 @@ class OceanSimulator:
             self.wall_started = time.monotonic()
             while not self.stopping.is_set() and self.sea.t < s.time_limit:
                 self.answered = set()
+                self.awaiting_state = {}
                 self.joined = set()
                 self._progress.clear()
                 began = time.perf_counter()
@@ -304,6 +317,14 @@ class OceanSimulator:
                 try:
                     await asyncio.wait_for(self._progress.wait(), s.resend_after)
                 except TimeoutError:        # not everyone has answered yet
+                    if self.awaiting_state:
+                        # A state report that a command said went before it is still not
+                        # in after resend_after: lost on a link that kept the command. The
+                        # command answers the tick alone (the tally takes the next state).
+                        self.answered |= set(self.awaiting_state)
+                        self.awaiting_state = {}
+                        self._check_answers()
+                        continue
                     if time.monotonic() - started >= s.answer_timeout:
                         self.late_ticks += 1
                         log.warning("tick %d: no answer from %s within %.0f s; going on",

@@ -19,13 +19,13 @@ from agents.agent import AgentSettings
 from agents.guidance import GuidanceSettings, Track, keep_clear, steer, track_hazard
 from agents.mission import (HoldingShort, SendCommand, Tick, VehicleMode, decide,
                             initial_state, link_changed, offer_plan)
-from fleet.components import agent_service
+from fleet.components import agent_service, sim_service
 from fleet.scenario.reader import load_scenario
 from fleet.scenario.world import build_world
 from memory_fleet import run_memory_fleet
 from protocols import keys
 from protocols.bus import MemoryNetwork, intersects
-from protocols.messages import ObstacleReport, Plan, decode, encode
+from protocols.messages import Command, ObstacleReport, Plan, VehicleState, decode, encode
 from protocols.units import NS
 from sim_ocean.model.obstacles import Obstacles, metres_inside
 from sim_ocean.model.picture import obstacles_at
@@ -227,9 +227,12 @@ def _scenario(**run):
     return replace(s, run=replace(s.run, **run))
 
 
-async def _fly(scenario, coordinator_hazards=True, agent_guidance=True):
+async def _fly(scenario, coordinator_hazards=True, agent_guidance=True, reports_late=False):
     """The fleet on the in-memory bus; returns (fleet, true tracks, worlds planned on, first
-    report of the uncharted obstacle on auv2's key, subscriptions seen)."""
+    report of the uncharted obstacle on auv2's key, subscriptions seen). ``reports_late``: every
+    detection report (simulator to agent, agent to coordinator) and state report is delivered
+    20 ms after the samples sent after it, as Zenoh may (it orders samples per key, not across
+    keys)."""
     tracks: dict[str, list] = {}
     worlds: list[Obstacles] = []
     detected: list[int] = []
@@ -258,6 +261,15 @@ async def _fly(scenario, coordinator_hazards=True, agent_guidance=True):
         if not agent_guidance:
             for agent in fleet.agents.values():
                 agent._obstacles_now = lambda: None
+        if reports_late:
+            loop = asyncio.get_running_loop()
+            for out in (sim.out, *(agent.out for agent in fleet.agents.values())):
+                def late(key, message, stamp, send=out.send):
+                    if key.endswith(("/detections", "/obstacles", "/state")):
+                        loop.call_later(0.02, send, key, message, stamp)
+                    else:
+                        send(key, message, stamp)
+                out.send = late
         for agent in fleet.agents.values():
             if agent.local is not None:
                 adopt = agent.local.adopt
@@ -320,6 +332,19 @@ async def test_a_detection_across_a_route_is_replanned_round_in_that_round_and_n
     assert fleet.coordinator.stats()["obstacle_tracks"] == ["chart0", "track1"]
 
 
+async def test_detection_reports_that_come_after_their_tick_change_no_result():
+    """Each answer waits for the report its companion flag announces (the agent's answer to a
+    navigation sample for the tick's detections, the coordinator's round for the vehicle's
+    obstacle report): late reports give the run of in-order delivery, figure for figure."""
+    scenario = _scenario(replan_period=0.0)
+    in_order = (await _fly(scenario))[0]
+    late = (await _fly(scenario, reports_late=True))[0]
+    assert [(h["t"], h["reason"]) for h in late.coordinator.history] == \
+        [(h["t"], h["reason"]) for h in in_order.coordinator.history]
+    assert len(late.coordinator.history) >= 2           # the hazard re-plan is among them
+    assert late.arrived() == in_order.arrived()
+
+
 async def test_without_the_coordinator_an_agent_replans_locally_at_the_next_tick():
     scenario = _scenario(replan_period=0.0, agent_replan_period=1e6)   # never periodic
     fleet, tracks, _, detected, _ = await _fly(scenario, coordinator_hazards=False)
@@ -346,3 +371,27 @@ async def test_with_no_safe_plan_the_vehicle_holds_short_and_without_any_of_it_d
     fleet, tracks, _, _, _ = await _fly(scenario, coordinator_hazards=False,
                                         agent_guidance=False)
     assert _metres_inside_truth(scenario, tracks) > 300.0
+
+
+async def test_a_command_that_says_its_state_went_first_answers_the_tick_with_that_state():
+    """The simulator tallies arrivals from the state reports: a tick is answered by a command
+    once the state it announces is in (else the mission's end could move by a state period),
+    or after ``resend_after`` without it (a state lost on a link that kept the command)."""
+    scenario = load_scenario(UNCHARTED)
+    sim = sim_service(scenario, MemoryNetwork().bus("sim"))
+    sim.settings = replace(sim.settings, resend_after=0.05)
+    sim.alive = {"auv1"}
+    state = VehicleState("auv1", "auv", np.zeros(3), np.zeros(3), 0.0, 0.0, 0.0, "arrived", 1, 1,
+                         0)
+    sim._on_command(keys.command("auv1"), encode(Command("auv1", 0, np.zeros(3), True),
+                                                 "auv1", 1, 0))
+    assert sim.answered == set() and sim.awaiting_state == {"auv1": 0}
+    sim._on_state(keys.state("auv1"), encode(state, "auv1", 1, 0))
+    assert sim.answered == {"auv1"} and sim.tally.arrived == {"auv1"}
+    # The next tick's state is lost: the command answers alone once resend_after has passed.
+    sim.answered, sim.sea = set(), replace(sim.sea, tick=1, t=10.0)
+    sim._progress.clear()                                # as each tick of the loop begins
+    sim._on_command(keys.command("auv1"), encode(Command("auv1", 1, np.zeros(3), True),
+                                                 "auv1", 2, 10 * NS))
+    await asyncio.wait_for(sim._await_answers(), 5.0)
+    assert sim.answered == {"auv1"} and sim.resent_ticks == 0 and sim.late_ticks == 0
