@@ -469,7 +469,7 @@ class LogWriter:
                 key, encoding, self._schema(kind), {"key_expr": key})
         return cid
 
-    def write(self, key: str, payload: bytes, log_time_ns: int) -> None:
+    def write(self, key: str, payload: bytes, log_time_ns: int) -> Envelope | None:
         """One bus payload on its key's channel.
 
         Undecodable payloads are kept too, on a schema-less channel, and counted in
@@ -484,18 +484,26 @@ class LogWriter:
             What arrived, unchanged.
         log_time_ns : int
             Wall-clock receive time, ns since the epoch.
+
+        Returns
+        -------
+        Envelope or None
+            The payload decoded (to name its channel's schema), so that a caller need not
+            decode it again; None for a MAVLink frame or an undecodable payload.
         """
         if key.endswith("/mavlink"):
             self.write_raw(key, MAVLINK_ENCODING, payload, log_time_ns, log_time_ns)
-            return
+            return None
+        env: Envelope | None
         try:
             env = decode(payload)
             kind, stamp, seq = env.message.KIND, env.stamp_ns, env.seq
         except MessageRejected:
-            kind, stamp, seq = None, 0, 0
+            env, kind, stamp, seq = None, None, 0, 0
             self.undecodable += 1
         self._add(lambda: self._channel(key, kind, MESSAGE_ENCODING), log_time_ns, payload,
                   stamp, seq & 0xFFFFFFFF)
+        return env
 
     def write_raw(self, topic: str, encoding: str, payload: bytes, log_time_ns: int,
                   publish_time_ns: int) -> None:
@@ -571,6 +579,14 @@ class LogWriter:
             self._file.close()
 
 
+def _damaged(path: str | Path, why: Exception | str) -> LogError:
+    """The error for a log that cannot be read whole (an exception met reading it, or the
+    reason), with the hint to recover it."""
+    if isinstance(why, Exception):
+        why = f"damaged log ({type(why).__name__}: {why})"
+    return LogError(f"{path}: {why}; try `fleet log recover {path} --out FIXED.mcap`")
+
+
 def _open(path: str | Path) -> IO[bytes]:
     """``path`` opened for reading; :class:`LogError` naming why it cannot be."""
     try:
@@ -637,8 +653,7 @@ def read_log(path: str | Path, topics: Callable[[str], bool] | None = None,
         except LogError:
             raise
         except Exception as exc:
-            raise LogError(f"{path}: damaged log ({type(exc).__name__}: {exc}); try "
-                           f"`fleet log recover {path} --out FIXED.mcap`") from None
+            raise _damaged(path, exc) from None
 
 
 def read_log_set(paths: Sequence[str | Path], topics: Callable[[str], bool] | None = None
@@ -701,10 +716,9 @@ def read_summary(path: str | Path) -> LogSummary:
         try:
             summary = make_reader(f).get_summary() if _ends_in_magic(f) else None
         except Exception as exc:
-            raise LogError(f"{path}: damaged log ({type(exc).__name__}: {exc}); try "
-                           f"`fleet log recover {path} --out FIXED.mcap`") from None
+            raise _damaged(path, exc) from None
     if summary is None or summary.statistics is None:
-        raise LogError(f"{path}: {UNFINISHED}; try `fleet log recover {path} --out FIXED.mcap`")
+        raise _damaged(path, UNFINISHED)
     per = summary.statistics.channel_message_counts
     counts: dict[str, int] = {}
     for i, c in summary.channels.items():
