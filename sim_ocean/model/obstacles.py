@@ -123,8 +123,36 @@ class Obstacles:
         """
         return self.keep_out_sigmas * self.sigmas(t)
 
+    def clearance(self, points: np.ndarray, t: float | np.ndarray) -> np.ndarray:
+        """How far each point lies outside each keep-out region: its distance from the
+        predicted centre less the keep-out radius, both at the point's time.
+
+        The one test of "is this point inside a keep-out region at time t" outside the
+        compiled kernels (:func:`~sim_ocean.model.world.point_blocked` is theirs): a point is
+        inside where its clearance is < 0 (strictly, as the kernels), and within ``range``
+        of a region where it is <= ``range``.
+
+        Parameters
+        ----------
+        points : ndarray, shape (N, 2) or (N, 3)
+            Positions, m ((N, 2) gets z = 0).
+        t : float or ndarray, shape (N,)
+            Time, s: one for every point, or each point's own (a timed path).
+
+        Returns
+        -------
+        ndarray, shape (N, K)
+            m; negative inside.
+        """
+        p = _as3(points)
+        tau = np.broadcast_to(np.asarray(t, dtype=float) - self.t0, (len(p),))[:, None]
+        centres = self.position[None] + tau[:, :, None] * self.velocity[None]     # (N, K, 3)
+        radius = self.keep_out_sigmas * (self.sigma[None]
+                                         + np.maximum(tau, 0.0) * self.sigma_growth[None])
+        return np.linalg.norm(p[:, None, :] - centres, axis=2) - radius
+
     def contains(self, points: np.ndarray, t: float) -> np.ndarray:
-        """Which points lie inside any keep-out region.
+        """Which points lie inside any keep-out region (:meth:`clearance` < 0).
 
         Parameters
         ----------
@@ -138,11 +166,7 @@ class Obstacles:
         ndarray of bool, shape (N,)
             True inside.
         """
-        p = _as3(points)
-        if len(self) == 0:
-            return np.zeros(len(p), dtype=bool)
-        d = np.linalg.norm(p[:, None, :] - self.centres(t)[None], axis=2)
-        return np.any(d < self.keep_out_radius(t)[None], axis=1)
+        return np.any(self.clearance(points, t) < 0.0, axis=1)
 
     def kernel_args(self) -> tuple:
         """(position, velocity, radius, radius_growth, t0) for the compiled kernels: the
@@ -153,14 +177,14 @@ class Obstacles:
 
 
 def metres_inside(points: np.ndarray, times: np.ndarray, obstacles: Obstacles,
-                  sigmas: float = KEEP_OUT_SIGMAS) -> float:
+                  sigmas: float | None = None) -> float:
     """Metres of a timed polyline that lie inside any obstacle's keep-out region.
 
     The ONE definition of "metres driven inside keep-out" (the study, ``fleet analyze``).
     Along segment i, from ``points[i]`` at ``times[i]`` to ``points[i+1]`` at ``times[i+1]``, the
     vehicle moves linearly, p(s) = p_i + s (p_i+1 - p_i), t(s) = t_i + s (t_i+1 - t_i), s in
     [0, 1]. Obstacle k is predicted by the deterministic part of (2-10) with (2-11): its centre
-    O_P + (t - t0) O_V and its keep-out radius ``sigmas`` (O_U + max(t - t0, 0) d_U). So the
+    O_P + (t - t0) O_V and its keep-out radius k (O_U + max(t - t0, 0) d_U). So the
     offset p(s) - centre(t(s)) and the radius are both linear in s (segments that straddle t0
     are split there), and ``|offset(s)| - radius(s)`` is convex in s: the part of a segment
     inside one region is one interval, bounded by roots of the quadratic
@@ -180,8 +204,9 @@ def metres_inside(points: np.ndarray, times: np.ndarray, obstacles: Obstacles,
         When each point is driven, s; non-decreasing.
     obstacles : Obstacles
         The regions (their state at ``obstacles.t0``).
-    sigmas : float
-        Keep-out radius in sigmas (the planners' ``keep_out_sigmas``), >= 0.
+    sigmas : float, optional
+        k of the keep-out radius, >= 0; default the obstacles' own ``keep_out_sigmas`` (pass
+        one only for obstacles that do not carry the run's, as a log's).
 
     Returns
     -------
@@ -197,7 +222,7 @@ def metres_inside(points: np.ndarray, times: np.ndarray, obstacles: Obstacles,
 
 
 def segment_metres_inside(points: np.ndarray, times: np.ndarray, obstacles: Obstacles,
-                          sigmas: float = KEEP_OUT_SIGMAS) -> np.ndarray:
+                          sigmas: float | None = None) -> np.ndarray:
     """Metres of each segment of a timed polyline that lie inside any keep-out region.
 
     :func:`metres_inside` is their sum; see it for the definition. A guard uses the first
@@ -218,6 +243,8 @@ def segment_metres_inside(points: np.ndarray, times: np.ndarray, obstacles: Obst
     ValueError
         As :func:`metres_inside`.
     """
+    if sigmas is None:
+        sigmas = obstacles.keep_out_sigmas
     p = _as3(points)
     t = np.asarray(times, dtype=float).reshape(-1)
     if len(t) != len(p):
