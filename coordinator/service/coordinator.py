@@ -279,9 +279,11 @@ class Coordinator:
         return [v for v in self.unreceipted if self.view.members[v].alive]
 
     def _release_ack(self) -> None:
-        """Answer the held lockstep tick once its round is decided, the plan made and every
-        live vehicle of it has its receipt in: until then no sim time passes."""
-        if self.pending_ack is not None and self.round_stamp is None and not self.planning \
+        """Answer the held lockstep tick once its round is decided (or no vehicle is left
+        alive to decide it for), the plan made and every live vehicle of it has its receipt
+        in: until then no sim time passes."""
+        decided = self.round_stamp is None or not self.view.alive()
+        if self.pending_ack is not None and decided and not self.planning \
                 and not self._awaiting_receipts():
             tick, self.pending_ack = self.pending_ack, None
             self._ack(tick)

@@ -145,3 +145,9 @@ async def test_a_vehicle_lost_before_its_round_is_decided_does_not_release_the_t
                                                             True), vid, 2 + seq, stamp))
     await asyncio.sleep(0.01)
     assert acks == [7]
+    # The next round, and every vehicle is lost before it is complete: nothing to wait for.
+    c._on_clock(keys.CLOCK, encode(Clock(8, stamp, True, 0.0), "sim", 2, 2 * stamp))
+    c._on_token(keys.alive(ids[0]), False)
+    c._on_token(keys.alive(ids[2]), False)
+    await asyncio.sleep(0.01)
+    assert acks == [7, 8]
