@@ -52,11 +52,12 @@ from protocols import keys
 from protocols.bus import Bus
 from protocols.executor import DaemonExecutor
 from protocols.inbox import Inbox, Outbox
-from protocols.messages import (Ack, Clock, CurrentForecast, FleetEvent, MessageRejected,
-                                ObstacleReport, Plan, PlanReceipt, TargetState, VehicleState,
-                                decode)
+from protocols.messages import (Ack, Clock, CurrentForecast, Envelope, FleetEvent, Message,
+                                MessageRejected, ObstacleReport, Plan, PlanReceipt, TargetState,
+                                VehicleState, decode)
 from protocols.units import NS
 from sim_ocean.model.grid import CurrentGrid
+from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.picture import charted_picture, first_conflict, fuse, obstacles_at
 from sim_ocean.model.target import MovingTarget
 from sim_ocean.model.world import World
@@ -100,8 +101,9 @@ class Coordinator:
         self.view = FleetView.expecting(tuple(self.specs))
         self.currents: CurrentGrid | None = None
         self.picture = charted_picture(chart.obstacles)   # the chart; never the truth
+        self._reports: list[tuple[int, int, str, Obstacles]] = []   # not yet in the picture
+        self._order = {vid: k for k, vid in enumerate(self.specs)}
         self.committed: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}   # id, path, times
-        self.hazards_found = 0
         self.clock: Clock | None = None
         self.clock_stamp = 0
         self.round_stamp: int | None = None
@@ -117,12 +119,10 @@ class Coordinator:
         self.others: set[str] = set()          # other coordinators alive
         self.events_key = keys.events(settings.name)
         self.history: list[dict] = []
-        self.departures: dict[str, float] = {}   # the departure (sim s) of each vehicle's plan
         self.target: MovingTarget | None = settings.target   # as last reported
         self.meet_time: float | None = None      # the current plan's meeting time (sim s)
         self.target_gap = 0.0                    # its distance from the target then, m
         self.target_replans = 0
-        self.unknown_vehicles = 0
         self.round_timeouts = 0
         self.unreceipted: dict[str, Plan] = {}   # plans sent and not yet taken in
         self.plans_sent_wall = 0.0           # when the plans were last sent (resent)
@@ -133,33 +133,33 @@ class Coordinator:
         self._tasks: set[asyncio.Task] = set()
 
     # ---- intake ------------------------------------------------------------------------------
-    def _on_state(self, key: str, payload: bytes) -> None:
+    def _from_vehicle(self, key: str, payload: bytes,
+                      expect: type[Message]) -> tuple[str, Envelope] | None:
+        """What a vehicle of this mission put on its own key ``fleet/<id>/...`` (the inbox
+        refuses a message about another vehicle there); None, counted, otherwise."""
         vid = keys.vehicle_of(key)
         if vid not in self.specs:
-            self.unknown_vehicles += 1
             self.inbox.reject("unknown-vehicle", key, f"no vehicle {vid!r} in this mission")
-            return
-        env = self.inbox.accept(key, payload, VehicleState, sender=vid)
-        if env is None:
-            return
-        if env.message.vehicle != vid:
-            self.inbox.reject("wrong-vehicle", key, f"state of {env.message.vehicle}")
-            return
-        self.view = with_state(self.view, env.message, env.stamp_ns)
-        self._maybe_round()
+            return None
+        env = self.inbox.accept(key, payload, expect, sender=vid)
+        return None if env is None else (vid, env)
+
+    @property
+    def unknown_vehicles(self) -> int:
+        """Messages on the keys of a vehicle that is not in this mission."""
+        return self.inbox.rejected.get("unknown-vehicle", 0)
+
+    def _on_state(self, key: str, payload: bytes) -> None:
+        got = self._from_vehicle(key, payload, VehicleState)
+        if got is not None:
+            self.view = with_state(self.view, got[1].message, got[1].stamp_ns)
+            self._maybe_round()
 
     def _on_receipt(self, key: str, payload: bytes) -> None:
-        vid = keys.vehicle_of(key)
-        if vid not in self.specs:
-            self.inbox.reject("unknown-vehicle", key, f"no vehicle {vid!r} in this mission")
+        got = self._from_vehicle(key, payload, PlanReceipt)
+        if got is None:
             return
-        env = self.inbox.accept(key, payload, PlanReceipt, sender=vid)
-        if env is None:
-            return
-        receipt = env.message
-        if receipt.vehicle != vid:
-            self.inbox.reject("wrong-vehicle", key, f"receipt of {receipt.vehicle}")
-            return
+        vid, receipt = got[0], got[1].message
         sent = self.unreceipted.get(vid)
         if sent is not None and (sent.plan_id, sent.sequence) == (receipt.plan_id,
                                                                   receipt.sequence):
@@ -206,19 +206,27 @@ class Coordinator:
             self.inbox.reject("invalid", keys.CURRENTS, f"forecast: {exc}")
 
     def _on_obstacles(self, key: str, payload: bytes) -> None:
-        """A vehicle's detections, fused into the fleet obstacle picture."""
-        vid = keys.vehicle_of(key)
-        if vid not in self.specs:
-            self.inbox.reject("unknown-vehicle", key, f"no vehicle {vid!r} in this mission")
+        """A vehicle's detections, for the fleet obstacle picture (:meth:`_fuse_reports`)."""
+        got = self._from_vehicle(key, payload, ObstacleReport)
+        if got is None:
             return
-        env = self.inbox.accept(key, payload, ObstacleReport, sender=vid)
-        if env is not None:
-            try:
-                seen = obstacles_of(env.message, env.stamp_ns / NS)
-            except ValueError as exc:
-                self.inbox.reject("invalid", key, f"obstacles: {exc}")
-                return
+        vid, env = got
+        try:
+            seen = obstacles_of(env.message, env.stamp_ns / NS)
+        except ValueError as exc:
+            self.inbox.reject("invalid", key, f"obstacles: {exc}")
+            return
+        self._reports.append((env.stamp_ns, self._order[vid], vid, seen))
+
+    def _fuse_reports(self) -> None:
+        """Fuse the detections received since the last round into the picture, in the order of
+        their stamps and then of the mission's vehicles, not of their arrival: which vehicle's
+        report of a tick comes first is a race between processes, and the picture (its track
+        names, the order the planner gets the obstacles in) must not depend on it. A vehicle
+        sends its detections before its state, so a round holds every report up to its tick."""
+        for _, _, vid, seen in sorted(self._reports, key=lambda r: r[:2]):
             self.picture = fuse(self.picture, seen, vid)
+        self._reports.clear()
 
     def _on_target(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, TargetState, sender="sim")
@@ -271,9 +279,12 @@ class Coordinator:
         return [v for v in self.unreceipted if self.view.members[v].alive]
 
     def _release_ack(self) -> None:
-        """Answer the held lockstep tick once the plan is made and every live vehicle of it
-        has its receipt in: until then no sim time passes."""
-        if self.pending_ack is not None and not self.planning and not self._awaiting_receipts():
+        """Answer the held lockstep tick once its round is decided (or no vehicle is left
+        alive to decide it for), the plan made and every live vehicle of it has its receipt
+        in: until then no sim time passes."""
+        decided = self.round_stamp is None or not self.view.alive()
+        if self.pending_ack is not None and decided and not self.planning \
+                and not self._awaiting_receipts():
             tick, self.pending_ack = self.pending_ack, None
             self._ack(tick)
 
@@ -322,12 +333,11 @@ class Coordinator:
                 self._decide(stamp)
 
     def _decide(self, stamp: int) -> None:
+        self._fuse_reports()
         if not self.leader:            # a standby follows the fleet but never plans
             self._release_ack()
             return
-        hazards = self._hazards(stamp)
-        self.hazards_found += len(hazards.keys() - self.view.flagged)
-        self.view = with_hazards(self.view, hazards)
+        self.view = with_hazards(self.view, self._hazards(stamp))
         if not self.view.changes:
             self._watch_target()
         why = plan_reason(self.view, stamp, int(round(self.settings.replan_period * NS)))
@@ -403,7 +413,7 @@ class Coordinator:
         lo, hi = self.specs[vid].departure_window
         t = stamp / NS
         state = self.view.members[vid].state
-        sent = self.departures.get(vid)
+        sent = float(self.committed[vid][2][0]) if vid in self.committed else None
         if (state is not None and state.mode not in ("holding", "waiting-plan")) or \
                 (sent is not None and sent <= t + 1e-9) or hi <= t:
             return 0.0, 0.0
@@ -469,7 +479,6 @@ class Coordinator:
         plan_id = f"{self.settings.name}-{self.settings.epoch}-{self.plans_made}"
         fleet = tuple(sorted(result.plans))
         for vid, p in result.plans.items():
-            self.departures[vid] = float(schedules[vid][0])
             self.plan_seq += 1
             msg = plan_message(vid, plan_id, self.settings.epoch, self.plan_seq, stamp, p.path,
                                schedules[vid], p.speed, self.point, meet, fleet)
@@ -524,7 +533,13 @@ class Coordinator:
             self.pool.shutdown(wait=False, cancel_futures=True)
         return self.stats()
 
+    @property
+    def hazards_found(self) -> int:
+        """Unsafe committed plans found (vehicle, plan, obstacle track), each counted once."""
+        return len(self.view.flagged)
+
     def stats(self) -> dict:
+        self._fuse_reports()
         return {"plans_made": self.plans_made, "plans": self.history,
                 "unknown_vehicles": self.unknown_vehicles, "round_timeouts": self.round_timeouts,
                 "plans_resent": self.plans_resent, "receipts_missing": self.receipts_missing,
