@@ -29,7 +29,8 @@ import numpy as np
 from protocols import keys
 from protocols.bus import Bus
 from protocols.inbox import Inbox, Outbox
-from protocols.messages import Ack, Clock, Command, FleetEvent, Plan, VehicleState, encode
+from protocols.messages import (Ack, Clock, Command, Envelope, FleetEvent, Message, Plan,
+                                VehicleState, encode)
 from protocols.units import NS
 from sim_ocean.model.measurement import CurrentProfile as Measurement
 from sim_ocean.model.sea import Hull, SeaState, advance
@@ -117,21 +118,23 @@ class OceanSimulator:
         self._forecast_bytes = encode(self._forecast, "sim", 0, 0)
 
     # ---- intake ------------------------------------------------------------------------------
-    def _on_command(self, key: str, payload: bytes) -> None:
-        vid = keys.vehicle_of(key)
-        if vid not in self.hulls:
+    def _from_vehicle(self, key: str, payload: bytes, kind: type[Message]) -> Envelope | None:
+        """A message on one of this mission's vehicles' own keys, or None (counted); the inbox
+        holds it to the key's vehicle, as its sender and as its subject."""
+        if keys.vehicle_of(key) not in self.hulls:
             self.unknown_vehicles += 1
-            return
-        env = self.inbox.accept(key, payload, Command, sender=vid)
+            return None
+        return self.inbox.accept(key, payload, kind)
+
+    def _on_command(self, key: str, payload: bytes) -> None:
+        env = self._from_vehicle(key, payload, Command)
         if env is None:
             return
         cmd = env.message
-        if cmd.vehicle != vid:
-            self.inbox.reject("wrong-vehicle", key, f"command for {cmd.vehicle} on {vid}'s key")
-            return
         if self.settings.lockstep and cmd.tick != self.sea.tick:
             self.stale_answers += 1
             return
+        vid = cmd.vehicle
         self.commands[vid] = np.array(cmd.water_velocity, dtype=float)
         if cmd.state and self.state_stamps.get(vid) != env.stamp_ns:
             self.awaiting_state[vid] = env.stamp_ns   # answered once its state report is in
@@ -140,10 +143,10 @@ class OceanSimulator:
         self._check_answers()
 
     def _on_ack(self, key: str, payload: bytes) -> None:
-        env = self.inbox.accept(key, payload, Ack)
+        env = self.inbox.accept(key, payload, Ack)   # a coordinator's, for itself
         if env is None:
             return
-        if env.message.tick == self.sea.tick and env.message.participant == env.sender:
+        if env.message.tick == self.sea.tick:
             self.answered.add(env.message.participant)
             self._check_answers()
         else:
@@ -168,13 +171,10 @@ class OceanSimulator:
             self.tally = with_plan(self.tally, env.message)
 
     def _on_state(self, key: str, payload: bytes) -> None:
-        vid = keys.vehicle_of(key)
-        if vid not in self.hulls:
-            self.unknown_vehicles += 1
-            return
-        env = self.inbox.accept(key, payload, VehicleState, sender=vid)
+        env = self._from_vehicle(key, payload, VehicleState)
         if env is not None:
-            self.tally = with_state(self.tally, vid, env.message)
+            vid = env.message.vehicle
+            self.tally = with_state(self.tally, env.message)
             self.state_stamps[vid] = env.stamp_ns
             if self.awaiting_state.get(vid) == env.stamp_ns:
                 del self.awaiting_state[vid]
