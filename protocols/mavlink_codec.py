@@ -1,13 +1,16 @@
 """MAVLink 2 telemetry of one vehicle, encoded with pymavlink without a serial link.
 
 Frames (one system id per vehicle, component 1): HEARTBEAT (MAV_TYPE_SUBMARINE for an AUV,
-MAV_TYPE_SURFACE_BOAT for an ASV; custom_mode = the agent's mode index in
-:data:`protocols.messages.MODES`), GLOBAL_POSITION_INT (from the scenario's geodetic origin),
-LOCAL_POSITION_NED, ATTITUDE, VFR_HUD, SCALED_PRESSURE (depth as pressure, 1 dbar per metre),
-BATTERY_STATUS (energy used, (5-9), in hJ with the drag constant K in J s^2/m^3),
-MISSION_CURRENT, the plan as MISSION_COUNT + MISSION_ITEM_INT waypoints, and planner figures
-as NAMED_VALUE_FLOAT. Frames conversion between the local frame (x east, y north, z up,
-heading from east counter-clockwise) and NED happens here only (DESIGN.md section 2).
+MAV_TYPE_SURFACE_BOAT for an ASV; custom_mode from :data:`CUSTOM_MODES`, numbered as ArduSub
+and ArduRover number their modes so that a ground station names them), GLOBAL_POSITION_INT
+(from the scenario's geodetic origin; ``hdg`` the vehicle's heading), GPS_RAW_INT (``cog`` the
+course over ground; no fix under water), LOCAL_POSITION_NED, ATTITUDE, VFR_HUD (``climb``
+positive up), SCALED_PRESSURE (depth as pressure, 1 dbar per metre), BATTERY_STATUS (energy
+used, (5-9), in hJ with the drag constant K in J s^2/m^3), MISSION_CURRENT (the item of the
+mission last sent that the vehicle is heading for), the plan as MISSION_COUNT +
+MISSION_ITEM_INT waypoints, and planner figures as NAMED_VALUE_FLOAT. Frames conversion
+between the local frame (x east, y north, z up, heading from east counter-clockwise) and NED
+happens here only (DESIGN.md section 2).
 
 Signing (MAVLink 2): with a 32-byte fleet key every outgoing frame is signed; a
 :class:`MavlinkReceiver` holding the key rejects unsigned and wrongly signed frames and counts
@@ -36,6 +39,26 @@ from protocols.vehicles import VehicleKind
 DEFAULT_ORIGIN = GeodeticOrigin(0.0, 0.0)
 SIGNING_EPOCH = 1420070400  # 2015-01-01 00:00 UTC, MAVLink's signing timestamp origin
 MAX_WAYPOINTS = 50
+UNKNOWN_U16 = 0xFFFF     # MAVLink's "unknown" for a uint16 field (hdg, cog, eph, vel, ...)
+UNKNOWN_U8 = 0xFF
+SURFACE_Z = -0.5         # m: shallower than this an antenna is out of the water (GPS fix)
+MIN_COURSE_SPEED = 0.01  # m/s over ground: slower than this the course is unknown
+
+# Our modes as HEARTBEAT custom_mode numbers, per MAV_TYPE. The numbers are ArduSub's (AUV,
+# MAV_TYPE_SUBMARINE) and ArduRover's (ASV, MAV_TYPE_SURFACE_BOAT), whose tables pymavlink and
+# so MAVProxy (and QGroundControl's ArduPilot plugin) use to name a vehicle's mode: each of our
+# modes takes the number of the ArduPilot mode that does what it does. Both tables are
+# one-to-one, so :func:`fleet_mode` gives our mode back.
+CUSTOM_MODES: dict[int, dict[str, tuple[int, str]]] = {
+    mav.MAV_TYPE_SUBMARINE: {
+        "idle": (19, "MANUAL"), "surveying": (0, "STABILIZE"), "waiting-plan": (4, "GUIDED"),
+        "following": (3, "AUTO"), "holding": (16, "POSHOLD"), "surfacing": (9, "SURFACE"),
+        "arrived": (7, "CIRCLE"), "lost-link": (2, "ALT_HOLD")},
+    mav.MAV_TYPE_SURFACE_BOAT: {
+        "idle": (16, "INITIALISING"), "surveying": (2, "LEARNING"), "waiting-plan": (15, "GUIDED"),
+        "following": (10, "AUTO"), "holding": (5, "LOITER"), "surfacing": (11, "RTL"),
+        "arrived": (9, "CIRCLE"), "lost-link": (4, "HOLD")},
+}
 
 
 def fleet_key(secret: str) -> bytes:
@@ -52,6 +75,65 @@ def fleet_key(secret: str) -> bytes:
         Its SHA-256 digest.
     """
     return hashlib.sha256(secret.encode()).digest()
+
+
+def mav_type(kind: str) -> int:
+    """MAV_TYPE_SUBMARINE for an AUV, MAV_TYPE_SURFACE_BOAT for an ASV."""
+    return mav.MAV_TYPE_SUBMARINE if kind == VehicleKind.AUV else mav.MAV_TYPE_SURFACE_BOAT
+
+
+def custom_mode(kind: str, mode: str) -> int:
+    """The HEARTBEAT custom_mode of one of our modes (:data:`CUSTOM_MODES`).
+
+    Parameters
+    ----------
+    kind : str
+        ``auv`` or ``asv``.
+    mode : str
+        One of :data:`protocols.messages.MODES`.
+
+    Returns
+    -------
+    int
+        The number.
+    """
+    return CUSTOM_MODES[mav_type(kind)][mode][0]
+
+
+def fleet_mode(vehicle_type: int, number: int) -> str | None:
+    """Our mode from a HEARTBEAT's type and custom_mode (None for a number not in the table)."""
+    for mode, (n, _) in CUSTOM_MODES.get(vehicle_type, {}).items():
+        if n == number:
+            return mode
+    return None
+
+
+def mission_indices(n_points: int) -> np.ndarray:
+    """Which of a plan's ``n_points`` points the mission sends: all of them, or
+    :data:`MAX_WAYPOINTS` of them evenly spread, first and last included."""
+    if n_points <= MAX_WAYPOINTS:
+        return np.arange(n_points)
+    return np.unique(np.linspace(0, n_points - 1, MAX_WAYPOINTS).round().astype(int))
+
+
+def mission_seq(indices: np.ndarray, segment: int) -> int:
+    """The mission item a vehicle on plan segment ``segment`` (from point ``segment`` to
+    ``segment + 1``) is heading for: the first sent point at or after ``segment + 1``.
+
+    Parameters
+    ----------
+    indices : ndarray of int
+        The plan points the mission holds (:func:`mission_indices`), increasing.
+    segment : int
+        The segment of the plan being followed.
+
+    Returns
+    -------
+    int
+        The item's sequence number, in 0 .. len(indices) - 1.
+    """
+    k = int(np.searchsorted(indices, segment + 1, side="left"))
+    return max(0, min(k, len(indices) - 1))
 
 
 def system_id(index: int) -> int:
@@ -97,8 +179,9 @@ class Telemetry:
         m/s through the water.
     energy : float
         Energy used so far, (5-9).
-    waypoint : int
-        The plan segment being followed (MISSION_CURRENT).
+    segment : int
+        The segment of the plan (the track whose points were last sent as the mission) being
+        followed; MISSION_CURRENT reports the mission item it leads to.
     """
 
     t: float
@@ -109,7 +192,7 @@ class Telemetry:
     heading: float
     speed_water: float
     energy: float
-    waypoint: int = 0
+    segment: int = 0
 
 
 class MavlinkSender:
@@ -132,6 +215,7 @@ class MavlinkSender:
         self.origin = origin or DEFAULT_ORIGIN
         self.link = mav.MAVLink(None, srcSystem=system, srcComponent=1)
         self.link.robust_parsing = True
+        self.mission_points: np.ndarray | None = None   # plan points of the mission last sent
         if key is not None:
             if len(key) != 32:
                 raise ValueError("a MAVLink signing key has 32 bytes")
@@ -159,48 +243,75 @@ class MavlinkSender:
         Returns
         -------
         list of bytes
-            HEARTBEAT, GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE, VFR_HUD,
-            SCALED_PRESSURE, BATTERY_STATUS and MISSION_CURRENT frames.
+            HEARTBEAT, GLOBAL_POSITION_INT, GPS_RAW_INT, LOCAL_POSITION_NED, ATTITUDE,
+            VFR_HUD, SCALED_PRESSURE, BATTERY_STATUS and MISSION_CURRENT frames.
         """
         ms = int(s.t * 1000) & 0xFFFFFFFF
         x, y, z = (float(v) for v in s.position)
         vx, vy, vz = (float(v) for v in s.velocity)
         yaw = (math.pi / 2 - s.heading + math.pi) % (2 * math.pi) - math.pi   # NED yaw
+        heading_cdeg = int(round(math.degrees(yaw % (2 * math.pi)) * 100)) % 36000
         lat, lon = self._latlon(s.position)
         ground = math.hypot(vx, vy)
-        course = (math.degrees(math.atan2(vx, vy)) + 360.0) % 360.0
+        course_cdeg = (int(round(math.degrees(math.atan2(vx, vy) % (2 * math.pi)) * 100)) % 36000
+                       if ground >= MIN_COURSE_SPEED else UNKNOWN_U16)
         status = {"following": mav.MAV_STATE_ACTIVE, "arrived": mav.MAV_STATE_STANDBY,
                   "lost-link": mav.MAV_STATE_CRITICAL}.get(s.mode, mav.MAV_STATE_STANDBY)
-        vehicle_type = mav.MAV_TYPE_SUBMARINE if s.kind == VehicleKind.AUV \
-            else mav.MAV_TYPE_SURFACE_BOAT
         base = mav.MAV_MODE_FLAG_AUTO_ENABLED | mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         depth = max(0.0, -z)
+        fixed = z >= SURFACE_Z
         return [
             self._pack(mav.MAVLink_heartbeat_message(
-                vehicle_type, mav.MAV_AUTOPILOT_GENERIC, base, MODES.index(s.mode), status, 3)),
+                mav_type(s.kind), mav.MAV_AUTOPILOT_GENERIC, base, custom_mode(s.kind, s.mode),
+                status, 3)),
             self._pack(mav.MAVLink_global_position_int_message(
                 ms, lat, lon, int(round(z * 1000)), int(round(z * 1000)),
-                _cm(vy), _cm(vx), _cm(-vz), int(round(course * 100)) % 36000)),
+                _cm(vy), _cm(vx), _cm(-vz), heading_cdeg)),
+            self._pack(mav.MAVLink_gps_raw_int_message(
+                int(s.t * 1e6), mav.GPS_FIX_TYPE_3D_FIX if fixed else mav.GPS_FIX_TYPE_NO_FIX,
+                lat if fixed else 0, lon if fixed else 0, int(round(z * 1000)) if fixed else 0,
+                UNKNOWN_U16, UNKNOWN_U16,
+                min(int(round(ground * 100)), UNKNOWN_U16 - 1) if fixed else UNKNOWN_U16,
+                course_cdeg if fixed else UNKNOWN_U16, UNKNOWN_U8)),
             self._pack(mav.MAVLink_local_position_ned_message(ms, y, x, -z, vy, vx, -vz)),
             self._pack(mav.MAVLink_attitude_message(ms, 0.0, 0.0, yaw, 0.0, 0.0, 0.0)),
             self._pack(mav.MAVLink_vfr_hud_message(s.speed_water, ground,
                                                    int(round(math.degrees(yaw))) % 360,
-                                                   0, z, -vz)),
+                                                   0, z, vz)),
             self._pack(mav.MAVLink_scaled_pressure_message(ms, 1013.25 + 100.0 * depth, 0.0,
                                                            1500)),
             self._pack(mav.MAVLink_battery_status_message(
                 0, mav.MAV_BATTERY_FUNCTION_PROPULSION, mav.MAV_BATTERY_TYPE_LION, 1500,
                 [65535] * 10, -1, -1, int(min(s.energy / 100.0, 2**31 - 1)), -1)),
-            self._pack(mav.MAVLink_mission_current_message(s.waypoint)),
+            self._pack(self._mission_current(s)),
         ]
 
-    def mission(self, waypoints: np.ndarray) -> list[bytes]:
+    def _mission_current(self, s: Telemetry):
+        """MISSION_CURRENT against the mission last sent: ``seq`` the item being flown to,
+        ``total`` the items after the first (the plan's start, where the vehicle is when the
+        plan begins, counted as ArduPilot counts its home item: on the last item
+        seq == total), ``mission_state`` from the mode."""
+        if self.mission_points is None:
+            return mav.MAVLink_mission_current_message(0, UNKNOWN_U16,
+                                                       mav.MISSION_STATE_NO_MISSION)
+        state = {"following": mav.MISSION_STATE_ACTIVE, "holding": mav.MISSION_STATE_PAUSED,
+                 "lost-link": mav.MISSION_STATE_PAUSED,
+                 "arrived": mav.MISSION_STATE_COMPLETE}.get(s.mode, mav.MISSION_STATE_UNKNOWN)
+        last = len(self.mission_points) - 1
+        seq = last if s.mode == "arrived" else mission_seq(self.mission_points, s.segment)
+        return mav.MAVLink_mission_current_message(seq, last, state)
+
+    def mission(self, waypoints: np.ndarray, segment: int = 0) -> list[bytes]:
         """The plan as MISSION_COUNT and MISSION_ITEM_INT (global frame, depth as altitude).
+        Later MISSION_CURRENT frames refer to this mission.
 
         Parameters
         ----------
         waypoints : ndarray, shape (K, 3)
-            Plan points, m; more than :data:`MAX_WAYPOINTS` are thinned evenly.
+            Plan points, m; more than :data:`MAX_WAYPOINTS` are thinned evenly
+            (:func:`mission_indices`).
+        segment : int
+            The plan segment being followed now: the item it leads to is marked current.
 
         Returns
         -------
@@ -208,14 +319,14 @@ class MavlinkSender:
             The frames.
         """
         pts = np.asarray(waypoints, float)
-        if len(pts) > MAX_WAYPOINTS:
-            pts = pts[np.linspace(0, len(pts) - 1, MAX_WAYPOINTS).round().astype(int)]
-        sid = self.link.srcSystem
+        self.mission_points = mission_indices(len(pts))
+        pts = pts[self.mission_points]
+        now = mission_seq(self.mission_points, segment)
         frames = [self._pack(mav.MAVLink_mission_count_message(0, 0, len(pts)))]
         for k, p in enumerate(pts):
             lat, lon = self._latlon(p)
             frames.append(self._pack(mav.MAVLink_mission_item_int_message(
-                sid, 1, k, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_CMD_NAV_WAYPOINT, int(k == 0), 1,
+                0, 0, k, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_CMD_NAV_WAYPOINT, int(k == now), 1,
                 0.0, 0.0, 0.0, float("nan"), lat, lon, float(p[2]))))
         return frames
 
