@@ -33,7 +33,6 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mav
 
 from protocols.geodesy import GeodeticOrigin
-from protocols.messages import MODES
 from protocols.vehicles import VehicleKind
 
 DEFAULT_ORIGIN = GeodeticOrigin(0.0, 0.0)
