@@ -1,7 +1,7 @@
 """``fleet bench recorder`` and ``fleet bench analyze``: the run log's two speed targets.
 
 recorder: a separate ``fleet recorder`` process records while this process publishes, for
-``seconds`` of wall time, every vehicle's state and MAVLink telemetry (8 frames) at ``rate`` Hz
+``seconds`` of wall time, every vehicle's state and MAVLink telemetry (9 frames) at ``rate`` Hz
 for ``vehicles`` vehicles (50 x 10 Hz by default: 4,500 messages a second); then the log is
 read back and every state's sequence number checked: drops = sent - recorded.
 
