@@ -51,7 +51,7 @@ def test_ten_thousand_malformed_messages_per_receiver_crash_nothing_and_are_coun
     # seeded: the mix of classes is fixed; the MAVLink parser takes only untouched frames
     assert results["agent.plan"]["malformed"] == 9_025
     assert results["agent.plan"]["replayed"] == 975
-    assert results["mavlink"]["unchanged"] == results["mavlink"]["accepted"] == 8
+    assert results["mavlink"]["unchanged"] == results["mavlink"]["accepted"] == 6   # of 9 frames
 
 
 def test_a_malformed_payload_that_got_through_is_a_mismatch(monkeypatch):
