@@ -31,6 +31,7 @@ from fleet.scenario.table import Table
 from protocols.authority import RESERVED_IDS, is_coordinator
 from protocols.geodesy import GeodeticOrigin
 from protocols.vehicles import VehicleKind
+from sim_ocean.model.netcdf_units import QUANTITIES, SI, AssumedUnits, unit_problem
 from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS, Obstacles
 from sim_ocean.model.ocean import VortexOcean
 from sim_ocean.model.vessel import MotionModel
@@ -142,8 +143,12 @@ def _parse_ocean(t: Table, dims: int, base: Path) -> OceanSpec:
     if t.has("file"):
         f = Path(t.string("file"))
         f = f if f.is_absolute() else base / f
+        assumed = _parse_assume_units(t.table("assume_units"))
         t.done()
-        return OceanSpec(file=f, size=size, grid=grid)
+        return OceanSpec(file=f, size=size, grid=grid, assume_units=assumed)
+    if t.has("assume_units"):
+        raise t.error("assume_units", t.raw("assume_units"), "no assume_units without "
+                      "ocean.file (it states the units of a NetCDF file's variables)")
     if size is None:
         raise t.error("size", _MISSING, f"a list of {dims} extents in metres")
     if grid is None:
@@ -170,6 +175,22 @@ def _parse_ocean(t: Table, dims: int, base: Path) -> OceanSpec:
     t.done()
     return OceanSpec(vortices=VortexOcean(size, grid, count, peak, core, drift, time_step, horizon,
                                           profile), size=size, grid=grid)
+
+
+def _parse_assume_units(t: Table | None) -> AssumedUnits | None:
+    """``[ocean] assume_units``: a UDUNITS string per quantity, in place of the file's."""
+    if t is None:
+        return None
+    stated = {}
+    for quantity in QUANTITIES:
+        if t.has(quantity):
+            text = t.string(quantity)
+            problem = unit_problem(quantity, text)
+            if problem is not None:
+                raise t.error(quantity, text, f"{problem}, converted to {SI[quantity]}")
+            stated[quantity] = text
+    t.done()
+    return AssumedUnits(**stated)
 
 
 def _parse_obstacles(tables: list[Table], dims: int) -> tuple[Obstacles, tuple[int, ...]]:

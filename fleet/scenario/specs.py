@@ -19,6 +19,7 @@ from fleet.scenario.runtime_keys import LocalPlannerSpec, TargetSpec
 from fleet.scenario.studies import MonteCarloSpec
 from protocols.geodesy import GeodeticOrigin
 from protocols.vehicles import VehicleKind
+from sim_ocean.model.netcdf_units import AssumedUnits
 from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS, Obstacles
 from sim_ocean.model.ocean import VortexOcean
 from sim_ocean.model.vessel import DynamicParams, MotionModel
@@ -34,6 +35,7 @@ class OceanSpec:
     size: tuple[float, ...] | None = None
     grid: tuple[int, ...] | None = None
     file: Path | None = None
+    assume_units: AssumedUnits | None = None   # [ocean] assume_units, for a file only
 
 
 class TerrainKind(StrEnum):

@@ -47,8 +47,9 @@ def _load_netcdf(path: Path, scenario: Scenario) -> tuple[CurrentGrid, Terrain |
     if not path.exists():
         raise ScenarioError(scenario.source, "ocean.file", str(path), "an existing NetCDF file")
     try:
-        with xr.open_dataset(path) as ds:
-            grid, terrain = gridded_from_dataset(ds, scenario.origin)
+        # Times stay numbers: the reader converts them with their units (and names a bad one).
+        with xr.open_dataset(path, decode_times=False) as ds:
+            grid, terrain = gridded_from_dataset(ds, scenario.origin, scenario.ocean.assume_units)
     except CurrentDataError as err:
         raise FleetInputError(f"{path}: {err}") from err
     except (OSError, ValueError) as err:

@@ -13,6 +13,7 @@ import xarray as xr
 from protocols.geodesy import GeodeticOrigin
 from sim_ocean.model.netcdf import CurrentDataError, currents_from_dataset
 
+MS = {"units": "m s-1"}
 TIMES = np.array(["2024-03-01T00:00", "2024-03-01T03:00", "2024-03-01T09:00"],
                  dtype="datetime64[ns]")
 
@@ -34,7 +35,7 @@ def xyzt_dataset(rng, dims=("time", "depth", "y", "x"), u_name="u", v_name="v"):
     v = rng.normal(0.0, 0.5, size=(3, 4, 4, 6))
     order = [canonical.index(d) for d in dims]
     ds = xr.Dataset(
-        {u_name: (dims, np.transpose(u, order)), v_name: (dims, np.transpose(v, order))},
+        {u_name: (dims, np.transpose(u, order), MS), v_name: (dims, np.transpose(v, order), MS)},
         coords={"time": TIMES, "depth": ("depth", depth, {"positive": "down", "units": "m"}),
                 "y": ("y", y, {"units": "m"}), "x": ("x", x, {"units": "m"})})
     assert all(ds[u_name].sizes[d] == sizes[d] for d in dims)
@@ -77,7 +78,7 @@ def test_kilometre_axes_are_scaled(tmp_path):
     x = np.arange(5) * 2.5
     y = np.arange(3) * 4.0
     u = np.random.default_rng(2).normal(size=(3, 5))
-    ds = xr.Dataset({"u": (("y", "x"), u), "v": (("y", "x"), -u)},
+    ds = xr.Dataset({"u": (("y", "x"), u, MS), "v": (("y", "x"), -u, MS)},
                     coords={"x": ("x", x, {"units": "km"}), "y": ("y", y, {"units": "km"})})
     grid = roundtrip(ds, tmp_path)
     np.testing.assert_allclose(grid.x, x * 1000.0)
@@ -124,8 +125,8 @@ def test_lon_lat_without_origin_start_at_south_west_corner(tmp_path):
     lon = -70.0 + 0.1 * np.arange(5)
     lat = 40.0 + 0.1 * np.arange(4)
     u = np.arange(20, dtype=float).reshape(4, 5)
-    ds = xr.Dataset({"water_u": (("latitude", "longitude"), u),
-                     "water_v": (("latitude", "longitude"), 2 * u)},
+    ds = xr.Dataset({"water_u": (("latitude", "longitude"), u, MS),
+                     "water_v": (("latitude", "longitude"), 2 * u, MS)},
                     coords={"longitude": lon, "latitude": lat})
     grid = roundtrip(ds, tmp_path)
     assert grid.x[0] == pytest.approx(0.0, abs=1e-6)
@@ -139,7 +140,7 @@ def test_descending_latitude_is_flipped(tmp_path):
     lon = 5.0 + 0.1 * np.arange(4)
     lat = 50.0 - 0.1 * np.arange(3)       # north to south, as many products store it
     u = np.arange(12, dtype=float).reshape(3, 4)
-    ds = xr.Dataset({"u": (("lat", "lon"), u), "v": (("lat", "lon"), -u)},
+    ds = xr.Dataset({"u": (("lat", "lon"), u, MS), "v": (("lat", "lon"), -u, MS)},
                     coords={"lon": lon, "lat": lat})
     grid = roundtrip(ds, tmp_path)
     assert np.all(np.diff(grid.y) > 0)
@@ -155,8 +156,8 @@ def test_nan_land_cells_become_zero(tmp_path):
     u_nan[:, :, 0, 0] = np.nan            # a land column in every time and depth
     u_nan[0, 3, 2, 4] = np.nan            # one deep cell
     v_nan[:, :, 0, 0] = np.nan
-    ds["u"] = (ds["u"].dims, u_nan)
-    ds["v"] = (ds["v"].dims, v_nan)
+    ds["u"] = (ds["u"].dims, u_nan, MS)
+    ds["v"] = (ds["v"].dims, v_nan, MS)
     grid = roundtrip(ds, tmp_path)
     assert np.all(np.isfinite(grid.u)) and np.all(np.isfinite(grid.v))
     np.testing.assert_array_equal(grid.u[:, :, 0, 0], 0.0)
@@ -171,7 +172,7 @@ def test_nan_land_cells_become_zero(tmp_path):
 
 def test_masked_fill_values_become_zero(tmp_path):
     u = np.array([[0.5, -9999.0, 0.25], [0.1, 0.2, -9999.0]])
-    ds = xr.Dataset({"u": (("y", "x"), u, {}), "v": (("y", "x"), u, {})},
+    ds = xr.Dataset({"u": (("y", "x"), u, MS), "v": (("y", "x"), u, MS)},
                     coords={"x": [0.0, 10.0, 20.0], "y": [0.0, 10.0]})
     path = tmp_path / "fill.nc"
     ds.to_netcdf(path, encoding={"u": {"_FillValue": -9999.0}, "v": {"_FillValue": -9999.0}})
@@ -204,7 +205,8 @@ def test_irregular_x_is_resampled_onto_a_regular_axis(tmp_path):
     xx, yy = np.meshgrid(x, y)
     u = 2.0 + 1e-3 * xx + 1e-4 * yy              # linear in x: resampling is exact
     v = (xx / 1000.0) ** 2                       # curved: resampling is piecewise linear
-    ds = xr.Dataset({"u": (("y", "x"), u), "v": (("y", "x"), v)}, coords={"x": x, "y": y})
+    ds = xr.Dataset({"u": (("y", "x"), u, MS), "v": (("y", "x"), v, MS)},
+                    coords={"x": x, "y": y})
     grid = roundtrip(ds, tmp_path)
     regular = np.linspace(0.0, 7000.0, 5)
     np.testing.assert_allclose(grid.x, regular)
@@ -220,9 +222,9 @@ def test_vertical_velocity_and_height_axis(tmp_path):
     z = np.array([-30.0, -10.0, 0.0])      # a height axis, already positive up
     u = rng.normal(size=(3, 2, 2))
     w = rng.normal(0.0, 0.01, size=(3, 2, 2))
-    ds = xr.Dataset({"u": (("z", "y", "x"), u), "v": (("z", "y", "x"), u),
-                     "w": (("z", "y", "x"), w)},
-                    coords={"z": ("z", z, {"positive": "up"}), "x": [0.0, 100.0],
+    ds = xr.Dataset({"u": (("z", "y", "x"), u, MS), "v": (("z", "y", "x"), u, MS),
+                     "w": (("z", "y", "x"), w, MS)},
+                    coords={"z": ("z", z, {"positive": "up", "units": "m"}), "x": [0.0, 100.0],
                             "y": [0.0, 100.0]})
     grid = roundtrip(ds, tmp_path)
     np.testing.assert_array_equal(grid.z, z)
@@ -233,8 +235,9 @@ def test_vertical_velocity_and_height_axis(tmp_path):
 def test_depth_without_positive_attribute_defaults_to_down(tmp_path):
     depth = np.array([5.0, 20.0])
     u = np.stack([np.full((2, 2), 1.0), np.full((2, 2), 3.0)])
-    ds = xr.Dataset({"u": (("depth", "y", "x"), u), "v": (("depth", "y", "x"), u)},
-                    coords={"depth": depth, "x": [0.0, 1.0], "y": [0.0, 1.0]})
+    ds = xr.Dataset({"u": (("depth", "y", "x"), u, MS), "v": (("depth", "y", "x"), u, MS)},
+                    coords={"depth": ("depth", depth, {"units": "m"}), "x": [0.0, 1.0],
+                            "y": [0.0, 1.0]})
     grid = roundtrip(ds, tmp_path)
     np.testing.assert_array_equal(grid.z, [-20.0, -5.0])
     np.testing.assert_array_equal(grid.u[0, :, 0, 0], [3.0, 1.0])
