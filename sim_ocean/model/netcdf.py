@@ -39,8 +39,8 @@ V_STANDARD = ("northward_sea_water_velocity", "surface_northward_sea_water_veloc
               "y_sea_water_velocity", "sea_water_y_velocity",
               "baroclinic_northward_sea_water_velocity")
 W_STANDARD = ("upward_sea_water_velocity",)
-X_NAMES = ("x", "X", "xc", "easting", "xi_rho", "xi", "i", "ni", "nx")
-Y_NAMES = ("y", "Y", "yc", "northing", "eta_rho", "eta", "j", "nj", "ny")
+X_NAMES = ("x", "X", "xc", "easting", "xi_rho", "xi", "i", "ni", "nx", "rlon")
+Y_NAMES = ("y", "Y", "yc", "northing", "eta_rho", "eta", "j", "nj", "ny", "rlat")
 GRID_STANDARD = ("x_sea_water_velocity", "sea_water_x_velocity",
                  "y_sea_water_velocity", "sea_water_y_velocity")
 EAST_NORTH_STANDARD = tuple(n for n in U_STANDARD + V_STANDARD if n not in GRID_STANDARD)

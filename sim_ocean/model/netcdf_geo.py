@@ -93,6 +93,16 @@ def lat_lon_2d(ds: xr.Dataset, var: xr.DataArray, y_dim: str, x_dim: str
     return lat, lon
 
 
+def _lon_lat_on(crs: CRS) -> CRS:
+    """Plain longitude/latitude on ``crs``'s own ellipsoid (or sphere); for a rotated pole the
+    geodetic CRS pyproj reports is the rotated one itself, so it is built from the ellipsoid."""
+    ell = crs.ellipsoid
+    if ell is None:
+        return CRS.from_epsg(4326)
+    return CRS.from_dict({"proj": "longlat", "a": ell.semi_major_metre,
+                          "b": ell.semi_minor_metre, "no_defs": True})
+
+
 def place(crs: CRS | None, xs: np.ndarray | None, ys: np.ndarray | None,
           latlon: tuple[np.ndarray, np.ndarray] | None,
           origin: GeodeticOrigin | None) -> Placement:
@@ -100,7 +110,7 @@ def place(crs: CRS | None, xs: np.ndarray | None, ys: np.ndarray | None,
     local metres about ``origin`` (the nodes' south-west extreme when None)."""
     if crs is not None and xs is not None and ys is not None:
         gx, gy = np.meshgrid(xs, ys)
-        to_geo = Transformer.from_crs(crs, crs.geodetic_crs, always_xy=True)
+        to_geo = Transformer.from_crs(crs, _lon_lat_on(crs), always_xy=True)
         lon, lat = to_geo.transform(gx, gy)
         geod = crs.get_geod() or WGS84
     elif latlon is not None:
@@ -138,16 +148,19 @@ def to_east_north(u: np.ndarray, v: np.ndarray, p: Placement,
                   angle: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Grid-relative (u along i, v along j) components turned to (east, north).
 
+    The grid is taken as orthogonal (CF x/y velocities are given on orthogonal grids: ROMS,
+    NEMO, rotated poles, conformal projections), so the turn is a rotation and keeps the speed.
     ``angle`` is ROMS's: radians from east to the grid's i axis, anticlockwise; without it the
-    axis directions come from the node positions (:func:`_azimuths`).
+    i axis's azimuth comes from the node positions (:func:`_azimuths`), as the circular mean of
+    the i axis's and the j axis's plus 90 degrees.
     """
     if angle is not None:
-        az_i = np.pi / 2 - angle
-        az_j = -angle
+        az = np.pi / 2 - angle
     else:
-        az_i, az_j = _azimuths(p, 1), _azimuths(p, 0)
-    east = u * np.sin(az_i) + v * np.sin(az_j)
-    north = u * np.cos(az_i) + v * np.cos(az_j)
+        az_i, az_j = _azimuths(p, 1), _azimuths(p, 0) + np.pi / 2
+        az = np.arctan2(np.sin(az_i) + np.sin(az_j), np.cos(az_i) + np.cos(az_j))
+    east = u * np.sin(az) - v * np.cos(az)
+    north = u * np.cos(az) + v * np.sin(az)
     return east, north
 
 
