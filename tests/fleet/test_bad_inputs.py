@@ -793,3 +793,68 @@ def test_replay_puts_back_keys_under_the_fleets_roots_only():
     assert keys.ROOTS == ("fleet", "sim", "ocean")
     assert [replayable(k) for k in ("ocean/currents", "sim/ack/coordinator", "comms/auv1/modem",
                                     "rt/cmd_vel")] == [True, True, False, False]
+
+
+def _unit_file(tmp_path: Path, unit: str | None) -> Path:
+    """A 5 x 5 km NetCDF field of u = 30, v = 10 in ``unit`` (no units attribute when None)."""
+    import numpy as np
+    import xarray as xr
+    attrs = {} if unit is None else {"units": unit}
+    x = np.linspace(0.0, 5000.0, 11)
+    ds = xr.Dataset({"u": (("y", "x"), np.full((11, 11), 30.0), attrs),
+                     "v": (("y", "x"), np.full((11, 11), 10.0), attrs)},
+                    coords={"x": ("x", x, {"units": "m"}), "y": ("y", x, {"units": "m"})})
+    path = tmp_path / "currents.nc"
+    ds.to_netcdf(path)
+    return path
+
+
+def _file_scenario(tmp_path: Path, extra: str = "") -> Path:
+    return scenario(tmp_path, TINY.replace(
+        "size = [5000.0, 5000.0]\ngrid = [30, 30]\nvortices = 4\npeak_speed = [0.1, 0.3]\n",
+        f'file = "currents.nc"\n{extra}'))
+
+
+@pytest.mark.parametrize(("unit", "shown"), [("banana", "unit 'banana'"),
+                                             ("degC", "unit 'degC'"),
+                                             (None, "no units")])
+def test_a_current_file_with_a_bad_unit_exits_2_naming_the_variable(tmp_path, capsys, unit,
+                                                                    shown):
+    _unit_file(tmp_path, unit)
+    path = _file_scenario(tmp_path)
+    line = bad(capsys, "field", path, "--out", tmp_path / "f.npz")
+    assert line.startswith(f"fleet field: {tmp_path / 'currents.nc'}: variable 'u' has {shown}")
+    assert "[ocean] assume_units.velocity" in line
+    assert not (tmp_path / "f.npz").exists()
+
+
+@pytest.mark.parametrize(("stated", "expected"), [
+    ('{ velocity = "banana" }', "ocean.assume_units.velocity = 'banana': expected a UDUNITS unit"),
+    ('{ velocity = "m" }', "ocean.assume_units.velocity = 'm': expected a speed"),
+    ('{ depth = "m s-1" }', "ocean.assume_units.depth = 'm s-1': expected a length"),
+    ('{ speed = "m s-1" }', "unknown key 'ocean.assume_units.speed'")])
+def test_bad_assume_units_exit_2_naming_the_key(tmp_path, capsys, stated, expected):
+    _unit_file(tmp_path, "banana")
+    path = _file_scenario(tmp_path, f"assume_units = {stated}\n")
+    assert expected in bad(capsys, "field", path, "--out", tmp_path / "f.npz")
+
+
+def test_assume_units_needs_a_file(tmp_path, capsys):
+    path = scenario(tmp_path, TINY.replace("vortices = 4\n",
+                                           'vortices = 4\nassume_units = { velocity = "kt" }\n'))
+    assert "ocean.assume_units = {'velocity': 'kt'}: expected no assume_units without " \
+        "ocean.file" in bad(capsys, "plan", path)
+
+
+@pytest.mark.parametrize(("unit", "stated", "factor"), [
+    ("cm s-1", "", 0.01), ("knots", "", 1852.0 / 3600.0), ("kt", "", 1852.0 / 3600.0),
+    ("banana", 'assume_units = { velocity = "cm/s" }\n', 0.01),
+    (None, 'assume_units = { velocity = "m s-1" }\n', 1.0)])
+def test_a_current_file_in_other_units_loads_converted(tmp_path, capsys, unit, stated, factor):
+    import numpy as np
+    _unit_file(tmp_path, unit)
+    path = _file_scenario(tmp_path, stated)
+    assert main(["field", str(path), "--out", str(tmp_path / "f.npz")]) == 0
+    with np.load(tmp_path / "f.npz") as f:
+        np.testing.assert_allclose(f["u"], 30.0 * factor, rtol=1e-12)
+        np.testing.assert_allclose(f["v"], 10.0 * factor, rtol=1e-12)

@@ -47,3 +47,42 @@ def test_rendezvous_on_norkyst_is_feasible_and_simultaneous():
         z = plan.path[:, 2]
         assert z.max() <= 0.0 and z.min() >= -300.0, vid
     np.testing.assert_array_equal(fleet.plans["asv1"].path[:, 2], 0.0)
+
+
+@needs_data
+def test_norkyst_with_an_origin_turns_its_grid_currents_to_east_and_north():
+    """NorKyst's u/v are along its polar-stereographic grid (lon_0 = 70 E), about 65 degrees
+    off east/north here. With a geographic origin the reader places the nodes and turns the
+    currents: at sea nodes, the regular field points where the closed-form turn of the file's
+    own u/v by the meridian convergence (lon - 70 deg) does."""
+    import xarray as xr
+
+    from protocols.geodesy import GeodeticOrigin
+    from sim_ocean.model.netcdf import gridded_from_dataset
+    with xr.open_dataset(DATA, decode_times=False) as ds:
+        lat, lon = ds.lat.values, ds.lon.values
+        origin = GeodeticOrigin(float(lat.min()), float(lon.min()))
+        grid, _ = gridded_from_dataset(ds, origin)
+        surface = int(np.argmin(np.abs(ds.depth.values)))
+        u = ds.u.isel(time=0, depth=surface).values
+        v = ds.v.isel(time=0, depth=surface).values
+    # The bounding box of the turned 401 x 251 grid, at the grid's 800 m (819 m in local metres).
+    assert (grid.x.size, grid.y.size, grid.z.size, grid.t.size) == (416, 464, 12, 3)
+    assert grid.x[1] - grid.x[0] == pytest.approx(819.3, abs=0.1)
+    convergence = np.radians(lon - 70.0)
+    east = u * np.cos(convergence) + v * np.sin(convergence)
+    north = -u * np.sin(convergence) + v * np.cos(convergence)
+    sea = np.isfinite(u) & (np.hypot(u, v) > 0.2)
+    sea[[0, -1]] = sea[:, [0, -1]] = False
+    pick = np.random.default_rng(0).choice(np.flatnonzero(sea), 2000, replace=False)
+    x, y = origin.to_local(lat.ravel()[pick], lon.ravel()[pick])
+    c = grid.sample(np.column_stack([x, y, np.zeros_like(x)]), 0.0)
+
+    def turn(a, b):
+        return np.degrees(np.angle(np.exp(1j * (a - b))))
+
+    got = np.arctan2(c[:, 0], c[:, 1])
+    true = np.arctan2(east.ravel()[pick], north.ravel()[pick])
+    along_grid = np.arctan2(u.ravel()[pick], v.ravel()[pick])
+    assert np.median(np.abs(turn(got, true))) < 1.0
+    assert 55.0 < np.median(np.abs(turn(along_grid, true))) < 75.0
