@@ -5,7 +5,8 @@ attribute that UDUNITS understands and that is of the right kind (a speed, a len
 a time reference); it is converted to SI (m s-1, m, s). A missing, unparseable or wrongly
 dimensioned unit is refused with :class:`CurrentDataError` naming the variable and the unit
 found. :class:`AssumedUnits` (the scenario's ``[ocean] assume_units``) states a unit for a
-quantity in place of the file's attribute.
+quantity in place of the file's attribute. cf-units is imported on first use (it takes about
+0.2 s, and every process that reads a scenario imports this module for :class:`AssumedUnits`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,6 @@ from dataclasses import dataclass
 
 import re
 
-import cf_units
 import numpy as np
 
 _REFERENCE = re.compile(r"\s+(?:since|after|from|ref)\s+", re.IGNORECASE)
@@ -58,6 +58,7 @@ def unit_problem(quantity: str, text: str) -> str | None:
     """Why ``text`` is not a unit of ``quantity`` (None when it is one)."""
     if not text.strip():
         return f"a unit: {_KIND[quantity]}"
+    import cf_units
     try:
         unit = cf_units.Unit(text)
     except ValueError:
@@ -114,6 +115,7 @@ def to_si(values: np.ndarray, name: str, attrs: Mapping, quantity: str,
     if problem is not None:
         raise CurrentDataError(f"variable {name!r} has unit {text!r} ({where}): expected "
                                f"{problem}; state it with [ocean] assume_units.{quantity}")
+    import cf_units
     unit = cf_units.Unit(text)
     a = np.asarray(values, dtype=float)
     if unit.is_time_reference():
