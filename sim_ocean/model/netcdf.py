@@ -198,7 +198,6 @@ def _placement(ds: xr.Dataset, u: xr.DataArray, dims: _Dims, origin: GeodeticOri
     rotated = crs is not None and crs.is_geographic
     if not rotated and has_axes and _is_lon_lat(ds, dims):
         return None
-    latlon = lat_lon_2d(ds, u, dims.y, dims.x)
     if has_axes and origin is None and not rotated:
         return None                          # projected metres, kept as the local frame
     if crs is not None and has_axes:
@@ -207,6 +206,7 @@ def _placement(ds: xr.Dataset, u: xr.DataArray, dims: _Dims, origin: GeodeticOri
         else:
             xs, ys = _projected(ds, dims.x, units), _projected(ds, dims.y, units)
         return place(crs, xs, ys, None, origin)
+    latlon = lat_lon_2d(ds, u, dims.y, dims.x)
     if latlon is not None:
         return place(None, None, None, latlon, origin)
     return None
