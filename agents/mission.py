@@ -14,11 +14,15 @@ The modes (the ``mode`` of ``fleet/<id>/state``):
 - ``lost-link``: no coordinator alive for ``lost_link_after`` seconds, under the policy
   ``hold`` (keep station where the link was lost) or ``surface`` (the same, and an AUV climbs);
   under ``continue`` it keeps following. A newer plan, or a coordinator back, ends it;
-- ``arrived``: within the acceptance radius of the rendezvous point; it keeps station there.
+- ``arrived``: within the acceptance radius of its slot about the rendezvous point; it keeps
+  station there.
   When the rendezvous is a moving target (a ship, 2-12..2-15; the tick carries where it is),
   the vehicle has arrived when it is within the acceptance radius of the target itself; one
   that reaches the planned point first keeps station there, still ``following``, until the
   target comes by (or a re-plan moves the point).
+
+In every mode the command is then kept apart from the other vehicles' reported tracks
+(:func:`agents.separation.keep_apart`, from the :class:`Tick`'s ``neighbours``).
 
 While following, guidance keeps clear of the keep-out regions the vehicle knows of (the Tick's
 ``obstacles``, its own memory: charted and detected, never the truth). When the track ahead
@@ -47,6 +51,7 @@ import numpy as np
 from agents.guidance import (GuidanceSettings, Steer, Track, keep_station, standoff, steer,
                              track_hazard)
 from agents.plan_book import PlanBook, due, offer
+from agents.separation import Neighbour, keep_apart
 from protocols.messages import Plan
 from protocols.units import NS
 from sim_ocean.model.obstacles import Obstacles
@@ -126,8 +131,9 @@ class AgentState:
 class Tick:
     """One navigation sample as the mode machine sees it: sim time t (s), the sample's stamp
     (ns), the vehicle's position (3,) and the current at the vehicle (3,), m/s; where a
-    moving rendezvous target is at t (3,), m (None: the rendezvous is a fixed point); and
-    ``obstacles`` the vehicle's obstacle memory at t (None: it knows of none)."""
+    moving rendezvous target is at t (3,), m (None: the rendezvous is a fixed point);
+    ``obstacles`` the vehicle's obstacle memory at t (None: it knows of none); and the other
+    vehicles' last state reports from before this tick (``neighbours``)."""
 
     t: float
     stamp_ns: int
@@ -135,6 +141,7 @@ class Tick:
     current: np.ndarray
     target: np.ndarray | None = None
     obstacles: Obstacles | None = None
+    neighbours: tuple[Neighbour, ...] = ()
 
 
 # ---- actions, carried out by the shell in the order given ------------------------------------
@@ -283,12 +290,27 @@ def decide(settings: MissionSettings, state: AgentState,
     position = np.asarray(tick.position, float)
     current = np.asarray(tick.current, float)
     step = _by_mode(settings, state, position, current, tick.t, tick.target, tick.obstacles)
+    step = _apart(settings, step, tick, position, current)
     actions = applied + step.events
     state = step.state
     if _report_due(settings, state, was, tick):
         state = replace(state, last_state_t=tick.t)
         actions += (ReportState(),)
     return state, actions + (SendCommand(step.command),)
+
+
+def _apart(settings: MissionSettings, step: _Step, tick: Tick, position: np.ndarray,
+           current: np.ndarray) -> _Step:
+    """The step with its command kept apart from the neighbours (:mod:`agents.separation`)."""
+    rule = settings.guidance.apart
+    if not rule.active or not tick.neighbours:
+        return step
+    state = step.state
+    on_track = state.mode in (VehicleMode.FOLLOWING, VehicleMode.ARRIVED) and state.track
+    goal = state.track.slot if on_track else state.hold_point
+    apart = keep_apart(settings.vehicle, state.mode != VehicleMode.FOLLOWING, position, current,
+                       step.command, settings.full_speed, tick.neighbours, tick.t, rule, goal)
+    return replace(step, command=apart.water_velocity) if apart.adjusted else step
 
 
 def _promote(state: AgentState, t: float) -> tuple[AgentState, tuple[Action, ...]]:
@@ -310,7 +332,7 @@ def _by_mode(settings: MissionSettings, state: AgentState, position: np.ndarray,
     if state.track is None:
         return _hold(settings, replace(state, mode=VehicleMode.WAITING_PLAN), position, current)
     if state.mode == VehicleMode.ARRIVED:
-        return _Step(state, keep_station(state.track.rendezvous_point, position, current,
+        return _Step(state, keep_station(state.track.slot, position, current,
                                          settings.full_speed, settings.guidance.station_gain))
     if _link_lost(settings, state, t) and settings.lost_link != "continue":
         return _lost_link(settings, state, position, current, t)

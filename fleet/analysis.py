@@ -212,6 +212,26 @@ def _vehicle_separation(run: RunLog, vid: str, t1: float) -> float | None:
     return None if math.isinf(best) else best
 
 
+def fleet_separation(run: RunLog) -> dict | None:
+    """The closest any two vehicles came at the same sim time over the whole run, at the
+    meeting point too (their navigation samples): ``m``, ``between`` (the two ids) and ``t``
+    (s); None with fewer than two vehicles."""
+    tracks = {vid: {round(t * 1000): p for t, p in nav} for vid, nav in run.nav.items()}
+    ids = sorted(tracks)
+    best: dict | None = None
+    for i, a in enumerate(ids):
+        for b in ids[i + 1:]:
+            common = sorted(set(tracks[a]) & set(tracks[b]))
+            if not common:
+                continue
+            d = np.linalg.norm(np.array([tracks[a][k] for k in common])
+                               - np.array([tracks[b][k] for k in common]), axis=1)
+            k = int(np.argmin(d))
+            if best is None or d[k] < best["m"]:
+                best = {"m": float(d[k]), "between": [a, b], "t": common[k] / 1000.0}
+    return best
+
+
 def mission_record(run: RunLog) -> MissionRecord:
     """What the log says happened, for :func:`mission_figures`: the scenario's vehicles (from the
     log's metadata) must all meet; a vehicle's energy at departure is that of its last state
@@ -310,6 +330,7 @@ def analyze(run: RunLog) -> dict:
             "min_obstacle_clearance_m": _obstacle_clearance(run, vid, t1),
             "metres_in_keep_out": _metres_in_keep_out(run, vid, t1),
             "min_vehicle_separation_m": _vehicle_separation(run, vid, t1),
+            "slot": (run.last_plans[vid].path[-1].tolist() if vid in run.last_plans else None),
         }
         if run.target:
             out_vehicles[vid]["target_miss_m"] = _target_miss(run, vid, f.arrival_s)
@@ -324,6 +345,8 @@ def analyze(run: RunLog) -> dict:
             "sim_seconds": run.end_t, "M": figures.M, "S": figures.S, "E": figures.E,
             "e": figures.e, "S_over_M": figures.S_over_M,
             "rendezvous_point": point, "plans": record.plans_published,
+            "min_separation": (closest := fleet_separation(run)),
+            "min_separation_m": closest["m"] if closest is not None else None,
             "plans_published": record.plans_published,
             "planning_rounds": record.planning_rounds,
             "vehicles": out_vehicles, "events": run.events,
@@ -430,6 +453,10 @@ def text_report(r: dict) -> str:
     if r.get("target"):
         lines.append("  moving target: distance at arrival " + ", ".join(
             f"{vid} {_fmt(v.get('target_miss_m'))} m" for vid, v in r["vehicles"].items()))
+    if r.get("min_separation"):
+        c = r["min_separation"]
+        lines.append(f"  closest two vehicles: {c['m']:,.1f} m ({c['between'][0]} and "
+                     f"{c['between'][1]} at t = {c['t']:,.0f} s)")
     if r["M"] is not None:
         lines.append(f"  M {r['M']:,.0f} s, S {r['S']:,.1f} s ({100 * r['S_over_M']:.2f} % of M), "
                      f"E {r['E']:,.0f}, e {r['e']:,.0f}")

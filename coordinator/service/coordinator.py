@@ -19,7 +19,9 @@ In lockstep the coordinator is a participant: it acknowledges a round tick only 
 decided, published any plan, and every live vehicle of that plan has sent its receipt, so the
 simulated fleet does not move while it thinks or while a plan is on its way, and a seeded run
 is reproducible however loaded the machine is. Once any vehicle has arrived the rendezvous
-point is fixed: the others are re-planned to it.
+point is fixed: the others are re-planned to it. Each vehicle keeps the slot about the point its
+first plan gave it (:mod:`coordinator.planning.slots`) through every re-plan, so no two swap
+places on the way in; a vehicle new to the plans gets a free one.
 
 With a moving rendezvous target (a ship on ``ocean/target``, 2-12..2-15) the point is where the
 target is predicted to be at the fleet's meeting time (:mod:`coordinator.planning.intercept`):
@@ -114,6 +116,7 @@ class Coordinator:
         self.plans_made = 0
         self.plan_seq = 0
         self.point: np.ndarray | None = None
+        self.slot_offsets: dict[str, np.ndarray] = {}   # each vehicle's slot from the point
         self.last_plan: RendezvousPlan | None = None
         self.population: FleetReplanState | None = None
         self.leader = not settings.standby
@@ -415,7 +418,8 @@ class Coordinator:
                             point=tuple(self.point[:world.dims]))
         elif len(vehicles) < 2 and terms.scheme != RendezvousScheme.FIXED:
             return None
-        return RendezvousProblem(world=world, vehicles=tuple(vehicles), terms=terms, t0=stamp / NS)
+        return RendezvousProblem(world=world, vehicles=tuple(vehicles), terms=terms, t0=stamp / NS,
+                                 held_slots=dict(self.slot_offsets))
 
     def _departure_window(self, vid: str, stamp: int) -> tuple[float, float]:
         """What is left of ``vid``'s departure window (6.3.3) at ``stamp``, as delays after it.
@@ -490,6 +494,8 @@ class Coordinator:
             self.target_gap = float(np.linalg.norm(target_point(self.target, meet, world.dims)
                                                    - result.point))
         self.last_plan = result
+        for vid, slot in (result.slots or {}).items():
+            self.slot_offsets[vid] = np.asarray(slot, float) - np.asarray(result.point, float)
         plan_id = f"{self.settings.name}-{self.settings.epoch}-{self.plans_made}"
         fleet = tuple(sorted(result.plans))
         for vid, p in result.plans.items():
@@ -502,6 +508,8 @@ class Coordinator:
         self.plans_sent_wall = self.plans_published_wall = time.monotonic()
         record.update({"M": result.M, "S": result.S, "E": result.E,
                        "rendezvous_point": self.point.tolist(), "rendezvous_time_s": meet,
+                       "slots": {vid: to_3d((result.point + offset)[None])[0].tolist()
+                                 for vid, offset in self.slot_offsets.items()},
                        "arrivals_s": {vid: float(s[-1]) for vid, s in schedules.items()},
                        "departures_s": {vid: float(s[0]) for vid, s in schedules.items()},
                        "speeds": {vid: float(p.speed) for vid, p in result.plans.items()}})
