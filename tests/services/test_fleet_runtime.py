@@ -148,7 +148,8 @@ async def test_lost_link_continue_keeps_following_the_last_plan():
     assert [h["reason"] for h in fleet.coordinator.history] == ["mission start"]
     first = fleet.coordinator.history[0]
     # seeded and in lockstep: nothing after the loss depends on when the coordinator went
-    assert fleet.arrived() == {"asv1": 2460.0, "auv1": 2450.0, "auv2": 2460.0}
+    # (each to its own slot, arrived within the acceptance radius of it)
+    assert fleet.arrived() == {"asv1": 2460.0, "auv1": 2450.0, "auv2": 2430.0}
     for vid, agent in fleet.agents.items():
         assert agent.state.link_lost_at == 600.0, vid                   # the loss was seen
         assert agent.arrived_ns / 1e9 - agent.state.link_lost_at > 1800.0, vid   # >> 60 s
@@ -303,8 +304,11 @@ async def test_a_partitioned_vehicle_resyncs_on_heal_and_never_applies_a_stale_p
                        (2100.0, "periodic re-plan", ["asv1", "auv1", "auv2"])]   # 900 s on
     assert done == {"cut", "heal", "stale"}
     # what the partition cut: auv1's 20 state reports (every 30 s) of those 600 s, each to the
-    # coordinator and to the simulator (which tallies arrivals to end the mission)
-    assert fleet.network.dropped == 2 * 600 / fleet.scenario.run.state_period == 40
+    # coordinator, the simulator (which tallies arrivals to end the mission) and the two other
+    # agents (which keep apart from it); their 20 reports each to auv1; and the two plans of the
+    # 600 s re-plan for asv1 and auv2, which auv1 hears for their slots
+    reports = 600 / fleet.scenario.run.state_period
+    assert fleet.network.dropped == 4 * reports + 2 * reports + 2 == 122
     auv1 = fleet.agents["auv1"]
     stale = seen_plans[0]
     assert stale.plan_id == "coordinator-1-1"
