@@ -5,8 +5,12 @@ vehicle's slot in a fleet of two or more is known from the file alone
 (:mod:`coordinator.planning.slots`): a slot inside the keep-out region of a charted obstacle at
 t = 0 is bad input (exit 2, naming the key). The optimised schemes choose their point while
 planning; there a slot in an obstacle is a cost, and an infeasible plan if the planner cannot
-avoid it. A single vehicle has no rendezvous slot: its goal inside an obstacle stays an
-infeasible plan (exit 1), the path-planning problem of chapters 2-3.
+avoid it. So does a moving rendezvous target (``[rendezvous.target]``): its slots ride on the
+ship's predicted position at a meeting time found while planning. A single vehicle has no
+rendezvous slot: its goal inside an obstacle stays an infeasible plan (exit 1), the
+path-planning problem of chapters 2-3. A ``fixed`` point that is itself inside a charted
+obstacle is the point's own check (:func:`fleet.offline.check_places`, which names
+``rendezvous.point`` and why the point cannot be there), not a slot's.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ def scenario_slots(scenario: Scenario) -> dict[str, np.ndarray] | None:
     """Every vehicle's slot (d,) by id, for a fleet of two or more whose scheme's point is
     deterministic; else None."""
     rv = scenario.rendezvous
-    if rv.scheme.optimised or len(scenario.vehicles) < 2:
+    if rv.scheme.optimised or len(scenario.vehicles) < 2 or scenario.target is not None:
         return None
     starts = np.array([v.start for v in scenario.vehicles], dtype=float)
     speeds = np.array([v.speed for v in scenario.vehicles], dtype=float)
@@ -53,14 +57,20 @@ def check_slots(scenario: Scenario) -> None:
     radii = obstacles.keep_out_radius(0.0)
     charted = np.array([k not in scenario.uncharted for k in range(len(obstacles))], dtype=bool)
     rv = scenario.rendezvous
+
+    def inside(point: np.ndarray) -> np.ndarray:
+        p = np.zeros(3)
+        p[:point.size] = point
+        return np.flatnonzero(charted & (np.linalg.norm(centres - p, axis=1) < radii))
+
+    if rv.scheme == RendezvousScheme.FIXED and inside(np.asarray(rv.point, float)).size:
+        return   # the point itself: check_places names it
     key, value = (("rendezvous.point", list(rv.point)) if rv.scheme == RendezvousScheme.FIXED
                   else ("rendezvous.scheme", rv.scheme.value))
     for vid, slot in slots.items():
-        p = np.zeros(3)
-        p[:slot.size] = slot
-        inside = np.flatnonzero(charted & (np.linalg.norm(centres - p, axis=1) < radii))
-        if inside.size:
-            j = int(inside[0])
+        hit = inside(slot)
+        if hit.size:
+            j = int(hit[0])
             raise ScenarioError(
                 scenario.source, key, value,
                 f"rendezvous slots clear of the charted obstacles, but {vid}'s slot "
