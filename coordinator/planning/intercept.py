@@ -17,6 +17,9 @@ depends on the plan, so the point and the plan are found together by a fixed-poi
    last two plans (the first time, and whenever the secant is not a clear descent, the plain
    fixed-point step T = meeting(T)).
 
+The ship is at the point: with a separation every vehicle's slot is on the ring about it
+(:mod:`coordinator.planning.slots`, ``target_at_centre``), an offset that rides with the ship.
+
 As the target reports its state the coordinator predicts again; when the prediction of the
 meeting point moves by more than the tolerance it re-plans (4.3.2.2: a moving target reshapes
 the shells, here the DSSD re-plan from the previous population). Pure: no clock, no I/O.
@@ -192,7 +195,7 @@ def plan_intercept(problem: RendezvousProblem, target: MovingTarget,
         point = target_point(target, t_aim, dims)
         terms = replace(problem.terms, scheme=RendezvousScheme.FIXED,
                         point=tuple(float(x) for x in point))
-        result, extra = plan(replace(problem, terms=terms), k)
+        result, extra = plan(replace(problem, terms=terms, target_at_centre=True), k)
         if not result.feasible:
             return result, extra, Intercept(point, t_aim, math.nan, math.nan, k + 1, tolerance)
         meet = meeting_time(problem, result)

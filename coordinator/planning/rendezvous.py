@@ -156,7 +156,9 @@ class RendezvousProblem:
     ``held_slots`` (id -> offset from the point, m) are slots already given out: a vehicle of
     the problem listed there keeps its slot, and the slots of vehicles outside the problem (an
     arrived one keeping station) are kept clear; the others get slots by
-    :func:`coordinator.planning.slots.assign_slots`.
+    :func:`coordinator.planning.slots.assign_slots`. ``target_at_centre``: the point is a
+    moving target's predicted position (:mod:`coordinator.planning.intercept`), and the ship
+    there takes the centre, so every vehicle's slot is on the ring about it.
     """
 
     world: World
@@ -164,6 +166,7 @@ class RendezvousProblem:
     terms: RendezvousTerms = field(default_factory=RendezvousTerms)
     t0: float = 0.0
     held_slots: Mapping[str, np.ndarray] | None = None
+    target_at_centre: bool = False
 
     def __post_init__(self) -> None:
         if not self.vehicles:
@@ -198,7 +201,8 @@ class RendezvousProblem:
                 held[outside] = np.asarray(offset, dtype=float)
                 outside -= 1
         return assign_slots(point, self.starts(), self.speeds(),
-                            [v.kind for v in self.vehicles], self.terms.separation, held)
+                            [v.kind for v in self.vehicles], self.terms.separation, held,
+                            self.target_at_centre)
 
 
 def centroid(starts: np.ndarray) -> np.ndarray:

@@ -14,6 +14,12 @@ Geometry (:func:`layout`), with L = :data:`SLOT_SPACING` x the separation:
   so the AUVs surface beside the ASV, never beneath it (stacked depths would bring an AUV up
   under the ship it is to meet); without an ASV the ring is at the point's depth.
 
+With a moving rendezvous target (a ship under way, :mod:`coordinator.planning.intercept`) the
+ship itself is at G: the centre is taken, as by an ASV, so every vehicle of the fleet (an ASV
+too) is on the ring, at least L from the ship (``target_at_centre``). The offsets are
+north-up, fixed in the world's axes: each slot is the ship's predicted position plus its
+offset, and the ring moves with the ship without turning with it (docs/rendezvous.md).
+
 So any two slots are at least L apart. L is 1.5 separations, so a vehicle keeping station
 within a quarter separation of its slot still keeps guidance's buffer (1.25 separations, see
 :mod:`agents.separation`) from its neighbours' slots.
@@ -135,7 +141,8 @@ def _best_rotation(point: np.ndarray, starts: np.ndarray, speeds: np.ndarray,
 
 def assign_slots(point: np.ndarray, starts: np.ndarray, speeds: np.ndarray,
                  kinds: Sequence[str], separation: float,
-                 held: Mapping[int, np.ndarray] | None = None) -> np.ndarray:
+                 held: Mapping[int, np.ndarray] | None = None,
+                 target_at_centre: bool = False) -> np.ndarray:
     """Every vehicle's slot offset from the rendezvous point, chosen to minimise the fleet's
     estimated travel time (the module docstring).
 
@@ -155,6 +162,9 @@ def assign_slots(point: np.ndarray, starts: np.ndarray, speeds: np.ndarray,
         Offsets already held: index (into ``starts``) -> offset for vehicles that keep their
         slot; index -1, -2, ... for slots held by vehicles outside this problem (arrived ones),
         which are only kept clear.
+    target_at_centre : bool
+        The centre is the moving target's (the ship the fleet meets): no vehicle takes it, and
+        every slot is at least L from it.
 
     Returns
     -------
@@ -169,6 +179,8 @@ def assign_slots(point: np.ndarray, starts: np.ndarray, speeds: np.ndarray,
     if separation <= 0 or n == 0:
         return offsets
     held = {int(k): np.asarray(v, dtype=float)[:d] for k, v in (held or {}).items()}
+    if target_at_centre:   # the ship holds the centre, as a vehicle outside the problem would
+        held[min([-1, *held]) - 1] = np.zeros(d)
     for i, off in held.items():
         if 0 <= i < n:
             offsets[i] = off

@@ -66,6 +66,23 @@ class MovingTarget:
         return np.array([x0 + r * (np.sin(h1) - np.sin(self.heading)),
                          y0 - r * (np.cos(h1) - np.cos(self.heading))])
 
+    def velocity(self, t: float) -> np.ndarray:
+        """Expected velocity at time t, the derivative of :meth:`predict`: the speed along the
+        heading turned at the constant rate.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+            m/s.
+        """
+        h1 = self.heading + self.turn_rate * (t - self.t0)
+        return self.speed * np.array([np.cos(h1), np.sin(h1)])
+
 
 def step(target: MovingTarget, dt: float, rng: np.random.Generator) -> MovingTarget:
     """One step of (2-14): G_i = H_G G_{i-1} + Z_G X_{i-1} + L_a d_a.

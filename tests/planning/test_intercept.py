@@ -75,6 +75,29 @@ def test_the_fleet_is_planned_to_where_the_ship_will_be_when_it_gets_there():
     assert short.rounds == 1 and short.gap > 1e-6 and not short.converged
 
 
+def test_with_a_separation_the_ship_is_at_the_centre_of_the_fleets_slots():
+    # Two vehicles meet the westbound ship; 50 m apart: each plans to its own slot on a ring
+    # about where the ship will be, 75 m from it (the ship takes the centre, as an ASV would).
+    rng = np.random.default_rng(5)
+    pair = (FleetVehicle("a", np.array([1000.0, 1000.0]), 2.0, speed_window=(1.0, 1.0)),
+            FleetVehicle("b", np.array([1000.0, 4000.0]), 2.0, speed_window=(1.0, 1.0)))
+    problem = RendezvousProblem(world=CALM, vehicles=pair, terms=RendezvousTerms(
+        scheme="fixed", point=(5000.0, 1000.0), optimise_speed=False, separation=50.0))
+
+    def plan(p, k):
+        assert p.target_at_centre
+        return plan_rendezvous(p, PathSettings(3, 200), QPSOSettings(40, 30), rng), k
+
+    result, _, how = plan_intercept(problem, SHIP, plan, tolerance=10.0, rounds=6)
+    assert result.feasible
+    np.testing.assert_allclose(result.point, target_point(SHIP, how.aimed_at, 2))
+    ring = {vid: np.linalg.norm(slot - result.point) for vid, slot in result.slots.items()}
+    assert ring == pytest.approx({"a": 75.0, "b": 75.0})
+    assert np.linalg.norm(result.slots["a"] - result.slots["b"]) >= 75.0
+    for vid, p in result.plans.items():
+        np.testing.assert_allclose(p.path[-1], result.slots[vid], atol=1e-6)   # paths end there
+
+
 def test_an_infeasible_round_stops_the_iteration_and_says_so():
     def plan(p, k):
         out = plan_rendezvous(p, PathSettings(3, 200), QPSOSettings(10, 5),

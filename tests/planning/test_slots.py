@@ -52,6 +52,35 @@ def test_slots_are_apart_and_the_asv_is_at_the_centre(n, with_asv, dims):
         np.testing.assert_allclose(offsets[:, 2], 0.0)           # a horizontal ring
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 7])
+@pytest.mark.parametrize("with_asv", [True, False])
+def test_a_moving_target_takes_the_centre_and_every_vehicle_rings_it(n, with_asv):
+    rng = np.random.default_rng(7 * n + with_asv)
+    point = np.array([5000.0, 4000.0])
+    starts = point + rng.uniform(-4000, 4000, (n, 2))
+    kinds = ["auv"] * n
+    if with_asv:
+        kinds[0] = "asv"
+    speeds = rng.uniform(1.0, 3.0, n)
+    separation = 50.0
+    gap = SLOT_SPACING * separation
+    offsets = assign_slots(point, starts, speeds, kinds, separation, target_at_centre=True)
+    # the ship is on the point: every slot, an ASV's too, is at least 75 m from it ...
+    assert np.linalg.norm(offsets, axis=1).min() >= gap - 1e-9
+    if n > 1:                                                    # ... and from each other
+        assert _pairwise(point + offsets).min() >= gap - 1e-9
+    # two AUVs about an empty centre share a 37.5 m ring; about the ship, a 75 m one
+    if n == 2 and not with_asv:
+        free = assign_slots(point, starts, speeds, kinds, separation)
+        np.testing.assert_allclose(np.linalg.norm(free, axis=1), [gap / 2, gap / 2])
+        np.testing.assert_allclose(np.linalg.norm(offsets, axis=1), [gap, gap])
+    # held slots stay as they are, the centre still the ship's
+    held = {0: offsets[0]}
+    again = assign_slots(point, starts, speeds, kinds, separation, held, target_at_centre=True)
+    np.testing.assert_allclose(again[0], offsets[0])
+    assert np.linalg.norm(again, axis=1).min() >= gap - 1e-9
+
+
 def test_ring_radius_and_layout():
     assert ring_radius(1, 75.0, False) == 0.0                    # a lone vehicle: the point
     assert ring_radius(1, 75.0, True) == 75.0
