@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pytest
 
 from sim_ocean.model.grid import uniform_grid
 from sim_ocean.model.obstacles import Obstacles
@@ -40,3 +43,16 @@ def test_with_disturbances_the_target_wanders_off_its_prediction_the_same_way_fo
     # 0.002 * 3000^1.5 / sqrt(3) = 190 m (1 sigma) after 3000 s.
     assert 1.0 < off < 1000.0
     assert a.position != _sail(ship, 12).position
+
+
+@pytest.mark.parametrize("turn_rate", [0.0, 0.004])
+def test_the_predicted_velocity_is_the_derivative_of_the_predicted_position(turn_rate):
+    ship = MovingTarget((100.0, -50.0), 1.5, 0.7, turn_rate, t0=20.0)
+    for t in (20.0, 400.0, 1500.0):
+        h = 1e-3
+        numeric = (ship.predict(t + h) - ship.predict(t - h)) / (2 * h)
+        np.testing.assert_allclose(ship.velocity(t), numeric, atol=1e-6)
+        assert np.linalg.norm(ship.velocity(t)) == pytest.approx(1.5)
+    turned = ship.velocity(20.0 + 1000.0)
+    heading = 0.7 + 1000.0 * turn_rate
+    np.testing.assert_allclose(turned, 1.5 * np.array([math.cos(heading), math.sin(heading)]))
