@@ -35,7 +35,7 @@ from agents.mission import (Action, Arrived, HoldingShort, LinkLost, PlanApplied
                             RecoveryRequested, ReportState, SendCommand, Tick, VehicleMode,
                             adopt_local, decide, initial_state, link_changed, offer_plan)
 from agents.plan_book import PlanBook
-from agents.separation import Contacts
+from agents.separation import Contacts, Neighbour
 from coordinator.planning.intercept import target_point
 from protocols import keys
 from protocols.bus import Bus
@@ -221,6 +221,15 @@ class VehicleAgent:
         prediction, :func:`coordinator.planning.intercept.target_point`), (3,) m."""
         return None if self._target is None else target_point(self._target, t, 3)
 
+    def _target_velocity_at(self, t: float) -> np.ndarray | None:
+        """The target's velocity at t as its latest report predicts it, (3,) m/s."""
+        return None if self._target is None else np.array([*self._target.velocity(t), 0.0])
+
+    def _neighbours(self, stamp_ns: int) -> tuple[Neighbour, ...]:
+        """The other vehicles as heard before the tick at ``stamp_ns``, their slots riding
+        with the moving target when there is one."""
+        return self.contacts.before(stamp_ns, self._target_at(stamp_ns / NS))
+
     def _on_peer_state(self, key: str, payload: bytes) -> None:
         vid = keys.vehicle_of(key)
         if vid is None or vid == self.vid:
@@ -309,7 +318,7 @@ class VehicleAgent:
             track = self.local.adopt(result, problem, self.track, self.state.hint,
                                      unsafe=unsafe is not None)
             if track is not None and not self.local.respects_others(
-                    track, self.track, self.contacts.before(stamp_ns), t,
+                    track, self.track, self._neighbours(stamp_ns), t,
                     self.settings.guidance.apart):
                 track = None
             self.state = adopt_local(self.state, track)
@@ -324,7 +333,8 @@ class VehicleAgent:
         self.state, actions = decide(self.settings, self.state,
                                      Tick(self._t, stamp_ns, nav.position, nav.current,
                                           self._target_at(self._t), self._obstacles_now(),
-                                          self.contacts.before(stamp_ns)))
+                                          self._neighbours(stamp_ns),
+                                          self._target_velocity_at(self._t)))
         for action in actions:
             self._carry_out(action, nav, stamp_ns)
         if self.telemetry is not None:

@@ -13,7 +13,10 @@ The plan is a polyline with the time at which the vehicle should pass each point
 
 Within ``acceptance_radius`` of its slot (the track's last point: its own place about the
 rendezvous point, :mod:`coordinator.planning.slots`) the vehicle has arrived and keeps station
-there: its water velocity cancels the current and closes the remaining offset. Keeping apart
+there: its water velocity cancels the current and closes the remaining offset. When the
+rendezvous is a moving target the slot moves with it (the ship's position plus the slot's
+offset, ``goal``): near the end of the track the vehicle aims at where its slot is now, and it
+keeps station on the moving slot, its water velocity carrying the slot's velocity too. Keeping apart
 from the other vehicles is a separate step on the command (:mod:`agents.separation`).
 
 Guidance honours the keep-out regions the vehicle knows of (its obstacle memory, charted and
@@ -83,6 +86,13 @@ class Track:
     def length(self) -> float:
         return float(self.arc[-1])
 
+    @property
+    def slot_offset(self) -> np.ndarray:
+        """(3,) the slot relative to the rendezvous point (m): where the vehicle is about a
+        moving target, whose position stands in for the point."""
+        assert self.slot is not None   # set by __post_init__
+        return self.slot - np.asarray(self.rendezvous_point, dtype=float)
+
 
 @dataclass(frozen=True)
 class Steer:
@@ -128,9 +138,13 @@ def time_at(track: Track, along: float) -> float:
 
 
 def keep_station(point: np.ndarray, position: np.ndarray, current: np.ndarray,
-                 full_speed: float, gain: float) -> np.ndarray:
-    """Hold a point: cancel the current and close the offset, capped at full speed."""
+                 full_speed: float, gain: float,
+                 point_velocity: np.ndarray | None = None) -> np.ndarray:
+    """Hold a point: cancel the current and close the offset, capped at full speed; a point
+    that moves (``point_velocity``, m/s) is followed at its velocity as well."""
     want = -current + gain * (point - position)
+    if point_velocity is not None:
+        want = want + point_velocity
     n = float(np.linalg.norm(want))
     return want if n <= full_speed else want * (full_speed / n)
 
@@ -262,18 +276,23 @@ def standoff(point: np.ndarray, t: float, obstacles: Obstacles | None,
 
 
 def steer(track: Track, position: np.ndarray, t: float, current: np.ndarray, full_speed: float,
-          hint: int, settings: GuidanceSettings, obstacles: Obstacles | None = None) -> Steer:
+          hint: int, settings: GuidanceSettings, obstacles: Obstacles | None = None,
+          goal: np.ndarray | None = None, goal_velocity: np.ndarray | None = None) -> Steer:
     """The water velocity that follows ``track`` on schedule from ``position`` at time t, to
-    the track's slot, clear of the keep-out regions in ``obstacles`` (:func:`keep_clear`)."""
+    the track's slot, clear of the keep-out regions in ``obstacles`` (:func:`keep_clear`).
+    ``goal``: where the slot is now when it moves (a moving target's ring), with its velocity
+    ``goal_velocity`` (m/s); default the track's slot, at rest."""
     position = np.asarray(position, dtype=float)
     current = np.asarray(current, dtype=float)
-    goal = track.slot
+    if goal is None:
+        goal = track.slot
     assert goal is not None   # set by Track
     to_goal = float(np.linalg.norm(goal - position))
     seg, along, cross = project(track, position, hint)
     lag = t - time_at(track, along)
     if to_goal <= settings.acceptance_radius:
-        hold = keep_station(goal, position, current, full_speed, settings.station_gain)
+        hold = keep_station(goal, position, current, full_speed, settings.station_gain,
+                            goal_velocity)
         return Steer(hold, seg, along, cross, lag, True)
     aim = point_at(track, along + settings.lookahead)
     if track.length - along < settings.lookahead:

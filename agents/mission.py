@@ -16,13 +16,15 @@ The modes (the ``mode`` of ``fleet/<id>/state``):
   under ``continue`` it keeps following. A newer plan, or a coordinator back, ends it;
 - ``arrived``: within the acceptance radius of its slot about the rendezvous point; it keeps
   station there.
-  When the rendezvous is a moving target (a ship, 2-12..2-15; the tick carries where it is),
-  the vehicle has arrived when it is within the acceptance radius of the target itself; one
-  that reaches the planned point first keeps station there, still ``following``, until the
-  target comes by (or a re-plan moves the point).
+  When the rendezvous is a moving target (a ship, 2-12..2-15; the tick carries where it is
+  and its velocity), the slot moves with the ship: the ship's position plus the slot's offset
+  from the plan's point (the ring is north-up, docs/rendezvous.md). The vehicle has arrived
+  when it is within the acceptance radius of its moving slot; near the end of its track it
+  aims at where the slot is now, and once arrived it keeps station on the moving slot.
 
 In every mode the command is then kept apart from the other vehicles' reported tracks
-(:func:`agents.separation.keep_apart`, from the :class:`Tick`'s ``neighbours``).
+(:func:`agents.separation.keep_apart`, from the :class:`Tick`'s ``neighbours``), and from the
+moving target, which never gives way.
 
 While following, guidance keeps clear of the keep-out regions the vehicle knows of (the Tick's
 ``obstacles``, its own memory: charted and detected, never the truth). When the track ahead
@@ -132,8 +134,9 @@ class Tick:
     """One navigation sample as the mode machine sees it: sim time t (s), the sample's stamp
     (ns), the vehicle's position (3,) and the current at the vehicle (3,), m/s; where a
     moving rendezvous target is at t (3,), m (None: the rendezvous is a fixed point);
-    ``obstacles`` the vehicle's obstacle memory at t (None: it knows of none); and the other
-    vehicles' last state reports from before this tick (``neighbours``)."""
+    ``obstacles`` the vehicle's obstacle memory at t (None: it knows of none); the other
+    vehicles' last state reports from before this tick (``neighbours``); and the moving
+    target's velocity at t (3,), m/s (``target_velocity``)."""
 
     t: float
     stamp_ns: int
@@ -142,6 +145,17 @@ class Tick:
     target: np.ndarray | None = None
     obstacles: Obstacles | None = None
     neighbours: tuple[Neighbour, ...] = ()
+    target_velocity: np.ndarray | None = None
+
+
+TARGET_CONTACT = "target"   # the moving target as a contact of the keeping-apart rule
+
+
+def moving_slot(track: Track, target: np.ndarray | None) -> np.ndarray | None:
+    """Where the vehicle's slot is when the rendezvous is a moving target now at ``target``
+    (3,): the target's position plus the slot's offset from the plan's point; None for a
+    fixed rendezvous."""
+    return None if target is None else np.asarray(target, float) + track.slot_offset
 
 
 # ---- actions, carried out by the shell in the order given ------------------------------------
@@ -289,7 +303,8 @@ def decide(settings: MissionSettings, state: AgentState,
     state, applied = _promote(state, tick.t)
     position = np.asarray(tick.position, float)
     current = np.asarray(tick.current, float)
-    step = _by_mode(settings, state, position, current, tick.t, tick.target, tick.obstacles)
+    step = _by_mode(settings, state, position, current, tick.t, tick.target, tick.obstacles,
+                    tick.target_velocity)
     step = _apart(settings, step, tick, position, current)
     actions = applied + step.events
     state = step.state
@@ -301,15 +316,27 @@ def decide(settings: MissionSettings, state: AgentState,
 
 def _apart(settings: MissionSettings, step: _Step, tick: Tick, position: np.ndarray,
            current: np.ndarray) -> _Step:
-    """The step with its command kept apart from the neighbours (:mod:`agents.separation`)."""
+    """The step with its command kept apart from the neighbours and from a moving target
+    (:mod:`agents.separation`). A vehicle bound for, or keeping station on, a slot that moves
+    with the target predicts in the target's frame."""
     rule = settings.guidance.apart
-    if not rule.active or not tick.neighbours:
+    contacts = tick.neighbours
+    if tick.target is not None and tick.target_velocity is not None:
+        contacts += (Neighbour(TARGET_CONTACT, tick.t, np.asarray(tick.target, float),
+                               np.asarray(tick.target_velocity, float), priority=True),)
+    if not rule.active or not contacts:
         return step
     state = step.state
     on_track = state.mode in (VehicleMode.FOLLOWING, VehicleMode.ARRIVED) and state.track
-    goal = state.track.slot if on_track else state.hold_point
+    goal, frame = state.hold_point, None
+    if on_track:
+        assert state.track is not None
+        goal = moving_slot(state.track, tick.target)
+        frame = None if goal is None else tick.target_velocity
+        if goal is None:
+            goal = state.track.slot
     apart = keep_apart(settings.vehicle, state.mode != VehicleMode.FOLLOWING, position, current,
-                       step.command, settings.full_speed, tick.neighbours, tick.t, rule, goal)
+                       step.command, settings.full_speed, contacts, tick.t, rule, goal, frame)
     return replace(step, command=apart.water_velocity) if apart.adjusted else step
 
 
@@ -326,21 +353,25 @@ def _promote(state: AgentState, t: float) -> tuple[AgentState, tuple[Action, ...
 
 def _by_mode(settings: MissionSettings, state: AgentState, position: np.ndarray,
              current: np.ndarray, t: float, target: np.ndarray | None = None,
-             obstacles: Obstacles | None = None) -> _Step:
+             obstacles: Obstacles | None = None,
+             target_velocity: np.ndarray | None = None) -> _Step:
     if state.mode in (VehicleMode.SURVEYING, VehicleMode.SURFACING):
         return _survey(settings, state, position, current, t)
     if state.track is None:
         return _hold(settings, replace(state, mode=VehicleMode.WAITING_PLAN), position, current)
     if state.mode == VehicleMode.ARRIVED:
-        return _Step(state, keep_station(state.track.slot, position, current,
-                                         settings.full_speed, settings.guidance.station_gain))
+        slot = moving_slot(state.track, target)
+        return _Step(state, keep_station(state.track.slot if slot is None else slot, position,
+                                         current, settings.full_speed,
+                                         settings.guidance.station_gain,
+                                         None if slot is None else target_velocity))
     if _link_lost(settings, state, t) and settings.lost_link != "continue":
         return _lost_link(settings, state, position, current, t)
     if t < float(state.track.times[0]) - 1e-9:
         return _await_departure(settings, state, position, current)
     if state.mode in (VehicleMode.LOST_LINK, VehicleMode.HOLDING):
         state = replace(state, mode=VehicleMode.FOLLOWING, hold_point=None)
-    return _follow(settings, state, position, current, t, target, obstacles)
+    return _follow(settings, state, position, current, t, target, obstacles, target_velocity)
 
 
 def _await_departure(settings: MissionSettings, state: AgentState, position: np.ndarray,
@@ -407,14 +438,17 @@ def _lost_link(settings: MissionSettings, state: AgentState, position: np.ndarra
 
 def _follow(settings: MissionSettings, state: AgentState, position: np.ndarray,
             current: np.ndarray, t: float, target: np.ndarray | None = None,
-            obstacles: Obstacles | None = None) -> _Step:
+            obstacles: Obstacles | None = None,
+            target_velocity: np.ndarray | None = None) -> _Step:
     """Steer along the track on schedule, clear of the known keep-out regions; hold short
-    where the track enters one (the safe action); arrived within the acceptance radius (of a
-    moving target, when there is one: at the planned point before it, the vehicle waits)."""
+    where the track enters one (the safe action); arrived within the acceptance radius of the
+    slot (with a moving target, of the slot where it is now: near the track's end the vehicle
+    aims at it)."""
     assert state.track is not None
     g = settings.guidance
+    slot = moving_slot(state.track, target)
     result = steer(state.track, position, t, current, settings.full_speed, state.hint, g,
-                   obstacles)
+                   obstacles, slot, None if slot is None else target_velocity)
     state = replace(state, hint=result.segment, last_steer=result)
     hazard = None if result.arrived else track_hazard(state.track, position, t, state.hint,
                                                       obstacles)
@@ -435,8 +469,8 @@ def _follow(settings: MissionSettings, state: AgentState, position: np.ndarray,
     if state.guarding:
         state = replace(state, hold_point=None)
     state = replace(state, hazard=why)
-    met = result.arrived if target is None else float(np.linalg.norm(
-        np.asarray(target, float)[:2] - position[:2])) <= settings.guidance.acceptance_radius
+    met = result.arrived if slot is None else float(np.linalg.norm(
+        slot[:2] - position[:2])) <= settings.guidance.acceptance_radius
     if not met:
         return _Step(state, result.water_velocity)
     stamp = round(t * NS)

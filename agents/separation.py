@@ -25,6 +25,8 @@ check the helm's decision against the contacts:
    one that keeps station (arrived on its slot, or holding): that one moves aside and comes
    back, so a vehicle bound for the centre slot can always pass through a ring already
    occupied; between two of the same kind the smaller id stands on.
+   The moving rendezvous target (the ship the fleet meets, 2-12..2-15) is a contact too, one
+   that never gives way: it is not the fleet's to steer.
    So the give-way vehicle acts first and alone; the stand-on one acts only when the other's
    manoeuvre does not suffice (inside the bare separation), as COLREGs' last-moment rule.
 5. **Decision.** When the planned command keeps every floor, it is kept unchanged. Otherwise
@@ -36,6 +38,12 @@ check the helm's decision against the contacts:
 
 The slots (:mod:`coordinator.planning.slots`) are 1.5 separations apart, so vehicles keeping
 station on neighbouring slots do not trigger the rule.
+
+With a moving target the slots ride with the ship. A vehicle bound for (or keeping station on)
+its slot then predicts in the frame that moves with the ship (``frame_velocity``): every
+velocity less the ship's, the slots at rest where they are now. It is the same prediction as
+for a fixed rendezvous (a frame at rest), and vehicles keeping station on the moving ring are
+not seen closing on each other.
 """
 
 from __future__ import annotations
@@ -73,7 +81,8 @@ class SeparationSettings:
 class Neighbour:
     """Another vehicle as its last state report gives it: id, report time t (s), position and
     velocity over ground (3,), whether it keeps station (arrived on its slot, or holding), and
-    its slot (3,) when known (it stops there)."""
+    its slot (3,) when known (it stops there); ``priority``: it never gives way (the moving
+    rendezvous target)."""
 
     vehicle: str
     t: float
@@ -81,6 +90,7 @@ class Neighbour:
     velocity: np.ndarray
     holding: bool = False
     slot: np.ndarray | None = None
+    priority: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,6 +105,8 @@ class Apart:
 
 def stands_on(own: str, own_holding: bool, other: Neighbour) -> bool:
     """Whether the vehicle ``own`` has priority over ``other`` (rule 4 of the module)."""
+    if other.priority:
+        return False
     if own_holding != other.holding:
         return other.holding
     return own < other.vehicle
@@ -115,30 +127,38 @@ def _reach(position: np.ndarray, goal: np.ndarray | None) -> float:
     return math.inf if goal is None else float(np.linalg.norm(np.asarray(goal, float) - position))
 
 
-def _their_reach(n: Neighbour, position: np.ndarray) -> float:
-    """How far a contact will go: to its slot when known, nowhere when it holds station
-    without one, else on."""
-    if n.slot is None:
-        return 0.0 if n.holding else math.inf
-    return _reach(position, n.slot)
+def _their_motion(n: Neighbour, position: np.ndarray,
+                  frame: np.ndarray) -> tuple[np.ndarray, float]:
+    """A contact's velocity in the frame moving at ``frame`` (m/s) and how far it will go
+    there: to its slot when known (at rest in that frame); one that holds station without a
+    known slot stays where it is in the world; else on at its reported velocity."""
+    if n.slot is None and n.holding:
+        return -frame, (0.0 if not frame.any() else math.inf)
+    velocity = np.asarray(n.velocity, float) - frame
+    return velocity, (math.inf if n.slot is None else _reach(position, n.slot))
 
 
 def contacts(neighbours: tuple[Neighbour, ...] | list[Neighbour], t: float,
-             settings: SeparationSettings) -> list[tuple[Neighbour, np.ndarray]]:
+             settings: SeparationSettings,
+             frame_velocity: np.ndarray | None = None) -> list[tuple[Neighbour, np.ndarray]]:
     """The neighbours reported within ``max_age`` before t, each with its position at t
-    predicted at constant velocity (stopping at its slot)."""
+    predicted at constant velocity (stopping at its slot), in the frame moving at
+    ``frame_velocity`` (default at rest) that coincides with the world's at t."""
+    frame = np.zeros(3) if frame_velocity is None else np.asarray(frame_velocity, float)
     out = []
     for n in neighbours:
         age = t - n.t
         if 0.0 <= age <= settings.max_age:
-            p = np.asarray(n.position, float)
-            out.append((n, p + travel(n.velocity, np.array([age]), _their_reach(n, p))[0]))
+            p = np.asarray(n.position, float) + frame * age   # where it was, in the frame
+            velocity, reach = _their_motion(n, p, frame)
+            out.append((n, p + travel(velocity, np.array([age]), reach)[0]))
     return out
 
 
 def keep_apart(vehicle: str, holding: bool, position: np.ndarray, current: np.ndarray,
                planned: np.ndarray, full_speed: float, neighbours: tuple[Neighbour, ...],
-               t: float, settings: SeparationSettings, goal: np.ndarray | None = None) -> Apart:
+               t: float, settings: SeparationSettings, goal: np.ndarray | None = None,
+               frame_velocity: np.ndarray | None = None) -> Apart:
     """The water velocity that keeps ``vehicle`` apart from its ``neighbours`` (the module
     docstring), or ``planned`` unchanged when that already does.
 
@@ -162,6 +182,9 @@ def keep_apart(vehicle: str, holding: bool, position: np.ndarray, current: np.nd
         The rule's parameters.
     goal : numpy.ndarray, optional
         (3,) where the own vehicle stops (its slot, or its hold point); None: it goes on.
+    frame_velocity : numpy.ndarray, optional
+        (3,) m/s: predict in the frame moving at this velocity, in which the goal and the
+        contacts' slots are at rest (a moving target's); default the world's.
 
     Returns
     -------
@@ -169,7 +192,8 @@ def keep_apart(vehicle: str, holding: bool, position: np.ndarray, current: np.nd
         The command, whether it was adjusted, and its predicted closest approach.
     """
     planned = np.asarray(planned, dtype=float)
-    seen = contacts(neighbours, t, settings) if settings.active else []
+    frame = np.zeros(3) if frame_velocity is None else np.asarray(frame_velocity, float)
+    seen = contacts(neighbours, t, settings, frame) if settings.active else []
     if not seen:
         return Apart(planned, False, math.inf)
     position = np.asarray(position, dtype=float)
@@ -184,12 +208,13 @@ def keep_apart(vehicle: str, holding: bool, position: np.ndarray, current: np.nd
     far = np.arange(settings.horizon + 4 * settings.step, settings.cpa_horizon + 1e-9,
                     4 * settings.step)
     times = np.concatenate([near, far])
-    others = np.stack([travel(n.velocity, times, _their_reach(n, q)) for n, q in seen])  # J,T,3
+    motions = [_their_motion(n, q, frame) for n, q in seen]
+    others = np.stack([travel(velocity, times, go) for velocity, go in motions])   # (J, T, 3)
     reach = _reach(position, goal)
 
     def score(water: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Intrusion (C,) in m s and closest approach (C,) of candidate water velocities."""
-        own = travel(water + current, times, reach)                          # (C, T, 3)
+        own = travel(water + current - frame, times, reach)                  # (C, T, 3)
         dist = np.linalg.norm(rel[None, :, None, :] + own[:, None] - others[None], axis=3)
         inside = np.clip(floor[None, :, None] - dist, 0.0, None)            # (C, J, T)
         deferred = inside[:, :, len(near):].max(axis=2, initial=0.0).sum(axis=1)
@@ -277,14 +302,15 @@ HOLDING_MODES = ("arrived", "holding", "waiting-plan", "lost-link", "surveying",
 class Contacts:
     """The other vehicles' last few state reports, by id, as the agent hears them
     (``fleet/*/state``), and their slots (the end of each one's newest plan on
-    ``fleet/*/plan``); :meth:`before` gives each one's newest report stamped before a tick,
-    so a decision never depends on whether a report of the same tick arrived first."""
+    ``fleet/*/plan``, kept with that plan's rendezvous point); :meth:`before` gives each one's
+    newest report stamped before a tick, so a decision never depends on whether a report of
+    the same tick arrived first."""
 
     def __init__(self, own: str, keep: int = 3) -> None:
         self.own = own
         self.keep = keep
         self.reports: dict[str, list[tuple[int, Neighbour]]] = {}
-        self.slots: dict[str, tuple[tuple[int, int], np.ndarray]] = {}
+        self.slots: dict[str, tuple[tuple[int, int], np.ndarray, np.ndarray]] = {}
 
     def take_plan(self, plan: Plan) -> None:
         """Record another vehicle's slot from its plan (a newer plan replaces an older one)."""
@@ -293,7 +319,8 @@ class Contacts:
         version = (plan.epoch, plan.sequence)
         held = self.slots.get(plan.vehicle)
         if held is None or version > held[0]:
-            self.slots[plan.vehicle] = (version, np.asarray(plan.path[-1], float))
+            self.slots[plan.vehicle] = (version, np.asarray(plan.path[-1], float),
+                                        np.asarray(plan.rendezvous_point, float))
 
     def take(self, state: VehicleState, stamp_ns: int) -> None:
         """Record ``state`` (another vehicle's report, stamped ``stamp_ns``)."""
@@ -309,12 +336,19 @@ class Contacts:
         kept.sort(key=lambda r: r[0])
         del kept[:-self.keep]
 
-    def before(self, stamp_ns: int) -> tuple[Neighbour, ...]:
-        """Each other vehicle's newest report stamped strictly before ``stamp_ns``."""
+    def before(self, stamp_ns: int, target: np.ndarray | None = None) -> tuple[Neighbour, ...]:
+        """Each other vehicle's newest report stamped strictly before ``stamp_ns``, with its
+        slot: its plan's last point, or, when the rendezvous is a moving target now at
+        ``target`` (3,), that position plus the slot's offset from the plan's point (the ring
+        moves with the ship)."""
         out = []
         for vid in sorted(self.reports):
             earlier = [n for stamp, n in self.reports[vid] if stamp < stamp_ns]
             if earlier:
-                slot = self.slots.get(vid)
-                out.append(replace(earlier[-1], slot=None if slot is None else slot[1]))
+                held = self.slots.get(vid)
+                slot = None
+                if held is not None:
+                    slot = held[1] if target is None else \
+                        np.asarray(target, float) + (held[1] - held[2])
+                out.append(replace(earlier[-1], slot=slot))
         return tuple(out)
