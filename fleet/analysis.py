@@ -32,6 +32,7 @@ from protocols.messages import (CurrentForecast, FleetEvent, MessageRejected, Na
                                 ObstacleReport, Plan, TargetState, VehicleState, decode)
 from protocols.units import NS
 from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS, Obstacles, metres_inside
+from sim_ocean.wire import target_of
 
 WANTED = {"nav", "state", "plan", "obstacles", "event", "forecast"}
 
@@ -262,15 +263,14 @@ def _hold_offset(track: list[tuple[float, np.ndarray]], t1: float) -> float | No
 
 def target_at(run: RunLog, t: float) -> np.ndarray | None:
     """Where the moving target was at sim time t (3,), m: its report at t, or the last one
-    before, advanced along its reported course; None without reports before t."""
+    before, predicted on as the fleet predicts it (:func:`sim_ocean.wire.target_of`, its rate
+    of turn too); None without reports before t."""
     times = [s for s, _ in run.target]
     k = int(np.searchsorted(times, t + 1e-9)) - 1
     if k < 0:
         return None
     t_rep, rep = run.target[k]
-    dt = t - t_rep
-    return np.asarray(rep.position) + dt * rep.speed * np.array([np.cos(rep.heading),
-                                                                 np.sin(rep.heading), 0.0])
+    return np.array([*target_of(rep, t_rep).predict(t), float(rep.position[2])])
 
 
 def _target_miss(run: RunLog, vid: str, arrival: float | None) -> float | None:
@@ -280,6 +280,38 @@ def _target_miss(run: RunLog, vid: str, arrival: float | None) -> float | None:
     at = [p for t, p in run.nav.get(vid, []) if abs(t - arrival) < 1e-6]
     target = target_at(run, arrival)
     return float(np.linalg.norm(at[0][:2] - target[:2])) if at and target is not None else None
+
+
+def _slot_miss(run: RunLog, vid: str, arrival: float | None) -> float | None:
+    """The distance (m) from the vehicle to its own slot on the moving target's ring at its
+    arrival: the target's position then plus the slot's offset from the point of the
+    vehicle's newest plan (the slot rides with the ship, docs/rendezvous.md)."""
+    plan = run.last_plans.get(vid)
+    if arrival is None or not run.target or plan is None:
+        return None
+    at = [p for t, p in run.nav.get(vid, []) if abs(t - arrival) < 1e-6]
+    target = target_at(run, arrival)
+    if not at or target is None:
+        return None
+    slot = target + (np.asarray(plan.path[-1], float) - np.asarray(plan.rendezvous_point, float))
+    return float(np.linalg.norm(at[0][:2] - slot[:2]))
+
+
+def target_separation(run: RunLog) -> dict | None:
+    """The closest any vehicle came to the moving target over the whole run (its navigation
+    samples against the target's reports at the same sim time): ``m``, ``vehicle`` and ``t``
+    (s); None without a target."""
+    ship = {round(t * 1000): np.asarray(rep.position, float) for t, rep in run.target}
+    best: dict | None = None
+    for vid in sorted(run.nav):
+        for t, p in run.nav[vid]:
+            q = ship.get(round(t * 1000))
+            if q is None:
+                continue
+            d = float(np.linalg.norm(np.asarray(p, float) - q))
+            if best is None or d < best["m"]:
+                best = {"m": d, "vehicle": vid, "t": t}
+    return best
 
 
 def scenario_vehicles(run: RunLog) -> tuple[str, ...]:
@@ -334,6 +366,7 @@ def analyze(run: RunLog) -> dict:
         }
         if run.target:
             out_vehicles[vid]["target_miss_m"] = _target_miss(run, vid, f.arrival_s)
+            out_vehicles[vid]["slot_miss_m"] = _slot_miss(run, vid, f.arrival_s)
     point = list(record.rendezvous_point) if record.rendezvous_point is not None else None
     clearances = [v["min_obstacle_clearance_m"] for v in out_vehicles.values()
                   if v["min_obstacle_clearance_m"] is not None]
@@ -360,14 +393,21 @@ def analyze(run: RunLog) -> dict:
 
 
 def _target_summary(run: RunLog, vehicles: dict) -> dict | None:
-    """The moving target's reports and the largest miss at arrival (None without a target)."""
+    """The moving target's reports, the largest distances at arrival to the ship and to the
+    own slot on its ring, and the closest any vehicle came to the ship (None without a
+    target)."""
     if not run.target:
         return None
     misses = [v["target_miss_m"] for v in vehicles.values() if v.get("target_miss_m") is not None]
+    slots = [v["slot_miss_m"] for v in vehicles.values() if v.get("slot_miss_m") is not None]
     first, last = run.target[0][1], run.target[-1][1]
+    closest = target_separation(run)
     return {"reports": len(run.target), "start": [float(x) for x in first.position],
             "end": [float(x) for x in last.position],
-            "max_miss_m": max(misses) if misses else None}
+            "max_miss_m": max(misses) if misses else None,
+            "max_slot_miss_m": max(slots) if slots else None,
+            "min_separation": closest,
+            "min_separation_m": closest["m"] if closest is not None else None}
 
 
 def _int(text):
@@ -453,6 +493,12 @@ def text_report(r: dict) -> str:
     if r.get("target"):
         lines.append("  moving target: distance at arrival " + ", ".join(
             f"{vid} {_fmt(v.get('target_miss_m'))} m" for vid, v in r["vehicles"].items()))
+        lines.append("  own slot on its ring at arrival " + ", ".join(
+            f"{vid} {_fmt(v.get('slot_miss_m'))} m" for vid, v in r["vehicles"].items()))
+        c = r["target"].get("min_separation")
+        if c:
+            lines.append(f"  closest to the target: {c['m']:,.1f} m ({c['vehicle']} at "
+                         f"t = {c['t']:,.0f} s)")
     if r.get("min_separation"):
         c = r["min_separation"]
         lines.append(f"  closest two vehicles: {c['m']:,.1f} m ({c['between'][0]} and "

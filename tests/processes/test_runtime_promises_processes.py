@@ -60,8 +60,12 @@ def test_the_auvs_meet_the_moving_ship_where_it_is_at_their_arrival(tmp_path):
     target = analysis["target"]
     assert target["reports"] > 100                       # the ship reported every tick
     start = np.array(target["start"][:2])
+    separation = 50.0                                    # [rendezvous] separation's default
+    assert target["min_separation_m"] >= separation      # never closer to the ship than that
+    assert analysis["min_separation_m"] >= separation    # nor to each other
     for vid, v in analysis["vehicles"].items():
-        assert v["target_miss_m"] <= radius + 1.0, vid   # alongside the ship when it arrived
+        assert v["slot_miss_m"] <= radius + 1.0, vid     # on its slot by the ship when it arrived
+        assert v["target_miss_m"] <= 1.5 * separation + radius + 1.0, vid   # the ring's radius
         # ... which was under way: the meeting is kilometres from where the ship set out.
         assert np.linalg.norm(np.array(summary["vehicles"][vid]["final_position"][:2])
                               - start) > 2000.0
