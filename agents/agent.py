@@ -35,6 +35,7 @@ from agents.mission import (Action, Arrived, HoldingShort, LinkLost, PlanApplied
                             RecoveryRequested, ReportState, SendCommand, Tick, VehicleMode,
                             adopt_local, decide, initial_state, link_changed, offer_plan)
 from agents.plan_book import PlanBook
+from agents.separation import Contacts, Neighbour
 from coordinator.planning.intercept import target_point
 from protocols import keys
 from protocols.bus import Bus
@@ -110,6 +111,7 @@ class VehicleAgent:
         self.detections_reported = 0
         self._replanned_for: tuple[str | None, Track | None] = (None, None)   # (hazard, track)
                                                   # the last local re-plan answered
+        self.contacts = Contacts(self.vid)   # the other vehicles' reports, for keeping apart
 
     # ---- what the mode machine holds, as the tests, telemetry and stats read it -------------
     @property
@@ -219,6 +221,31 @@ class VehicleAgent:
         prediction, :func:`coordinator.planning.intercept.target_point`), (3,) m."""
         return None if self._target is None else target_point(self._target, t, 3)
 
+    def _target_velocity_at(self, t: float) -> np.ndarray | None:
+        """The target's velocity at t as its latest report predicts it, (3,) m/s."""
+        return None if self._target is None else np.array([*self._target.velocity(t), 0.0])
+
+    def _neighbours(self, stamp_ns: int) -> tuple[Neighbour, ...]:
+        """The other vehicles as heard before the tick at ``stamp_ns``, their slots riding
+        with the moving target when there is one."""
+        return self.contacts.before(stamp_ns, self._target_at(stamp_ns / NS))
+
+    def _on_peer_state(self, key: str, payload: bytes) -> None:
+        vid = keys.vehicle_of(key)
+        if vid is None or vid == self.vid:
+            return
+        env = self.inbox.accept(key, payload, VehicleState)   # the key's vehicle, about itself
+        if env is not None:
+            self.contacts.take(env.message, env.stamp_ns)
+
+    def _on_peer_plan(self, key: str, payload: bytes) -> None:
+        vid = keys.vehicle_of(key)
+        if vid is None or vid == self.vid:   # its own plans come through _on_plan
+            return
+        env = self.inbox.accept(key, payload, Plan)   # a coordinator's, for the key's vehicle
+        if env is not None:
+            self.contacts.take_plan(env.message)
+
     def _on_nav(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, NavSample, sender="sim")
         if env is None:
@@ -290,6 +317,10 @@ class VehicleAgent:
                                                                       problem)
             track = self.local.adopt(result, problem, self.track, self.state.hint,
                                      unsafe=unsafe is not None)
+            if track is not None and not self.local.respects_others(
+                    track, self.track, self._neighbours(stamp_ns), t,
+                    self.settings.guidance.apart):
+                track = None
             self.state = adopt_local(self.state, track)
         except Exception as exc:  # a planner failure must not stop the vehicle
             self.log.exception("local re-planning failed: %s", exc)
@@ -301,7 +332,9 @@ class VehicleAgent:
         self._answer_stamp, self._answer_sent = stamp_ns, []
         self.state, actions = decide(self.settings, self.state,
                                      Tick(self._t, stamp_ns, nav.position, nav.current,
-                                          self._target_at(self._t), self._obstacles_now()))
+                                          self._target_at(self._t), self._obstacles_now(),
+                                          self._neighbours(stamp_ns),
+                                          self._target_velocity_at(self._t)))
         for action in actions:
             self._carry_out(action, nav, stamp_ns)
         if self.telemetry is not None:
@@ -350,6 +383,9 @@ class VehicleAgent:
                 bus.watch_tokens(f"{keys.ALIVE}/coordinator$*", self._on_token)]
         if self.settings.target:
             subs.append(bus.subscribe(keys.TARGET, self._on_target))
+        if self.settings.guidance.apart.active:
+            subs += [bus.subscribe(keys.state("*"), self._on_peer_state),
+                     bus.subscribe(keys.plan("*"), self._on_peer_plan)]
         if self.local is not None:
             subs += [bus.subscribe(keys.CURRENTS, self._on_forecast),
                      bus.subscribe(keys.adcp(self.vid), self._on_adcp)]

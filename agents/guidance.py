@@ -11,8 +11,13 @@ The plan is a polyline with the time at which the vehicle should pass each point
    the ground-speed solution (2-17..2-24) in :func:`sim_ocean.model.kinematics.water_heading`,
    the same formula the planner costs paths with.
 
-Within ``acceptance_radius`` of the rendezvous point the vehicle has arrived and keeps station
-there: its water velocity cancels the current and closes the remaining offset.
+Within ``acceptance_radius`` of its slot (the track's last point: its own place about the
+rendezvous point, :mod:`coordinator.planning.slots`) the vehicle has arrived and keeps station
+there: its water velocity cancels the current and closes the remaining offset. When the
+rendezvous is a moving target the slot moves with it (the ship's position plus the slot's
+offset, ``goal``): near the end of the track the vehicle aims at where its slot is now, and it
+keeps station on the moving slot, its water velocity carrying the slot's velocity too. Keeping apart
+from the other vehicles is a separate step on the command (:mod:`agents.separation`).
 
 Guidance honours the keep-out regions the vehicle knows of (its obstacle memory, charted and
 detected, never the simulator's truth; radius ``keep_out_sigmas`` sigma(t)). Within
@@ -27,10 +32,11 @@ the track ahead enters a known region; :mod:`agents.mission` holds short of it
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents.separation import SeparationSettings
 from sim_ocean.model.kinematics import water_heading
 from sim_ocean.model.obstacles import Obstacles
 from sim_ocean.model.picture import first_conflict
@@ -47,18 +53,21 @@ class GuidanceSettings:
     keep_out_horizon: float = 60.0      # s: the regions as they will be this much later, too
     guard_distance: float = 300.0       # m: hold short when the track enters a known region
                                         # deeper than keep_out_band within this distance
+    apart: SeparationSettings = field(default_factory=SeparationSettings)   # keeping apart
 
 
 @dataclass(frozen=True, eq=False)
 class Track:
     """A plan as the agent follows it: points (K, 3), their times (K,) in s, the planned water
-    speed, and the rendezvous point (3,) and time (s)."""
+    speed, the rendezvous point (3,) and time (s), and the vehicle's own slot (3,) about the
+    point, where it arrives and keeps station (default: the last point)."""
 
     points: np.ndarray
     times: np.ndarray
     speed: float
     rendezvous_point: np.ndarray
     rendezvous_time: float
+    slot: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pts = np.asarray(self.points, dtype=float)
@@ -70,10 +79,19 @@ class Track:
         object.__setattr__(self, "points", pts)
         object.__setattr__(self, "times", np.asarray(self.times, dtype=float))
         object.__setattr__(self, "arc", np.concatenate([[0.0], np.cumsum(seg)]))
+        slot = pts[-1] if self.slot is None else np.asarray(self.slot, dtype=float)
+        object.__setattr__(self, "slot", slot)
 
     @property
     def length(self) -> float:
         return float(self.arc[-1])
+
+    @property
+    def slot_offset(self) -> np.ndarray:
+        """(3,) the slot relative to the rendezvous point (m): where the vehicle is about a
+        moving target, whose position stands in for the point."""
+        assert self.slot is not None   # set by __post_init__
+        return self.slot - np.asarray(self.rendezvous_point, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -120,9 +138,13 @@ def time_at(track: Track, along: float) -> float:
 
 
 def keep_station(point: np.ndarray, position: np.ndarray, current: np.ndarray,
-                 full_speed: float, gain: float) -> np.ndarray:
-    """Hold a point: cancel the current and close the offset, capped at full speed."""
+                 full_speed: float, gain: float,
+                 point_velocity: np.ndarray | None = None) -> np.ndarray:
+    """Hold a point: cancel the current and close the offset, capped at full speed; a point
+    that moves (``point_velocity``, m/s) is followed at its velocity as well."""
     want = -current + gain * (point - position)
+    if point_velocity is not None:
+        want = want + point_velocity
     n = float(np.linalg.norm(want))
     return want if n <= full_speed else want * (full_speed / n)
 
@@ -254,25 +276,31 @@ def standoff(point: np.ndarray, t: float, obstacles: Obstacles | None,
 
 
 def steer(track: Track, position: np.ndarray, t: float, current: np.ndarray, full_speed: float,
-          hint: int, settings: GuidanceSettings, obstacles: Obstacles | None = None) -> Steer:
-    """The water velocity that follows ``track`` on schedule from ``position`` at time t,
-    clear of the keep-out regions in ``obstacles`` (:func:`keep_clear`)."""
+          hint: int, settings: GuidanceSettings, obstacles: Obstacles | None = None,
+          goal: np.ndarray | None = None, goal_velocity: np.ndarray | None = None) -> Steer:
+    """The water velocity that follows ``track`` on schedule from ``position`` at time t, to
+    the track's slot, clear of the keep-out regions in ``obstacles`` (:func:`keep_clear`).
+    ``goal``: where the slot is now when it moves (a moving target's ring), with its velocity
+    ``goal_velocity`` (m/s); default the track's slot, at rest."""
     position = np.asarray(position, dtype=float)
     current = np.asarray(current, dtype=float)
-    to_goal = float(np.linalg.norm(track.rendezvous_point - position))
+    if goal is None:
+        goal = track.slot
+    assert goal is not None   # set by Track
+    to_goal = float(np.linalg.norm(goal - position))
     seg, along, cross = project(track, position, hint)
     lag = t - time_at(track, along)
     if to_goal <= settings.acceptance_radius:
-        hold = keep_station(track.rendezvous_point, position, current, full_speed,
-                            settings.station_gain)
+        hold = keep_station(goal, position, current, full_speed, settings.station_gain,
+                            goal_velocity)
         return Steer(hold, seg, along, cross, lag, True)
     aim = point_at(track, along + settings.lookahead)
     if track.length - along < settings.lookahead:
-        aim = track.rendezvous_point
+        aim = goal
     e = aim - position
     n = float(np.linalg.norm(e))
     if n < 1e-9:
-        e, n = track.rendezvous_point - position, to_goal
+        e, n = goal - position, to_goal
     e = keep_clear(e / n, position, t, obstacles, settings)
     clear = float(np.linalg.norm(e))
     if clear < 1e-6:          # no clear direction: hold until the track or the regions change

@@ -27,6 +27,7 @@ from fleet.scenario.specs import (OceanSpec, PlannerSpec, RunSpec, Scenario, Ter
 from fleet.scenario.runtime_keys import (TargetSpec, parse_dynamics, parse_local_planner,
                                          parse_target)
 from fleet.scenario.studies import MonteCarloSpec, parse_montecarlo, parse_replanning
+from fleet.scenario.slots import check_slots
 from fleet.scenario.table import Table
 from protocols.authority import RESERVED_IDS, is_coordinator
 from protocols.geodesy import GeodeticOrigin
@@ -39,6 +40,7 @@ from sim_ocean.model.vortices import LayerProfile, VortexDrift
 from sim_ocean.service.simulator import ForecastKind
 
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$")
+DEFAULT_SEPARATION = 50.0   # m, [rendezvous] separation (scenarios/README.md)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -111,12 +113,14 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
     top.done()
     obstacles = replace(obstacles, keep_out_sigmas=planner.keep_out_sigmas)
     _check_uncharted_starts(source, obstacles, uncharted, vehicles)
-    return Scenario(name=name, seed=seed, dims=dims, source=source, ocean=ocean,
-                    obstacles=obstacles, terrain=terrain, vehicles=vehicles,
-                    rendezvous=rendezvous, planner=planner, origin=origin,
-                    description=description, montecarlo=montecarlo, run=run,
-                    local_planner=local_planner, target=target,
-                    uncharted=uncharted)
+    scenario = Scenario(name=name, seed=seed, dims=dims, source=source, ocean=ocean,
+                        obstacles=obstacles, terrain=terrain, vehicles=vehicles,
+                        rendezvous=rendezvous, planner=planner, origin=origin,
+                        description=description, montecarlo=montecarlo, run=run,
+                        local_planner=local_planner, target=target,
+                        uncharted=uncharted)
+    check_slots(scenario)   # a rendezvous slot inside a charted obstacle: exit 2
+    return scenario
 
 
 def _check_departures(source: str, vehicles: tuple[Vehicle, ...], planner: PlannerSpec,
@@ -385,7 +389,7 @@ def _parse_rendezvous(t: Table, dims: int) -> tuple[RendezvousTerms, TargetSpec 
     weight = t.number("waiting_weight", 1.0, lo=0.0)
     radius = t.optional_number("search_radius", lo=0.0, lo_open=True)
     optimise = t.flag("optimise_speed", True)
-    separation = t.number("separation", 0.0, lo=0.0)
+    separation = t.number("separation", DEFAULT_SEPARATION, lo=0.0)
     approach = t.optional_number("approach_radius", lo=0.0, lo_open=True)
     t.done()
     return RendezvousTerms(scheme=scheme, point=point, search_radius=radius, waiting_weight=weight,
