@@ -107,7 +107,8 @@ class VehicleAgent:
         self._detections_stamp = -1
         self._reported_stamp = -1                  # the latest obstacle report sent
         self._report_sent: ObstacleReport | None = None   # and what it said
-        self._parked_nav = None                    # a sample waiting for its tick's detections
+        self._target_stamp = -1                    # the latest target report taken
+        self._parked_nav: Envelope | None = None   # a sample waiting for its tick's companions
         self.detections_reported = 0
         self._replanned_for: tuple[str | None, Track | None] = (None, None)   # (hazard, track)
                                                   # the last local re-plan answered
@@ -207,14 +208,29 @@ class VehicleAgent:
             self.detections_reported += 1
             self._reported_stamp = env.stamp_ns
             self._report_sent = env.message
-        parked, self._parked_nav = self._parked_nav, None
-        if parked is not None and parked.stamp_ns == env.stamp_ns:
-            self._take_nav(parked)
+        self._release_nav()
 
     def _on_target(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, TargetState, sender="sim")
         if env is not None and (self._target is None or env.stamp_ns / NS >= self._target.t0):
             self._target = target_of(env.message, env.stamp_ns / NS)
+            self._target_stamp = env.stamp_ns
+            self._release_nav()
+
+    def _companions_missing(self, env: Envelope) -> bool:
+        """A navigation sample's flags say a report of its tick went out before it (the
+        detections, the moving target's) that is not in yet."""
+        nav = env.message
+        return bool((nav.detections and env.stamp_ns != self._detections_stamp)
+                    or (nav.target and self.settings.target
+                        and env.stamp_ns != self._target_stamp))
+
+    def _release_nav(self) -> None:
+        """Answer the parked navigation sample once its tick's companions are in."""
+        parked = self._parked_nav
+        if parked is not None and not self._companions_missing(parked):
+            self._parked_nav = None
+            self._take_nav(parked)
 
     def _target_at(self, t: float) -> np.ndarray | None:
         """Where the target is at t: its latest report predicted on (the coordinator's
@@ -250,13 +266,14 @@ class VehicleAgent:
         env = self.inbox.accept(key, payload, NavSample, sender="sim")
         if env is None:
             return
-        if env.message.detections and env.stamp_ns != self._detections_stamp:
-            self._parked_nav = env   # its tick's detections are still on their way
+        if self._companions_missing(env):
+            self._parked_nav = env   # its tick's reports are still on their way
             return
+        self._parked_nav = None      # one of an older tick is answered no more
         self._take_nav(env)
 
     def _take_nav(self, env: Envelope) -> None:
-        """Answer a navigation sample whose tick's detections (if any) are in."""
+        """Answer a navigation sample whose tick's companion reports (if any) are in."""
         nav = env.message   # of this vehicle: the inbox refuses another's on its key
         if self.last_nav is not None and env.stamp_ns < self._stamp:
             self.inbox.reject("clock-backwards", keys.nav(self.vid),

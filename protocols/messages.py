@@ -209,6 +209,9 @@ class NavSample(Message):
         An obstacle report of the same tick went out before it on ``sim/<id>/detections``:
         the agent answers the tick only once it has that report (whatever order the two
         arrive in).
+    target : bool
+        The moving target's report of the same tick went out before it on ``ocean/target``:
+        the agent answers the tick only once it has that too.
     """
 
     KIND: ClassVar[str] = "nav"
@@ -216,7 +219,7 @@ class NavSample(Message):
         "vehicle": ID, "tick": Spec("int", 0, MAX_NS), "position": VEC3, "velocity": VEC3,
         "heading": Spec("float", -10.0, 10.0), "current": VEC3,
         "energy": Spec("float", 0.0, 1e15), "speed_water": Spec("float", 0.0, 100.0),
-        "detections": Spec("bool")}
+        "detections": Spec("bool"), "target": Spec("bool")}
     vehicle: str
     tick: int
     position: np.ndarray
@@ -226,6 +229,7 @@ class NavSample(Message):
     energy: float
     speed_water: float
     detections: bool = False
+    target: bool = False
 
 
 @dataclass(frozen=True, eq=False)

@@ -251,7 +251,7 @@ def measured_profile(message: CurrentProfile, time: float, dims: int) -> Measure
 # ---- vehicles --------------------------------------------------------------------------------
 
 def nav_sample(vehicle: str, tick: int, vessel: VesselState, currents: CurrentGrid,
-               t: float, detections: bool = False) -> NavSample:
+               t: float, detections: bool = False, target: bool = False) -> NavSample:
     """A vehicle's navigation solution as its sensors would give it, at time t.
 
     Parameters
@@ -268,6 +268,8 @@ def nav_sample(vehicle: str, tick: int, vessel: VesselState, currents: CurrentGr
         Sim time, s.
     detections : bool
         Whether an obstacle report of this tick went out before it.
+    target : bool
+        Whether the moving target's report of this tick went out before it.
 
     Returns
     -------
@@ -277,7 +279,7 @@ def nav_sample(vehicle: str, tick: int, vessel: VesselState, currents: CurrentGr
     """
     return NavSample(vehicle, tick, vessel.position, ground_velocity(vessel, currents, t),
                      vessel.heading, current_at(currents, vessel.position, t), vessel.energy,
-                     float(np.linalg.norm(vessel.water_velocity())), detections)
+                     float(np.linalg.norm(vessel.water_velocity())), detections, target)
 
 
 def plan_message(vehicle: str, plan_id: str, epoch: int, sequence: int, valid_from_ns: int,

@@ -124,6 +124,7 @@ class Coordinator:
         self.events_key = keys.events(settings.name)
         self.history: list[dict] = []
         self.target: MovingTarget | None = settings.target   # as last reported
+        self.target_stamp = -1                               # the stamp of that report
         self.meet_time: float | None = None      # the current plan's meeting time (sim s)
         self.target_gap = 0.0                    # its distance from the target then, m
         self.target_replans = 0
@@ -239,8 +240,11 @@ class Coordinator:
 
     def _on_target(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, TargetState, sender="sim")
-        if env is not None and self.settings.target is not None:
+        if env is not None and self.settings.target is not None \
+                and env.stamp_ns >= self.target_stamp:   # a late older report changes nothing
             self.target = target_of(env.message, env.stamp_ns / NS)
+            self.target_stamp = env.stamp_ns
+            self._maybe_round()
 
     def _watch_target(self) -> None:
         """Owe a re-plan when the target's latest report puts it, at the planned meeting time,
@@ -308,8 +312,13 @@ class Coordinator:
 
     def _reports_outstanding(self) -> bool:
         """A live vehicle's state says an obstacle report of its tick went out before it, and
-        that report is not in yet: the round waits for it (whatever order the two arrive in),
-        so the hazard check sees what the vehicle saw."""
+        that report is not in yet; or the mission has a moving target and its report of the
+        round's tick (which the simulator sends before the tick's samples) is not in: the
+        round waits for them (whatever order they arrive in), so the round sees what the
+        vehicles saw and where the ship was."""
+        if self.settings.target is not None and self.round_stamp is not None \
+                and self.target_stamp < self.round_stamp:
+            return True
         return any(m.alive and m.state is not None and m.state.obstacles_reported
                    and self.report_stamps.get(v) != m.stamp_ns
                    for v, m in self.view.members.items())

@@ -221,14 +221,14 @@ class OceanSimulator:
         for vid, vessel in sea.vessels.items():
             hull = self.hulls[vid]
             obstacles = sea.world.obstacles
-            # The navigation sample says whether detections of this tick went out before it:
-            # the agent answers the tick only with them in (and reported to the fleet).
+            # The navigation sample says whether detections (and the target's report) of this
+            # tick went out before it: the agent answers the tick only with them in.
             sensed = bool(sea.tick % every_obs == 0 and len(obstacles) and hull is not None)
             if sensed:
                 seen = visible_obstacles(obstacles, vessel.position, sea.t, s.sensor_range)
                 self.out.send(keys.detections(vid), obstacle_report(obstacles, seen), stamp)
             self.out.send(keys.nav(vid), nav_sample(vid, sea.tick, vessel, currents, sea.t,
-                                                    sensed), stamp)
+                                                    sensed, sea.target is not None), stamp)
             if sea.tick % every_adcp == 0 and s.adcp_bins > 0:
                 points, vel = current_profile(currents, vessel.position, vessel.heading, sea.t,
                                               s.adcp_range, s.adcp_bins)

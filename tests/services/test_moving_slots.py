@@ -178,3 +178,40 @@ def test_the_ship_never_gives_way_and_its_frame_carries_the_slots():
                           np.array([0.0, 2.0, 0.0]), 2.0, (moving,), 0.0, rule)
     assert crossing.adjusted and crossing.closest >= SEP * (1 + rule.buffer) - 1e-6
 
+
+
+# ---- the fleet on the in-memory bus, with the ship's reports late ----------------------------
+async def _run_ship(late: bool):
+    import asyncio
+    from pathlib import Path
+
+    from fleet.scenario.reader import load_scenario
+    from memory_fleet import run_memory_fleet
+
+    scenario = load_scenario(Path(__file__).resolve().parents[2]
+                             / "scenarios" / "recovery-moving-ship.toml")
+
+    async def during(fleet):
+        if late:   # every report of the ship reaches the fleet 20 ms after the tick's samples
+            loop, send = asyncio.get_running_loop(), fleet.sim.out.send
+
+            def later(key, message, stamp):
+                if key == "ocean/target":
+                    loop.call_later(0.02, send, key, message, stamp)
+                else:
+                    send(key, message, stamp)
+            fleet.sim.out.send = later
+    return await run_memory_fleet(scenario, during=during)
+
+
+async def test_target_reports_that_come_after_their_tick_change_no_result():
+    """The navigation sample says the ship's report of its tick went first (companion flag
+    ``NavSample.target``), and the coordinator's round waits for the report of its tick: late
+    reports give the run of in-order delivery, figure for figure."""
+    in_order, late = await _run_ship(False), await _run_ship(True)
+    assert set(in_order.arrived()) == {v.id for v in in_order.scenario.vehicles}
+    assert late.arrived() == in_order.arrived()
+    assert [(h["t"], h["reason"]) for h in late.coordinator.history] == \
+        [(h["t"], h["reason"]) for h in in_order.coordinator.history]
+    for vid, agent in late.agents.items():
+        assert np.array_equal(agent.last_nav.position, in_order.agents[vid].last_nav.position)
