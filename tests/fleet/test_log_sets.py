@@ -50,7 +50,8 @@ def test_a_split_set_analyses_as_the_same_run_in_one_file(logs):
     assert len(files) == 6
     one, many = analyze(load_run(whole)), analyze(load_run(split))
     assert _figures(many) == _figures(one)
-    assert many["messages"] == one["messages"] == 11_766 and one["all_met"]
+    # 1,080 telemetry samples of nine MAVLink frames each (GPS_RAW_INT the ninth)
+    assert many["messages"] == one["messages"] == 12_846 and one["all_met"]
     assert one["vehicles"]["auv1"]["arrival_s"] is not None
 
 

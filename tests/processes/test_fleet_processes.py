@@ -257,8 +257,11 @@ def test_bad_run_flags_exit_2():
 @pytest.mark.slow
 def test_sigterm_stops_every_child_and_still_writes_the_summary(tmp_path):
     default = Path(__file__).parents[2] / "scenarios" / "default.toml"   # hours of sim time
+    # Every plan 3 s slower (the test hook): in lockstep the mission cannot end before the
+    # signal, however fast the machine (the default run takes about 10 s otherwise).
     proc = subprocess.Popen(FLEET + ["run", str(default), "--out", str(tmp_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "FLEET_PLANNER_DELAY": "3"})
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (tmp_path / "logs").exists():
         time.sleep(0.2)

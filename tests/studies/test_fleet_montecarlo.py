@@ -92,18 +92,25 @@ def test_fleet_runs_record_finite_figures(tiny):
     assert best["scheme"].startswith("optimized")
 
 
-def test_optimised_speed_never_spends_more_energy_on_a_fixed_point():
+def test_optimised_speed_spends_less_energy_on_a_fixed_point_on_average():
     # The fixed point and the search seed are the same for both modes; with p = 1 an early
     # vehicle that slows down loses nothing, so the optimiser may trade speed for waiting, and
-    # slower is cheaper (V^3 t with t ~ 1/V).
+    # slower is cheaper (V^3 t with t ~ 1/V). The search minimises F = M + S (5-2), not E, so
+    # one run may find another path and spend more (with the rendezvous slots, run 2: E
+    # 85,655 against 71,767, F +0.3 %): the claim of 5.4.2 is about the mean, and F stays that
+    # of full speed within the search's noise.
     scenario = parse_scenario(tomllib.loads(TINY.replace('scheme = "optimized-mass-centre"',
                                                          'scheme = "mass-centre"')), "tiny.toml")
+    energy = {"deterministic": [], "optimised": []}
     for run in range(3):
         det = run_one(scenario, Cell("qpso", "ssd", "mass-centre", "deterministic"), run)
         opt = run_one(scenario, Cell("qpso", "ssd", "mass-centre", "optimised"), run)
         assert det.feasible and opt.feasible
-        assert opt.E <= det.E * (1 + 1e-9)
+        assert opt.M + opt.S <= (det.M + det.S) * 1.01
         assert opt.speed_fraction < 1.0
+        energy["deterministic"].append(det.E)
+        energy["optimised"].append(opt.E)
+    assert np.mean(energy["optimised"]) < 0.99 * np.mean(energy["deterministic"])
 
 
 def test_variation_redraws_speeds_and_starts(tiny):
