@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from fleet.components import LAUNCHER_PID_ENV
+from fleet import lifecycle
 from fleet.faults import Drill, FaultSpec
 from fleet.mission_figures import (MissionRecord, PlanDeparture, has_arrived, newest_plan,
                                    plan_departure, vehicle_record)
@@ -489,7 +490,8 @@ class Launcher:
         loop = asyncio.get_running_loop()
         session = await loop.run_in_executor(None, open_session, self._endpoints(hub))
         bus = ZenohBus("launcher", session, loop)
-        interrupted: list[str] = []
+        # A SIGTERM during the launch was only noted (fleet.lifecycle): it stops the run now.
+        interrupted = [signal.Signals(s).name for s in lifecycle.requested]
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, interrupted.append, signal.Signals(sig).name)
         subs = [bus.subscribe(keys.CLOCK, self._on_clock),
