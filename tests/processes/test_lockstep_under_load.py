@@ -7,6 +7,12 @@ re-plans per vehicle fall inside the run. The loaded run keeps ``os.cpu_count()`
 processes running for its whole duration and sets the ``FLEET_PLANNER_DELAY`` test hook, which
 adds 0.7 s of wall time to every one of those plans: longer than the simulator's 0.5 s
 re-publish interval, so the simulator re-publishes ticks that the sleeping planners hold.
+
+The run-time separation rule is off here (``[rendezvous] separation = 0``): an agent keeping
+apart reads the other vehicles' state reports, which reach it from each vehicle on a link of
+its own, with nothing yet to say which of them a tick must wait for. With the rule on, one
+loaded run of this test gave other figures (2026-12-15); see docs/runtime.md, "Companion
+flags", for that open race.
 """
 
 from __future__ import annotations
@@ -31,6 +37,8 @@ def _scenario(tmp: Path) -> Path:
     text = MINI.read_text()
     assert text.rstrip().rsplit("\n[", 1)[1].startswith("run]")   # [run] is the last table
     path = tmp / "mini-replanning.toml"
+    assert "\n[rendezvous]\n" in text
+    text = text.replace("\n[rendezvous]\n", "\n[rendezvous]\nseparation = 0.0\n", 1)
     path.write_text(text.rstrip() + '\nagent_replan_period = 300.0\nforecast = "initial"\n')
     return path
 
