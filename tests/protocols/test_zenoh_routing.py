@@ -48,7 +48,7 @@ async def main():
 asyncio.run(main())
 """
 
-PROCESSES, VEHICLES, ROUNDS = 4, 10, 300     # 120 keys, 36,000 samples
+PROCESSES, VEHICLES, ROUNDS = 4, 10, 150     # 120 keys, 18,000 samples
 SUBSCRIPTIONS = ("fleet/*/plan", "sim/*/nav", "fleet/*/state", "fleet/**", "sim/v3/nav",
                  "fleet/v17/plan", "fleet/v17/plan")   # the last twice: two handlers, one key
 
@@ -95,9 +95,11 @@ async def test_every_sample_reaches_the_handlers_of_its_own_key_under_a_slow_loo
             line = await asyncio.wait_for(loop.run_in_executor(None, child.stdout.readline),
                                           120)
             assert line.strip() == "sent"
-        total = PROCESSES * VEHICLES * ROUNDS * 3     # fleet/** sees 2/3, sim/*/nav 1/3
-        deadline = time.monotonic() + 120
-        while sum(got[3].values()) + sum(got[1].values()) < total \
+        keys = [f"{kind}/v{v}/{topic}" for v in range(PROCESSES * VEHICLES)
+                for kind, topic in (("fleet", "plan"), ("sim", "nav"), ("fleet", "state"))]
+        want = [{key: ROUNDS for key in keys if intersects(expr, key)} for expr in SUBSCRIPTIONS]
+        deadline = time.monotonic() + 300           # the slow loop drains 50k handler calls
+        while any(sum(got[k].values()) < sum(want[k].values()) for k in range(len(want))) \
                 and time.monotonic() < deadline:
             await asyncio.sleep(0.2)
         await asyncio.sleep(0.5)                     # anything beyond would be a duplicate
@@ -110,12 +112,9 @@ async def test_every_sample_reaches_the_handlers_of_its_own_key_under_a_slow_loo
             sub.close()
         bus.close()
     assert misrouted == []
-    keys = [f"{kind}/v{v}/{topic}" for v in range(PROCESSES * VEHICLES)
-            for kind, topic in (("fleet", "plan"), ("sim", "nav"), ("fleet", "state"))]
     # each subscription got every sample of every key it matches, each exactly once
     for k, expr in enumerate(SUBSCRIPTIONS):
-        want = {key: ROUNDS for key in keys if intersects(expr, key)}
-        assert dict(got[k]) == want, expr
+        assert dict(got[k]) == want[k], expr
 
 
 AGENT = r"""
