@@ -10,9 +10,11 @@ simulator waits at t = 0 for the coordinator's first plan meanwhile.
 
 ``python -m fleet.warmup [SCENARIO]`` (``make install`` runs it for the demo's scenario)
 compiles them by running the code the components run, in one process, with a small planner
-budget: the offline plan of ``fleet plan``, then the simulator, the coordinator and the agents
-on an in-memory bus (the same services and wire decoding as the processes, so the same
-signatures) until a periodic re-plan and an agent's local re-plan have run. ``fleet run``
+budget: the offline plan of ``fleet plan``, a small plan by the time-optimal reference
+(``algorithm = "reference"``: the level-set and polish kernels), then the simulator, the
+coordinator and the agents on an in-memory bus (the same services and wire decoding as the
+processes, so the same signatures) until a periodic re-plan and an agent's local re-plan have
+run. ``fleet run``
 calls :func:`cold_kernels` before it launches and runs this step first when the cache is
 cold (a fresh clone, or a kernel's source changed since).
 """
@@ -32,10 +34,25 @@ from fleet.scenario.specs import Scenario
 #: Kernels that every fleet run calls, whatever its scenario and planner (the cost that scores
 #: every plan, the simulator's field sampling): when one of them has no cache entry for its
 #: current source, the cache is cold.
-CORE_KERNELS = (("coordinator.planning.cost", "_evaluate"),
-                ("coordinator.planning.cost", "_evaluate_chunk"),
+CORE_KERNELS = (("coordinator.planning.cost", "_evaluate_chunk"),
                 ("sim_ocean.model.grid", "_sample_many"))
+#: Kernels of the time-optimal reference planner (``algorithm = "reference"``): the level-set
+#: front, the path walked back on it, the polish. ``python -m fleet.warmup`` compiles them too.
+REFERENCE_KERNELS = (("coordinator.planning.levelset", "_march"),
+                     ("coordinator.planning.levelset", "_backtrack"),
+                     ("coordinator.planning.polish", "_objective"))
 KERNEL_PACKAGES = ("coordinator.planning", "sim_ocean.model")
+#: A small 2D crossing round a keep-out disc in eddies, planned by the reference: every kernel
+#: of a ``reference`` plan, with the signatures ``fleet plan`` calls them with (a few seconds
+#: of solving once compiled).
+REFERENCE_WARM_UP = {
+    "name": "warm-up-reference", "seed": 1, "dims": 2,
+    "ocean": {"size": [3000.0, 3000.0], "grid": [31, 31], "vortices": 3},
+    "obstacles": [{"position": [1500.0, 1600.0], "sigma": 150.0}],
+    "vehicles": [{"id": "auv1", "kind": "auv", "start": [200.0, 1500.0], "speed": 2.0}],
+    "rendezvous": {"scheme": "fixed", "point": [2800.0, 1500.0]},
+    "planner": {"algorithm": "reference"},
+}
 WARM_ITERATIONS = 2        # the warm-up's plans are for the types, not the quality
 WARM_WALL_LIMIT = 300.0    # wall seconds of the in-memory run at most (compiling included)
 
@@ -48,11 +65,12 @@ def _cached(kernel) -> bool:
         return False
 
 
-def cold_kernels() -> list[str]:
-    """The :data:`CORE_KERNELS` with no entry in numba's cache for their current source (none:
-    the cache is warm). Imports the modules but compiles nothing (a fraction of a second)."""
+def cold_kernels(kernels: tuple[tuple[str, str], ...] = CORE_KERNELS) -> list[str]:
+    """The ``kernels`` (default :data:`CORE_KERNELS`) with no entry in numba's cache for their
+    current source (none: the cache is warm). Imports the modules but compiles nothing (a
+    fraction of a second)."""
     cold = []
-    for module, name in CORE_KERNELS:
+    for module, name in kernels:
         if not _cached(getattr(importlib.import_module(module), name)):
             cold.append(f"{module}.{name}")
     return cold
@@ -75,8 +93,8 @@ def kernel_stats() -> tuple[int, int]:
 def warm_scenario(scenario: Scenario, population: int | None = None) -> Scenario:
     """The scenario with the smallest budget that still runs every code path: two iterations,
     at most one vehicle of each kind and motion model (at least two), a first plan of
-    ``population`` particles (default: one more than a cost chunk, so the cost runs its
-    parallel path) and re-plans of four (its one-chunk path, on the calling thread)."""
+    ``population`` particles (default: one more than a cost chunk, so the cost runs on several
+    threads) and re-plans of four (one chunk, on the calling thread)."""
     from coordinator.planning.cost import CHUNK
     population = population or CHUNK + 1
     seen: set[tuple[str, str]] = set()
@@ -128,14 +146,16 @@ def warm(scenario: Scenario) -> tuple[int, int]:
 
     from fleet.errors import ScenarioError
     from fleet.offline import plan_scenario
+    from fleet.scenario.reader import parse_scenario
     small = warm_scenario(scenario)
     logging.disable(logging.WARNING)        # the services' own reports of a toy mission
     try:
         try:
-            plan_scenario(small)                        # fleet plan: the parallel cost
-            plan_scenario(warm_scenario(scenario, 4))   # and the one-chunk cost
+            plan_scenario(small)                        # fleet plan: the cost on threads
+            plan_scenario(warm_scenario(scenario, 4))   # and on the calling thread
         except ScenarioError:                           # no plan: fleet plan reports why
             pass
+        plan_scenario(parse_scenario(REFERENCE_WARM_UP, "fleet.warmup"))  # algorithm reference
         asyncio.run(_memory_run(small))                 # fleet run's components
     finally:
         logging.disable(logging.NOTSET)
@@ -158,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     except FleetInputError as exc:
         print(f"python -m fleet.warmup: {exc}", file=sys.stderr)
         return 2
-    if not cold_kernels():
+    if not cold_kernels() and not cold_kernels(REFERENCE_KERNELS):
         print(f"{args.prefix}compiled kernels: already in numba's cache", flush=True)
         return 0
     print(f"{args.prefix}compiling the planner's and the simulator's kernels (first run only, "

@@ -20,7 +20,11 @@ one, and the violation term ranks infeasible paths by how much of them is wrong.
 
 from __future__ import annotations
 
+import itertools
 import math
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numba
@@ -29,7 +33,7 @@ import numpy as np
 from coordinator.planning.bspline import SubdivisionBand
 from sim_ocean.model.grid import (interpolate_static_2d, is_static_2d, locate_cell,
                                   sample_current)
-from sim_ocean.model.kinematics import ground_speed
+from sim_ocean.model.kinematics import segment_time
 from sim_ocean.model.terrain import terrain_height
 from sim_ocean.model.world import NO_TERRAIN, World
 
@@ -67,9 +71,15 @@ class PathCosts:
 
 
 ABANDON_CHECK = 32
+#: The kernel's loops run over a multiple of this many lanes (paths), padded with copies, so
+#: that the vectorised loop bodies never leave a scalar remainder.
+LANES = 8
+#: Relative margin of the keep-out test's skipping rule (metres per metre of radius and
+#: distance): far above the rounding of the distances, far below any path's step.
+SKIP_MARGIN = 1e-6
 
 
-@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
+@numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass per sample)
                     first: np.ndarray, weights: np.ndarray,
                     speeds: np.ndarray, bound: np.ndarray, penalty_base: np.ndarray,
@@ -87,7 +97,18 @@ def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass p
     ``chunk`` is (n, d, C): polygon point k, axis a, path c. Path sample i is
     sum_b weights[i, b] * chunk[first[i] + b] (the banded subdivision matrix; the identity band
     when ``chunk`` already holds the samples). The loops run over the paths innermost, so that
-    the arithmetic vectorises; only the field lookups are gathers.
+    the arithmetic vectorises; only the field lookups are gathers. They run over a multiple of
+    LANES paths (the chunk is padded with copies of its last path, and after abandoning the
+    tail holds stale but finite paths): no scalar remainder loops.
+
+    Segment times by :func:`~sim_ocean.model.kinematics.segment_time` (one square root, one
+    division); the segment's length itself, another square root, is taken only where it is
+    needed: for a segment with a violation.
+
+    Static keep-out discs: after a test of disc k, no path can reach it before the paths have
+    moved, all together, by the smallest clearance found (less a margin for rounding); the
+    disc is not tested again until the largest step per sample, summed, has used it up. The
+    verdicts are those of testing every sample.
 
     Early abandoning: every ABANDON_CHECK samples, a path whose fitness lower bound has
     reached ``bound[c]`` is dropped from the active set (``out_abandoned[c]``): its fitness can
@@ -98,7 +119,8 @@ def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass p
     n_samples = first.size
     n_poly = chunk.shape[0]
     dims = chunk.shape[1]
-    c_count = chunk.shape[2]
+    n_paths = chunk.shape[2]
+    lanes = (n_paths + LANES - 1) // LANES * LANES   # loop extent: a multiple of LANES
     band = weights.shape[1]
     is3d = dims == 3
     static_2d = is_static_2d(field)
@@ -109,39 +131,61 @@ def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass p
         moving_obstacle[k] = (velocity[k, 0] != 0.0) | (velocity[k, 1] != 0.0) | (
             velocity[k, 2] != 0.0) | (growth[k] != 0.0)
     n_static = n_obs - moving_obstacle.sum()
-    pts = chunk.copy()
-    orig = np.arange(c_count)
-    speed = speeds.copy()
-    limit = bound.copy()
-    base = penalty_base.copy()
-    per_m = penalty_per_m.copy()
-    fast = 1.0 / top_speed
+    # Per-lane copies, padded with the last path.
+    pts = np.empty((n_poly, dims, lanes))
+    for k in range(n_poly):
+        for a in range(dims):
+            for c in range(lanes):
+                pts[k, a, c] = chunk[k, a, min(c, n_paths - 1)]
+    orig = np.arange(lanes)
+    speed = np.empty(lanes)
+    limit = np.empty(lanes)
+    base = np.empty(lanes)
+    per_m = np.empty(lanes)
+    fast = np.empty(lanes)
+    start = np.empty(lanes)
+    for c in range(lanes):
+        p = min(c, n_paths - 1)
+        speed[c] = speeds[p]
+        limit[c] = bound[p]
+        base[c] = penalty_base[p]
+        per_m[c] = penalty_per_m[p]
+        fast[c] = 1.0 / top_speed[p]
+        start[c] = t0[p]
     gx = goal[0]
     gy = goal[1]
     gz = goal[2] if is3d else 0.0
-    x0 = np.zeros(c_count)
-    y0 = np.zeros(c_count)
-    z0 = np.zeros(c_count)
-    x1 = np.empty(c_count)
-    y1 = np.empty(c_count)
-    z1 = np.zeros(c_count)
-    cu = np.empty(c_count)
-    cv = np.empty(c_count)
-    cw = np.zeros(c_count)
-    seg = np.empty(c_count)
-    cell_x = np.empty(c_count, dtype=np.int64)
-    cell_y = np.empty(c_count, dtype=np.int64)
-    fx = np.empty(c_count)
-    fy = np.empty(c_count)
-    bad = np.zeros(c_count, dtype=np.bool_)
-    start = t0.copy()
-    t = t0.copy()
-    violation = np.zeros(c_count)
-    active = c_count
+    x0 = np.zeros(lanes)
+    y0 = np.zeros(lanes)
+    z0 = np.zeros(lanes)
+    x1 = np.empty(lanes)
+    y1 = np.empty(lanes)
+    z1 = np.zeros(lanes)
+    cu = np.empty(lanes)
+    cv = np.empty(lanes)
+    cw = np.zeros(lanes)
+    seg2 = np.empty(lanes)           # squared segment lengths
+    dist2 = np.empty(lanes)          # squared distances to a keep-out disc's centre
+    # Both are >= 0, where the bits of a float64 order as the int64 they read as: their max
+    # and min are integer reductions, which vectorise (float ones do not, without nnan).
+    seg2_bits = seg2.view(np.int64)
+    dist2_bits = dist2.view(np.int64)
+    scratch = np.zeros(2)
+    scratch_bits = scratch.view(np.int64)
+    slack = np.zeros(n_obs)          # metres the paths may move before disc k is tested
+    stuck = np.zeros(lanes, dtype=np.bool_)
+    cell_x = np.empty(lanes, dtype=np.int64)
+    cell_y = np.empty(lanes, dtype=np.int64)
+    fx = np.empty(lanes)
+    fy = np.empty(lanes)
+    bad = np.zeros(lanes, dtype=np.bool_)
+    t = start.copy()
+    violation = np.zeros(lanes)
+    active = n_paths
     for b in range(band):
         wgt = weights[0, b]
         f = first[0] + b
-        for c in range(active):
+        for c in range(lanes):
             x0[c] += wgt * pts[f, 0, c]
             y0[c] += wgt * pts[f, 1, c]
             if is3d:
@@ -156,83 +200,113 @@ def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass p
             w1 = weights[i, 1]
             w2 = weights[i, 2]
             w3 = weights[i, 3]
-            for c in range(active):
+            for c in range(lanes):
                 x1[c] = (w0 * pts[f, 0, c] + w1 * pts[f + 1, 0, c] + w2 * pts[f + 2, 0, c]
                          + w3 * pts[f + 3, 0, c])
                 y1[c] = (w0 * pts[f, 1, c] + w1 * pts[f + 1, 1, c] + w2 * pts[f + 2, 1, c]
                          + w3 * pts[f + 3, 1, c])
             if is3d:
-                for c in range(active):
+                for c in range(lanes):
                     z1[c] = (w0 * pts[f, 2, c] + w1 * pts[f + 1, 2, c] + w2 * pts[f + 2, 2, c]
                              + w3 * pts[f + 3, 2, c])
         else:
-            for c in range(active):
+            for c in range(lanes):
                 x1[c] = 0.0
                 y1[c] = 0.0
                 z1[c] = 0.0
             for b in range(band):
                 wgt = weights[i, b]
-                for c in range(active):
+                for c in range(lanes):
                     x1[c] += wgt * pts[f + b, 0, c]
                     y1[c] += wgt * pts[f + b, 1, c]
                 if is3d:
-                    for c in range(active):
+                    for c in range(lanes):
                         z1[c] += wgt * pts[f + b, 2, c]
         # Pass 2: the current at each segment's midpoint when the vehicle sets out on it.
         if static_2d:
             # Locating the cells vectorises; the lookups that follow are the only gathers.
-            for c in range(active):
+            for c in range(lanes):
                 cell_y[c], cell_x[c], fy[c], fx[c] = locate_cell(
                     field, 0.5 * (x0[c] + x1[c]), 0.5 * (y0[c] + y1[c]))
-            for c in range(active):
-                cu[c], cv[c] = interpolate_static_2d(field, cell_y[c], cell_x[c], fy[c], fx[c])
+            for c in range(lanes):
+                # Unsigned indices (they are >= 0): no negative-index wraparound code.
+                cu[c], cv[c] = interpolate_static_2d(field, np.uint64(cell_y[c]),
+                                                     np.uint64(cell_x[c]), fy[c], fx[c])
         else:
-            for c in range(active):
+            for c in range(lanes):
                 cu[c], cv[c], cw[c] = sample_current(field, 0.5 * (x0[c] + x1[c]),
                                                      0.5 * (y0[c] + y1[c]),
                                                      0.5 * (z0[c] + z1[c]), t[c])
         # Pass 3: ground speed and time (2-16); no headway is a violation timed at V.
-        for c in range(active):
+        stuck_any = 0          # integers: their or-reductions vectorise
+        for c in range(lanes):
             dx = x1[c] - x0[c]
             dy = y1[c] - y0[c]
             dz = z1[c] - z0[c]
-            length = math.sqrt(dx * dx + dy * dy + dz * dz)
-            inv = 1.0 / max(length, 1e-300)
-            gs = ground_speed(dx * inv, dy * inv, dz * inv, cu[c], cv[c], cw[c], speed[c])
-            moving = gs > 0.0
-            t[c] += length / (gs if moving else speed[c])
-            violation[c] += 0.0 if moving or length == 0.0 else length
-            seg[c] = length
+            tau, moving = segment_time(dx, dy, dz, cu[c], cv[c], cw[c], speed[c])
+            t[c] += tau
+            seg2[c] = dx * dx + dy * dy + dz * dz
+            stuck[c] = not moving
+            stuck_any |= not moving
+        if stuck_any:
+            for c in range(lanes):
+                if stuck[c]:
+                    length = math.sqrt(seg2[c])
+                    t[c] += length / speed[c]
+                    violation[c] += length
         if record:
             for c in range(active):
                 out_clock[i, orig[c]] = t[c] - start[c]
         # Pass 4: is the segment's end point allowed at the time the vehicle gets there?
         # This is sim_ocean.model.world.point_blocked, written out over many paths so that
         # it vectorises (a per-path call is 3-4x slower).
-        for c in range(active):
+        bad_any = 0
+        for c in range(lanes):
             out = (x1[c] < lower[0]) | (x1[c] > upper[0]) | (y1[c] < lower[1]) | (y1[c] > upper[1])
             if is3d:
                 out = out | (z1[c] < lower[2]) | (z1[c] > upper[2])
             bad[c] = out
+            bad_any |= out
         if use_terrain:
-            for c in range(active):
+            for c in range(lanes):
                 h = terrain_height(terrain, x1[c], y1[c])
-                bad[c] = bad[c] | (h > 0.0) | (z1[c] < h + clearance)
+                hit = (h > 0.0) | (z1[c] < h + clearance)
+                bad[c] = bad[c] | hit
+                bad_any |= hit
         if n_static:
-            # Static keep-out regions: no time dependence, so the loop is lean.
+            # Static keep-out regions: no time dependence, so the loop is lean; a disc every
+            # path is still further from than its slack is not tested (docstring).
+            top = 0
+            for c in range(lanes):
+                top = max(top, seg2_bits[c])
+            scratch_bits[0] = top
+            step = math.sqrt(scratch[0])    # the largest step of any path to this sample
             for k in range(n_obs):
                 if moving_obstacle[k]:
+                    continue
+                slack[k] -= step
+                if slack[k] > 0.0:
                     continue
                 px = position[k, 0]
                 py = position[k, 1]
                 pz = position[k, 2]
                 r = radius[k]
                 r2 = r * r
-                for c in range(active):
+                for c in range(lanes):
                     ox = px - x1[c]
                     oy = py - y1[c]
                     oz = pz - z1[c] if is3d else 0.0
-                    bad[c] = bad[c] | (ox * ox + oy * oy + oz * oz < r2)
+                    d2 = ox * ox + oy * oy + oz * oz
+                    hit = d2 < r2
+                    bad[c] = bad[c] | hit
+                    bad_any |= hit
+                    dist2[c] = d2
+                low = dist2_bits[0]
+                for c in range(lanes):
+                    low = min(low, dist2_bits[c])
+                scratch_bits[1] = low
+                near = math.sqrt(scratch[1])
+                slack[k] = near - r - SKIP_MARGIN * (near + r + 1.0)
         for k in range(n_obs):
             if not moving_obstacle[k]:
                 continue
@@ -244,15 +318,20 @@ def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass p
             vz = velocity[k, 2]
             s0 = radius[k]
             ds = growth[k]
-            for c in range(active):
+            for c in range(lanes):
                 elapsed = t[c] - t_obs
                 ox = px + elapsed * vx - x1[c]
                 oy = py + elapsed * vy - y1[c]
                 oz = pz + elapsed * vz - z1[c] if is3d else 0.0
                 r = s0 + max(elapsed, 0.0) * ds
-                bad[c] = bad[c] | (ox * ox + oy * oy + oz * oz < r * r)
-        for c in range(active):
-            violation[c] += seg[c] if bad[c] else 0.0
+                hit = ox * ox + oy * oy + oz * oz < r * r
+                bad[c] = bad[c] | hit
+                bad_any |= hit
+        if bad_any:
+            for c in range(lanes):
+                if bad[c]:
+                    violation[c] += math.sqrt(seg2[c])
+        for c in range(lanes):
             x0[c] = x1[c]
             y0[c] = y1[c]
             z0[c] = z1[c]
@@ -290,6 +369,7 @@ def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass p
                             pts[k, a, kept] = pts[k, a, c]
                 kept += 1
             active = kept
+            lanes = (kept + LANES - 1) // LANES * LANES
             if active == 0:
                 return
     for c in range(active):
@@ -299,22 +379,48 @@ def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass p
         out_abandoned[o] = False
 
 
-@numba.njit(parallel=True, cache=True)
-def _evaluate(chunks: np.ndarray, first: np.ndarray, weights: np.ndarray, speeds: np.ndarray,
-              bound: np.ndarray, penalty_base: np.ndarray, penalty_per_m: np.ndarray,
-              goal: np.ndarray, top_speed: np.ndarray, t0: np.ndarray, field: tuple,
-              obstacles: tuple, terrain: tuple, use_terrain: bool,
-              lower: np.ndarray, upper: np.ndarray, clearance: float, out_time: np.ndarray,
-              out_violation: np.ndarray, out_abandoned: np.ndarray, record: bool,
-              out_clock: np.ndarray) -> None:
-    for k in numba.prange(chunks.shape[0]):
-        _evaluate_chunk(chunks[k], first, weights, speeds[k], bound[k], penalty_base[k],
-                        penalty_per_m[k], goal, top_speed[k], t0[k], field, obstacles, terrain,
-                        use_terrain, lower, upper, clearance, out_time[k], out_violation[k],
-                        out_abandoned[k], record, out_clock[k])
+def _helpers(count: int) -> ThreadPoolExecutor:
+    """The process's pool of helper threads for the chunks (made again after a fork)."""
+    global _POOL, _POOL_OWNER
+    owner = (os.getpid(), count)
+    if _POOL is None or owner != _POOL_OWNER:
+        _POOL = ThreadPoolExecutor(max_workers=count, thread_name_prefix="cost-chunks")
+        _POOL_OWNER = owner
+    return _POOL
+
+
+def _run_chunks(n_chunks: int, run: Callable[[int], None]) -> None:
+    """run(k) for every chunk k, on the calling thread and numba.get_num_threads() - 1 helpers.
+
+    The threads take chunks one at a time from a shared counter, so that a thread the system
+    does not schedule for a while (a busy machine) holds up only the chunk it is on, and an
+    idle helper waits in the kernel (no spinning): numba's OpenMP pool of threads spun at its
+    barriers and, on a loaded 2-core machine, made a plan 1.5-2x slower in wall time than one
+    thread. One chunk, or one thread, runs on the calling thread alone.
+    """
+    threads = min(numba.get_num_threads(), n_chunks)
+    if threads <= 1:
+        for k in range(n_chunks):
+            run(k)
+        return
+    counter = itertools.count()
+
+    def work() -> None:
+        for k in counter:          # next() on a shared count is atomic under the GIL
+            if k >= n_chunks:
+                return
+            run(k)
+
+    pool = _helpers(threads - 1)
+    helpers = [pool.submit(work) for _ in range(threads - 1)]
+    work()
+    for helper in helpers:
+        helper.result()
 
 
 CHUNK = 128
+_POOL: ThreadPoolExecutor | None = None
+_POOL_OWNER = (0, 0)     # (process id, helper threads) of _POOL
 _IDENTITY_BANDS: dict[int, SubdivisionBand] = {}
 
 
@@ -381,15 +487,12 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     assert world.lower is not None and world.upper is not None   # set by World
     shared = (world.currents.kernel_args(), world.obstacles.kernel_args(), terrain,
               world.terrain is not None, world.lower, world.upper, float(world.terrain_clearance))
-    if n_chunks == 1:
-        # One chunk (small swarms, single paths): run it on the calling thread. Dispatching to
-        # the thread pool buys nothing then and costs milliseconds when the cores are busy.
-        _evaluate_chunk(chunks[0], band.first, band.weights, v[0], limit[0], base[0], per_m[0],
-                        goal, top[0], departs[0], *shared, time[0], violation[0], abandoned[0],
-                        record, clock[0])
-    else:
-        _evaluate(chunks, band.first, band.weights, v, limit, base, per_m, goal, top, departs,
-                  *shared, time, violation, abandoned, record, clock)
+    def run(k: int) -> None:
+        _evaluate_chunk(chunks[k], band.first, band.weights, v[k], limit[k], base[k], per_m[k],
+                        goal, top[k], departs[k], *shared, time[k], violation[k], abandoned[k],
+                        record, clock[k])
+
+    _run_chunks(n_chunks, run)
     samples = None
     if record:
         samples = clock.transpose(0, 2, 1).reshape(n_chunks * size, -1)[:n_paths]

@@ -45,6 +45,44 @@ def ground_speed(ex: float, ey: float, ez: float, cx: float, cy: float, cz: floa
     return speed if (disc >= 0.0) & (speed > 0.0) else 0.0
 
 
+@numba.njit(cache=True, inline="always")
+def segment_time(dx: float, dy: float, dz: float, cx: float, cy: float, cz: float,
+                 water_speed: float) -> tuple[float, bool]:
+    """Time to cover the segment d at the ground speed of :func:`ground_speed` in current c.
+
+    The same solution multiplied through by |d|, so that no unit vector is formed: with
+    c.d = |d| c.e and |d|^2 disc = (V^2 - |c|^2) |d|^2 + (c.d)^2,
+
+        |d| / |V_a| = |d|^2 / (c.d + sqrt((V^2 - |c|^2) |d|^2 + (c.d)^2)),
+
+    one square root and one division (compiled loops over many segments vectorise it; the
+    ground-speed form takes two of each). Equal to ``|d| / ground_speed(d / |d|, c, V)`` up to
+    rounding, with the same verdict on whether the segment can be followed.
+
+    Parameters
+    ----------
+    dx, dy, dz : float
+        The segment d, m (dz = cz = 0 in 2D).
+    cx, cy, cz : float
+        The current c, m/s.
+    water_speed : float
+        The vehicle's water speed V, m/s.
+
+    Returns
+    -------
+    tuple of (float, bool)
+        The time (s) and whether the segment can be followed; (0.0, False) where
+        :func:`ground_speed` is 0 (cross current above V, no headway) and for d = 0.
+    """
+    d2 = dx * dx + dy * dy + dz * dz
+    cd = cx * dx + cy * dy + cz * dz
+    disc = (water_speed * water_speed - (cx * cx + cy * cy + cz * cz)) * d2 + cd * cd
+    along = cd + math.sqrt(max(disc, 0.0))      # |d| |V_a|
+    ok = (disc >= 0.0) & (along > 0.0)
+    # Branch-free so that compiled callers vectorise over many paths.
+    return (d2 / along if ok else 0.0), ok
+
+
 @numba.njit(cache=True)
 def water_heading(ex: float, ey: float, ez: float, cx: float, cy: float, cz: float,
                   water_speed: float) -> tuple[float, float, float]:
