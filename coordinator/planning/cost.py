@@ -174,8 +174,9 @@ def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass p
     scratch_bits = scratch.view(np.int64)
     slack = np.zeros(n_obs)          # metres the paths may move before disc k is tested
     stuck = np.zeros(lanes, dtype=np.bool_)
-    cell_x = np.empty(lanes, dtype=np.int64)
-    cell_y = np.empty(lanes, dtype=np.int64)
+    # Cell indices, unsigned (they are >= 0): the lookups need no negative-index wraparound.
+    cell_x = np.empty(lanes, dtype=np.uint64)
+    cell_y = np.empty(lanes, dtype=np.uint64)
     fx = np.empty(lanes)
     fy = np.empty(lanes)
     bad = np.zeros(lanes, dtype=np.bool_)
@@ -229,9 +230,7 @@ def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass p
                 cell_y[c], cell_x[c], fy[c], fx[c] = locate_cell(
                     field, 0.5 * (x0[c] + x1[c]), 0.5 * (y0[c] + y1[c]))
             for c in range(lanes):
-                # Unsigned indices (they are >= 0): no negative-index wraparound code.
-                cu[c], cv[c] = interpolate_static_2d(field, np.uint64(cell_y[c]),
-                                                     np.uint64(cell_x[c]), fy[c], fx[c])
+                cu[c], cv[c] = interpolate_static_2d(field, cell_y[c], cell_x[c], fy[c], fx[c])
         else:
             for c in range(lanes):
                 cu[c], cv[c], cw[c] = sample_current(field, 0.5 * (x0[c] + x1[c]),
