@@ -241,9 +241,69 @@ def _uniform_time(dx: float, dy: float, cx: float, cy: float, speed: float) -> f
 
 @numba.njit(cache=True, inline="always")
 def _minmod(a: float, b: float) -> float:
-    if a * b <= 0.0:
-        return 0.0
-    return a if abs(a) < abs(b) else b
+    m = a if abs(a) < abs(b) else b
+    return 0.0 if a * b <= 0.0 else m
+
+
+@numba.njit(cache=True, inline="always")
+def _update(p: float, pxm: float, pxp: float, pym: float, pyp: float, pxmm: float,
+            pxpp: float, pymm: float, pypp: float, free_x: bool, free_y: bool, u: float,
+            v: float, dt: float, speed: float, ihx: float, ihy: float, second: bool) -> float:
+    """phi - dt H(phi) at a node from its values and its neighbours' (docstring of _stage).
+
+    Both second-order corrections are formed and then kept or not: no branches, so that the
+    loop over a row vectorises."""
+    dxm = (p - pxm) * ihx
+    dxp = (pxp - p) * ihx
+    dym = (p - pym) * ihy
+    dyp = (pyp - p) * ihy
+    if second:
+        cx = pxp - 2.0 * p + pxm
+        cxm = p - 2.0 * pxm + pxmm
+        cxp = pxpp - 2.0 * pxp + p
+        cy = pyp - 2.0 * p + pym
+        cym = p - 2.0 * pym + pymm
+        cyp = pypp - 2.0 * pyp + p
+        dxm_2 = dxm + 0.5 * ihx * _minmod(cxm, cx)
+        dxp_2 = dxp - 0.5 * ihx * _minmod(cx, cxp)
+        dym_2 = dym + 0.5 * ihy * _minmod(cym, cy)
+        dyp_2 = dyp - 0.5 * ihy * _minmod(cy, cyp)
+        dxm = dxm_2 if free_x else dxm
+        dxp = dxp_2 if free_x else dxp
+        dym = dym_2 if free_y else dym
+        dyp = dyp_2 if free_y else dyp
+    a = max(dxm, 0.0)
+    b = min(dxp, 0.0)
+    c = max(dym, 0.0)
+    d = min(dyp, 0.0)
+    norm = math.sqrt(a * a + b * b + c * c + d * d)
+    adv = (max(u, 0.0) * dxm + min(u, 0.0) * dxp
+           + max(v, 0.0) * dym + min(v, 0.0) * dyp)
+    return p - dt * (speed * norm + adv)
+
+
+@numba.njit(cache=True)
+def _interior(r0: np.ndarray, rm: np.ndarray, rp: np.ndarray, rmm: np.ndarray,
+              rpp: np.ndarray, b0: np.ndarray, bm: np.ndarray, bp: np.ndarray,
+              bmm: np.ndarray, bpp: np.ndarray, u0: np.ndarray, u1: np.ndarray,
+              v0: np.ndarray, v1: np.ndarray, out: np.ndarray, f: float, g: float, dt: float,
+              speed: float, ihx: float, ihy: float, second: bool) -> None:
+    """:func:`_update` along one row, at the nodes two or more from its ends.
+
+    r0 and b0 are the row's phi and blocked flags, rm / rp / rmm / rpp (bm ...) those of the
+    rows one and two below and above, u0 ... the currents at the bracketing snapshots. The
+    indices are unsigned (no negative-index wraparound code) and ``second`` is a constant
+    of each call site: the loop vectorises.
+    """
+    one = np.uint64(1)
+    two = np.uint64(2)
+    for k in range(np.uint64(max(r0.size - 4, 0))):
+        i = k + two
+        free_x = not (b0[k] | b0[k + one] | b0[i] | b0[i + one] | b0[i + two])
+        free_y = not (bmm[i] | bm[i] | b0[i] | bp[i] | bpp[i])
+        out[i] = _update(r0[i], r0[k + one], r0[i + one], rm[i], rp[i], r0[k], r0[i + two],
+                         rmm[i], rpp[i], free_x, free_y, g * u0[i] + f * u1[i],
+                         g * v0[i] + f * v1[i], dt, speed, ihx, ihy, second)
 
 
 @numba.njit(cache=True)
@@ -259,6 +319,9 @@ def _stage(phi: np.ndarray,
     each current component. Indices are held at the edges (walls). Next to a blocked node
     (keep-out disc, land) an axis keeps its first-order differences: phi jumps there, and
     the second differences across the jump would let the front run past the disc.
+
+    The nodes two or more from a row's ends take a loop without the edge rule, which
+    vectorises; the four at the ends the same update with their indices held.
     """
     ny, nx = phi.shape
     g = 1.0 - f
@@ -267,41 +330,43 @@ def _stage(phi: np.ndarray,
         jp = j + 1 if j < ny - 1 else ny - 1
         jmm = jm - 1 if jm > 0 else 0
         jpp = jp + 1 if jp < ny - 1 else ny - 1
-        for i in range(nx):
+        r0 = phi[j]
+        rm = phi[jm]
+        rp = phi[jp]
+        rmm = phi[jmm]
+        rpp = phi[jpp]
+        b0 = blocked[j]
+        bm = blocked[jm]
+        bp = blocked[jp]
+        bmm = blocked[jmm]
+        bpp = blocked[jpp]
+        u0 = cu0[j]
+        u1 = cu1[j]
+        v0 = cv0[j]
+        v1 = cv1[j]
+        o = out[j]
+        if second:
+            _interior(r0, rm, rp, rmm, rpp, b0, bm, bp, bmm, bpp, u0, u1, v0, v1, o, f, g, dt,
+                      speed, ihx, ihy, True)
+        else:
+            _interior(r0, rm, rp, rmm, rpp, b0, bm, bp, bmm, bpp, u0, u1, v0, v1, o, f, g, dt,
+                      speed, ihx, ihy, False)
+        for e in range(4):
+            i = e if e < 2 else nx - 4 + e
+            if e >= 2 and i < 2:
+                continue           # three nodes a row: node 1 is done already
             im = i - 1 if i > 0 else 0
             ip = i + 1 if i < nx - 1 else nx - 1
-            p = phi[j, i]
-            dxm = (p - phi[j, im]) * ihx
-            dxp = (phi[j, ip] - p) * ihx
-            dym = (p - phi[jm, i]) * ihy
-            dyp = (phi[jp, i] - p) * ihy
-            if second:
-                imm = im - 1 if im > 0 else 0
-                ipp = ip + 1 if ip < nx - 1 else nx - 1
-                if not (blocked[j, imm] | blocked[j, im] | blocked[j, i] | blocked[j, ip]
-                        | blocked[j, ipp]):
-                    cx = phi[j, ip] - 2.0 * p + phi[j, im]
-                    cxm = p - 2.0 * phi[j, im] + phi[j, imm]
-                    cxp = phi[j, ipp] - 2.0 * phi[j, ip] + p
-                    dxm += 0.5 * ihx * _minmod(cxm, cx)
-                    dxp -= 0.5 * ihx * _minmod(cx, cxp)
-                if not (blocked[jmm, i] | blocked[jm, i] | blocked[j, i] | blocked[jp, i]
-                        | blocked[jpp, i]):
-                    cy = phi[jp, i] - 2.0 * p + phi[jm, i]
-                    cym = p - 2.0 * phi[jm, i] + phi[jmm, i]
-                    cyp = phi[jpp, i] - 2.0 * phi[jp, i] + p
-                    dym += 0.5 * ihy * _minmod(cym, cy)
-                    dyp -= 0.5 * ihy * _minmod(cy, cyp)
-            a = max(dxm, 0.0)
-            b = min(dxp, 0.0)
-            c = max(dym, 0.0)
-            d = min(dyp, 0.0)
-            norm = math.sqrt(a * a + b * b + c * c + d * d)
-            u = g * cu0[j, i] + f * cu1[j, i]
-            v = g * cv0[j, i] + f * cv1[j, i]
-            adv = (max(u, 0.0) * dxm + min(u, 0.0) * dxp
-                   + max(v, 0.0) * dym + min(v, 0.0) * dyp)
-            out[j, i] = p - dt * (speed * norm + adv)
+            imm = im - 1 if im > 0 else 0
+            ipp = ip + 1 if ip < nx - 1 else nx - 1
+            free_x = not (blocked[j, imm] | blocked[j, im] | blocked[j, i] | blocked[j, ip]
+                          | blocked[j, ipp])
+            free_y = not (blocked[jmm, i] | blocked[jm, i] | blocked[j, i] | blocked[jp, i]
+                          | blocked[jpp, i])
+            out[j, i] = _update(phi[j, i], phi[j, im], phi[j, ip], phi[jm, i], phi[jp, i],
+                                phi[j, imm], phi[j, ipp], phi[jmm, i], phi[jpp, i], free_x,
+                                free_y, g * cu0[j, i] + f * cu1[j, i],
+                                g * cv0[j, i] + f * cv1[j, i], dt, speed, ihx, ihy, second)
 
 
 @numba.njit(cache=True)
