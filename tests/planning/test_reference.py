@@ -39,6 +39,21 @@ def case_problem(case, folder) -> PathProblem:
                        case.speed)
 
 
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory):
+    """The reference's solve of a closed-form case (problem, result), each solved once for the
+    module: several tests look at the same solves."""
+    folder = tmp_path_factory.mktemp("cases")
+    cache: dict = {}
+
+    def solve(name: str):
+        if name not in cache:
+            problem = case_problem(CASES[name], folder)
+            cache[name] = (problem, reference_solve(problem))
+        return cache[name]
+    return solve
+
+
 # --------------------------------------------------------------------------- the closed forms
 
 def test_uniform_closed_form_is_the_straight_line_time():
@@ -78,9 +93,9 @@ def test_disc_closed_form_in_still_water():
 # --------------------------------------------------------------------------- the reference
 
 @pytest.mark.parametrize("name", list(CASES))
-def test_reference_within_five_hundredths_of_a_percent_of_the_closed_form(name, tmp_path):
+def test_reference_within_five_hundredths_of_a_percent_of_the_closed_form(name, solved):
     case = CASES[name]
-    result = reference_solve(case_problem(case, tmp_path))
+    _, result = solved(name)
     ref = result.plan
     assert ref.feasible, ref.reason
     gap = ref.travel_time / case.truth - 1.0
@@ -96,11 +111,11 @@ def test_reference_within_five_hundredths_of_a_percent_of_the_closed_form(name, 
     assert fine.nodes > 3 * coarse.nodes
 
 
-def test_the_old_32_heading_search_is_further_from_the_truth(tmp_path):
+def test_the_old_32_heading_search_is_further_from_the_truth(solved):
     case = CASES["uniform-with"]
-    problem = case_problem(case, tmp_path)
+    problem, result = solved("uniform-with")
     grid = grid32_plan(problem)
-    ref = reference_plan(problem)
+    ref = result.plan
     assert grid.travel_time / case.truth - 1.0 > 1e-3      # +0.22 % here
     assert abs(ref.travel_time / case.truth - 1.0) < 1e-6
 
@@ -160,9 +175,12 @@ def test_refuses_3d_and_reports_an_infeasible_start():
 
 
 def test_no_path_when_the_current_cannot_be_stemmed():
+    # The front marches to its horizon (ten still-water crossings) at both spacings: a coarse
+    # grid keeps that to a second (the default spacing of 78 m takes minutes).
     world = World(uniform_grid((10000.0, 10000.0), (-3.0, 0.0)))
     plan_ = reference_plan(PathProblem(world, np.array([1000.0, 5000.0]),
-                                       np.array([9000.0, 5000.0]), 2.0))
+                                       np.array([9000.0, 5000.0]), 2.0),
+                           ReferenceSettings(spacing=500.0))
     assert not plan_.feasible and "front never reached" in plan_.reason
 
 
