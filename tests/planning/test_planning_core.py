@@ -118,6 +118,51 @@ def test_time_varying_current_is_taken_when_the_vehicle_is_there():
     assert evaluate_points(path, 1.0, world).time[0] == pytest.approx(expected, rel=1e-4)
 
 
+def test_segment_time_is_length_over_ground_speed():
+    # The kernel's form (one root, one division) against |d| / ground_speed(e, c, V).
+    from sim_ocean.model.kinematics import ground_speed, segment_time
+    rng = np.random.default_rng(4)
+    followed = 0
+    for _ in range(2000):
+        d = rng.normal(0.0, 100.0, 3) * (rng.random() < 0.5, 1.0, 1.0)
+        c = rng.normal(0.0, 1.0, 3) * (1.0, 1.0, rng.random() < 0.5)
+        v = rng.uniform(0.5, 2.0)
+        length = float(np.linalg.norm(d))
+        gs = ground_speed(*(d / length), *c, v)
+        tau, ok = segment_time(*d, *c, v)
+        assert ok == (gs > 0.0)
+        if ok:
+            followed += 1
+            assert tau == pytest.approx(length / gs, rel=1e-12)
+        else:
+            assert tau == 0.0
+    assert 500 < followed < 1900                     # both verdicts are exercised
+    assert segment_time(0.0, 0.0, 0.0, 0.3, 0.1, 0.0, 1.0) == (0.0, False)
+
+
+def test_keep_out_skipping_finds_every_blocked_sample():
+    # The kernel tests a static disc only when some path can have reached it since its last
+    # test; the violations must equal those of testing every sample.
+    rng = np.random.default_rng(8)
+    discs = np.array([[12.0, 18.0, 1.5], [20.0, 24.0, 1.0], [27.0, 38.0, 2.0], [36.0, 44.0, 1.2],
+                      [40.0, 58.0, 1.8], [50.0, 62.0, 1.0], [52.0, 74.0, 1.4]]) * 1000.0
+    obstacles = Obstacles(discs[:, :2], np.zeros((7, 2)), discs[:, 2], np.zeros(7))
+    world = World(uniform_grid((99000.0, 99000.0), (0.3, -0.2), (11, 11)), obstacles)
+    start, goal = np.array([1000.0, 1000.0]), np.array([60000.0, 80000.0])
+    dec = decompose("ssd", start, goal, 6)
+    polygons = dec.polygons(dec.initial(300, rng))        # three chunks, several threads
+    band = subdivision_band(8, 4, 1152)
+    costs = evaluate_polygons(polygons, band, 2.0, world)
+    samples = path_points(polygons, 4, 1152)
+    steps = np.linalg.norm(np.diff(samples, axis=1), axis=2)
+    ends = samples[:, 1:, None, :] - discs[None, None, :, :2]
+    inside = (np.linalg.norm(ends, axis=3) < 2.0 * discs[:, 2]).any(axis=2)   # 2 sigma
+    outside = ((samples[:, 1:] < world.lower) | (samples[:, 1:] > world.upper)).any(axis=2)
+    expected = (steps * (inside | outside)).sum(axis=1)
+    assert 20 < np.count_nonzero(expected) < len(polygons)    # hits and misses
+    np.testing.assert_allclose(costs.violation, expected, rtol=1e-9, atol=1e-9)
+
+
 def test_polygon_kernel_equals_evaluating_the_sampled_paths(eddy_world):
     rng = np.random.default_rng(1)
     dec = decompose("ssd", np.array([1000.0, 2000.0]), np.array([26000.0, 27000.0]), 6)
