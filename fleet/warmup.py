@@ -14,9 +14,9 @@ budget: the offline plan of ``fleet plan``, a small plan by the time-optimal ref
 (``algorithm = "reference"``: the level-set and polish kernels), then the simulator, the
 coordinator and the agents on an in-memory bus (the same services and wire decoding as the
 processes, so the same signatures) until a periodic re-plan and an agent's local re-plan have
-run. ``fleet run``
-calls :func:`cold_kernels` before it launches and runs this step first when the cache is
-cold (a fresh clone, or a kernel's source changed since).
+run. ``fleet run`` calls :func:`cold_kernels` before it launches and runs this step first when
+the cache is cold (a fresh clone, or a kernel's source changed since); ``python -m
+fleet.warmup`` also when only the reference's kernels (:data:`REFERENCE_KERNELS`) are.
 """
 
 from __future__ import annotations
@@ -34,7 +34,8 @@ from fleet.scenario.specs import Scenario
 #: Kernels that every fleet run calls, whatever its scenario and planner (the cost that scores
 #: every plan, the simulator's field sampling): when one of them has no cache entry for its
 #: current source, the cache is cold.
-CORE_KERNELS = (("coordinator.planning.cost", "_evaluate_chunk"),
+CORE_KERNELS = (("coordinator.planning.cost", "_evaluate"),
+                ("coordinator.planning.cost", "_evaluate_chunk"),
                 ("sim_ocean.model.grid", "_sample_many"))
 #: Kernels of the time-optimal reference planner (``algorithm = "reference"``): the level-set
 #: front, the path walked back on it, the polish. ``python -m fleet.warmup`` compiles them too.
@@ -93,8 +94,8 @@ def kernel_stats() -> tuple[int, int]:
 def warm_scenario(scenario: Scenario, population: int | None = None) -> Scenario:
     """The scenario with the smallest budget that still runs every code path: two iterations,
     at most one vehicle of each kind and motion model (at least two), a first plan of
-    ``population`` particles (default: one more than a cost chunk, so the cost runs on several
-    threads) and re-plans of four (one chunk, on the calling thread)."""
+    ``population`` particles (default: one more than a cost chunk, so the cost runs its
+    parallel path) and re-plans of four (its one-chunk path, on the calling thread)."""
     from coordinator.planning.cost import CHUNK
     population = population or CHUNK + 1
     seen: set[tuple[str, str]] = set()
@@ -151,8 +152,8 @@ def warm(scenario: Scenario) -> tuple[int, int]:
     logging.disable(logging.WARNING)        # the services' own reports of a toy mission
     try:
         try:
-            plan_scenario(small)                        # fleet plan: the cost on threads
-            plan_scenario(warm_scenario(scenario, 4))   # and on the calling thread
+            plan_scenario(small)                        # fleet plan: the parallel cost
+            plan_scenario(warm_scenario(scenario, 4))   # and the one-chunk cost
         except ScenarioError:                           # no plan: fleet plan reports why
             pass
         plan_scenario(parse_scenario(REFERENCE_WARM_UP, "fleet.warmup"))  # algorithm reference

@@ -20,11 +20,7 @@ one, and the violation term ranks infeasible paths by how much of them is wrong.
 
 from __future__ import annotations
 
-import itertools
 import math
-import os
-from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numba
@@ -79,7 +75,7 @@ LANES = 8
 SKIP_MARGIN = 1e-6
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass per sample)
                     first: np.ndarray, weights: np.ndarray,
                     speeds: np.ndarray, bound: np.ndarray, penalty_base: np.ndarray,
@@ -378,48 +374,22 @@ def _evaluate_chunk(chunk: np.ndarray,  # noqa: C901 (a numba kernel: one pass p
         out_abandoned[o] = False
 
 
-def _helpers(count: int) -> ThreadPoolExecutor:
-    """The process's pool of helper threads for the chunks (made again after a fork)."""
-    global _POOL, _POOL_OWNER
-    owner = (os.getpid(), count)
-    if _POOL is None or owner != _POOL_OWNER:
-        _POOL = ThreadPoolExecutor(max_workers=count, thread_name_prefix="cost-chunks")
-        _POOL_OWNER = owner
-    return _POOL
-
-
-def _run_chunks(n_chunks: int, run: Callable[[int], None]) -> None:
-    """run(k) for every chunk k, on the calling thread and numba.get_num_threads() - 1 helpers.
-
-    The threads take chunks one at a time from a shared counter, so that a thread the system
-    does not schedule for a while (a busy machine) holds up only the chunk it is on, and an
-    idle helper waits in the kernel (no spinning): numba's OpenMP pool of threads spun at its
-    barriers and, on a loaded 2-core machine, made a plan 1.5-2x slower in wall time than one
-    thread. One chunk, or one thread, runs on the calling thread alone.
-    """
-    threads = min(numba.get_num_threads(), n_chunks)
-    if threads <= 1:
-        for k in range(n_chunks):
-            run(k)
-        return
-    counter = itertools.count()
-
-    def work() -> None:
-        for k in counter:          # next() on a shared count is atomic under the GIL
-            if k >= n_chunks:
-                return
-            run(k)
-
-    pool = _helpers(threads - 1)
-    helpers = [pool.submit(work) for _ in range(threads - 1)]
-    work()
-    for helper in helpers:
-        helper.result()
+@numba.njit(parallel=True, cache=True)
+def _evaluate(chunks: np.ndarray, first: np.ndarray, weights: np.ndarray, speeds: np.ndarray,
+              bound: np.ndarray, penalty_base: np.ndarray, penalty_per_m: np.ndarray,
+              goal: np.ndarray, top_speed: np.ndarray, t0: np.ndarray, field: tuple,
+              obstacles: tuple, terrain: tuple, use_terrain: bool,
+              lower: np.ndarray, upper: np.ndarray, clearance: float, out_time: np.ndarray,
+              out_violation: np.ndarray, out_abandoned: np.ndarray, record: bool,
+              out_clock: np.ndarray) -> None:
+    for k in numba.prange(chunks.shape[0]):
+        _evaluate_chunk(chunks[k], first, weights, speeds[k], bound[k], penalty_base[k],
+                        penalty_per_m[k], goal, top_speed[k], t0[k], field, obstacles, terrain,
+                        use_terrain, lower, upper, clearance, out_time[k], out_violation[k],
+                        out_abandoned[k], record, out_clock[k])
 
 
 CHUNK = 128
-_POOL: ThreadPoolExecutor | None = None
-_POOL_OWNER = (0, 0)     # (process id, helper threads) of _POOL
 _IDENTITY_BANDS: dict[int, SubdivisionBand] = {}
 
 
@@ -486,12 +456,15 @@ def _run(polygons: np.ndarray, band: SubdivisionBand, speeds: np.ndarray | float
     assert world.lower is not None and world.upper is not None   # set by World
     shared = (world.currents.kernel_args(), world.obstacles.kernel_args(), terrain,
               world.terrain is not None, world.lower, world.upper, float(world.terrain_clearance))
-    def run(k: int) -> None:
-        _evaluate_chunk(chunks[k], band.first, band.weights, v[k], limit[k], base[k], per_m[k],
-                        goal, top[k], departs[k], *shared, time[k], violation[k], abandoned[k],
-                        record, clock[k])
-
-    _run_chunks(n_chunks, run)
+    if n_chunks == 1:
+        # One chunk (small swarms, single paths): run it on the calling thread. Dispatching to
+        # the thread pool buys nothing then and costs milliseconds when the cores are busy.
+        _evaluate_chunk(chunks[0], band.first, band.weights, v[0], limit[0], base[0], per_m[0],
+                        goal, top[0], departs[0], *shared, time[0], violation[0], abandoned[0],
+                        record, clock[0])
+    else:
+        _evaluate(chunks, band.first, band.weights, v, limit, base, per_m, goal, top, departs,
+                  *shared, time, violation, abandoned, record, clock)
     samples = None
     if record:
         samples = clock.transpose(0, 2, 1).reshape(n_chunks * size, -1)[:n_paths]

@@ -150,7 +150,7 @@ def test_keep_out_skipping_finds_every_blocked_sample():
     world = World(uniform_grid((99000.0, 99000.0), (0.3, -0.2), (11, 11)), obstacles)
     start, goal = np.array([1000.0, 1000.0]), np.array([60000.0, 80000.0])
     dec = decompose("ssd", start, goal, 6)
-    polygons = dec.polygons(dec.initial(300, rng))        # three chunks, several threads
+    polygons = dec.polygons(dec.initial(300, rng))        # three chunks, on both threads
     band = subdivision_band(8, 4, 1152)
     costs = evaluate_polygons(polygons, band, 2.0, world)
     samples = path_points(polygons, 4, 1152)
