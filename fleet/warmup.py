@@ -183,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{args.prefix}compiled kernels: already in numba's cache", flush=True)
         return 0
     print(f"{args.prefix}compiling the planner's and the simulator's kernels (first run only, "
-          "about a minute) ...", flush=True)
+          "one to three minutes) ...", flush=True)
     started = time.monotonic()
     try:
         compiled, loaded = warm(scenario)
