@@ -173,7 +173,8 @@ def write_netcdf(path: Path, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.
     coords: dict = {"x": ("x", np.asarray(x, float), {"units": "m", "axis": "X"}),
                     "y": ("y", np.asarray(y, float), {"units": "m", "axis": "Y"})}
     if times is not None:
-        coords["time"] = ("time", np.asarray(times, float), {"axis": "T"})
+        coords["time"] = ("time", np.asarray(times, float),
+                          {"axis": "T", "units": "seconds since 2000-01-01 00:00:00"})
     ds = xr.Dataset(
         {"uo": (dims, np.asarray(u, float), {"standard_name": "eastward_sea_water_velocity",
                                              "units": "m s-1"}),

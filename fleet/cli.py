@@ -8,6 +8,7 @@ Long work reports progress on stderr when it is a terminal.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -52,6 +53,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from fleet.scenario.reader import load_scenario
     plot = picture_file(args.plot) if args.plot else None   # before any work
     scenario = load_scenario(args.scenario)
+    if args.seed is not None:
+        scenario = dataclasses.replace(scenario, seed=args.seed)
     check_scenario(scenario)
     fleet = plan_scenario(scenario, _progress_printer())
     report = plan_report(fleet)
@@ -69,6 +72,17 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"  plot: {args.plot}")
     return code
+
+
+def _seed(text: str) -> int:
+    """A --seed value: a whole number >= 0 (numpy's generators take no negative seed)."""
+    try:
+        seed = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if seed < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {seed}")
+    return seed
 
 
 def _plotted(draw, path: Path, command: str) -> bool:
@@ -155,6 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="scenario TOML file")
     p.add_argument("--json", action="store_true", help="print the plan as one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="write a picture of the plan")
+    p.add_argument("--seed", type=_seed, metavar="N",
+                   help="plan with this seed instead of the scenario's (to see the spread)")
     p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser("field", help="write the current field the planner uses",

@@ -250,6 +250,26 @@ def test_plan_json_has_the_documented_keys(good_report):
     assert report["rendezvous_point"] == list(GOOD_GOAL)
 
 
+def test_plan_seed_replaces_the_scenarios_seed(tmp_path, good_report):
+    """--seed N plans as if the scenario said seed = N: the same plan as the scenario with that
+    seed written in, another plan than the scenario's own seed."""
+    report, _ = good_report
+    text = GOOD.replace("seed = 5\n", "seed = 7\n") if "seed = 5\n" in GOOD else None
+    assert text is not None, "the GOOD scenario's seed line moved"
+    with_flag = plan_json(tmp_path, GOOD, "--seed", "7")
+    written = plan_json(tmp_path, text)
+    assert with_flag["seed"] == written["seed"] == 7 and report["seed"] == 5
+    assert with_flag["vehicles"]["auv1"]["path"] == written["vehicles"]["auv1"]["path"]
+    assert with_flag["vehicles"]["auv1"]["path"] != report["vehicles"]["auv1"]["path"]
+
+
+def test_plan_seed_must_be_a_whole_number_at_least_zero(tmp_path):
+    path = write(tmp_path, GOOD)
+    for bad in ("-1", "x"):
+        r = run_cli("plan", str(path), "--seed", bad, cwd=tmp_path)
+        assert r.returncode == 2 and "--seed" in r.stderr, r.stderr
+
+
 def test_plan_json_path_runs_from_start_to_goal(good_report):
     report, _ = good_report
     v = report["vehicles"]["auv1"]
