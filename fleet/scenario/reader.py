@@ -22,6 +22,7 @@ from coordinator.planning.path import PathSettings
 from coordinator.planning.planners import PLANAR, Algorithm, Budget
 from coordinator.planning.rendezvous import RendezvousScheme, RendezvousTerms
 from fleet.errors import _MISSING, FleetInputError, ScenarioError
+from fleet.scenario.comms import parse_comms
 from fleet.scenario.specs import (OceanSpec, PlannerSpec, RunSpec, Scenario, TerrainKind,
                                   TerrainSpec, Vehicle)
 from fleet.scenario.runtime_keys import (TargetSpec, parse_dynamics, parse_local_planner,
@@ -90,6 +91,7 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
     run = _parse_run(run_table) if run_table is not None else RunSpec()
     local_table = top.table("local_planner")
     local_planner = parse_local_planner(local_table)
+    comms = parse_comms(top.table("comms"), [v.id for v in vehicles])
     if local_table is not None and run.agent_replan_period <= 0:
         raise ScenarioError(source, "local_planner", "(a table)", "[run] agent_replan_period > "
                             "0 (the agents' local planner is off; its keys would be ignored)")
@@ -118,7 +120,7 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
                         rendezvous=rendezvous, planner=planner, origin=origin,
                         description=description, montecarlo=montecarlo, run=run,
                         local_planner=local_planner, target=target,
-                        uncharted=uncharted)
+                        uncharted=uncharted, comms=comms)
     check_slots(scenario)   # a rendezvous slot inside a charted obstacle: exit 2
     return scenario
 

@@ -19,6 +19,7 @@ from fleet.scenario.runtime_keys import LocalPlannerSpec, TargetSpec
 from fleet.scenario.studies import MonteCarloSpec
 from protocols.geodesy import GeodeticOrigin
 from protocols.vehicles import VehicleKind
+from sim_ocean.model.comms_channel import ChannelParams
 from sim_ocean.model.netcdf_units import AssumedUnits
 from sim_ocean.model.obstacles import KEEP_OUT_SIGMAS, Obstacles
 from sim_ocean.model.ocean import VortexOcean
@@ -139,3 +140,4 @@ class Scenario:
     local_planner: LocalPlannerSpec = field(default_factory=LocalPlannerSpec)
     target: TargetSpec | None = None     # a moving rendezvous target ([rendezvous.target])
     uncharted: tuple[int, ...] = ()    # indices of the obstacles with known = false
+    comms: ChannelParams = field(default_factory=ChannelParams)   # [comms] (docs/comms.md)
