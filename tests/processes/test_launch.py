@@ -91,10 +91,20 @@ def test_twenty_back_to_back_runs_launch_every_time(tmp_path):
     for r in runs:
         s = r["summary"]
         assert s["stop_reason"] == "all vehicles met"
-        assert all(c["exit_code"] == 0 for c in s["components"].values()), s["components"]
+        bad = {name: c for name, c in s["components"].items() if c["exit_code"] != 0}
+        assert not bad, (r["run"], bad, {name: _log_tail(tmp_path / f"run{r['run']:02d}", c)
+                                        for name, c in bad.items()})
         assert not any("pids" in c for c in s["components"].values())   # nothing restarted
     print(f"20 runs in {where}: {sum(r['seconds'] for r in runs):.0f} s, "
           f"longest {max(r['seconds'] for r in runs):.1f} s")
+
+
+def _log_tail(run: Path, component: dict) -> str:
+    """The last lines of a component's log, to say why it exited as it did."""
+    try:
+        return (run / component["log"]).read_text(errors="replace")[-1500:]
+    except (KeyError, OSError) as e:
+        return f"(no log: {e})"
 
 
 def test_what_a_component_would_refuse_is_refused_before_anything_starts(tmp_path):
