@@ -112,6 +112,19 @@ def bench_planner(repeats: int = 5, reference: bool = False) -> dict:
         result["grid8_travel_time_s"] = g8.travel_time
         result["qpso_vs_reference"] = best.travel_time / ref.travel_time - 1.0
         result["qpso_vs_grid8"] = best.travel_time / g8.travel_time - 1.0
+        # qpso-polish on the same streams, timed the same way (warm-up, then the repeats).
+        from coordinator.planning.planners import Algorithm, plan
+        polish = _time_runs(lambda k: plan(Algorithm.QPSO_POLISH, problem, spec.path,
+                                           spec.budget, stream(scenario.seed, Stream.PLANNER,
+                                                               k)), repeats)
+        polished = polish.pop("results")
+        result["qpso_polish_seconds"] = polish["seconds"]
+        result["qpso_polish_cpu_seconds"] = polish["cpu_seconds"]
+        result["qpso_polish_travel_times_s"] = [p.travel_time for p in polished]
+        result["qpso_polish_vs_reference_worst"] = (max(p.travel_time for p in polished)
+                                                    / ref.travel_time - 1.0)
+        result["qpso_vs_reference_worst"] = (max(p.travel_time for _, p in timed)
+                                             / ref.travel_time - 1.0)
     return result
 
 
@@ -242,6 +255,7 @@ def _closed_form_rows(qpso_runs: int) -> list[dict]:
     from coordinator.planning.graph import grid32_plan
     from coordinator.planning.path import PathSettings
     from coordinator.planning.qpso import QPSOSettings
+    from coordinator.planning.qpso_polish import qpso_polish_plan
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for case in cases():
@@ -255,6 +269,9 @@ def _closed_form_rows(qpso_runs: int) -> list[dict]:
                                                            QPSOSettings(1000, 100),
                                                            np.random.default_rng(k)))
                     for k in range(qpso_runs)]
+            polished = [_timed(lambda p=problem, k=k: qpso_polish_plan(
+                p, PathSettings(6, 1152), QPSOSettings(1000, 100), np.random.default_rng(k)))
+                for k in range(qpso_runs)]
             rows.append({
                 "case": case.name, "kind": case.kind, "truth_s": case.truth,
                 "reference": {**ref, "gap_pct": _gap(ref["time_s"], case.truth)},
@@ -263,6 +280,10 @@ def _closed_form_rows(qpso_runs: int) -> list[dict]:
                 "qpso": {"time_s": [q.travel_time for q, _ in qpso],
                          "seconds": float(np.median([s for _, s in qpso])),
                          "gap_pct": [_gap(q.travel_time, case.truth) for q, _ in qpso]},
+                "qpso_polish": {"time_s": [q.travel_time for q, _ in polished],
+                                "seconds": float(np.median([s for _, s in polished])),
+                                "gap_pct": [_gap(q.travel_time, case.truth)
+                                            for q, _ in polished]},
             })
     return rows
 
@@ -273,40 +294,183 @@ def _distribution(gaps: list[float]) -> dict:
             "mean_pct": float(a.mean()), "runs": int(a.size)}
 
 
-def bench_optimality(fields: int = 12, seeds: int = 2, closed_form: bool = True) -> dict:
-    """Against the truth: the closed-form Zermelo cases (reference, grid32, QPSO-ASD), then
-    seeded vortex fields with obstacles, where the level-set reference is the truth (QPSO-ASD
-    1000 x 100, grid32, grid8 against it; gap distribution: median and worst)."""
-    from coordinator.planning.graph import grid8_plan, grid32_plan
+#: The held-out instances: ``optimality_problem`` re-drawn with seeds 100-119 (the fields
+#: 0-11 are the ones the qpso-polish settings were chosen on).
+REDRAWN_SEEDS = tuple(range(100, 120))
+
+
+def _side_by_side(problem: PathProblem, path, budget, rngs) -> dict:
+    """qpso and qpso-polish on one problem, one run each per generator, alternating which goes
+    first; their travel times, wall and process (CPU) seconds."""
+    from coordinator.planning.planners import Algorithm, plan
+    out: dict = {a: {"time_s": [], "seconds": [], "cpu_seconds": []}
+                 for a in ("qpso", "qpso_polish")}
+    names = {"qpso": Algorithm.QPSO, "qpso_polish": Algorithm.QPSO_POLISH}
+    for k, make in enumerate(rngs):
+        for key in (("qpso", "qpso_polish") if k % 2 == 0 else ("qpso_polish", "qpso")):
+            wall, cpu = time.perf_counter(), time.process_time()
+            result = plan(names[key], problem, path, budget, make())
+            out[key]["seconds"].append(time.perf_counter() - wall)
+            out[key]["cpu_seconds"].append(time.process_time() - cpu)
+            out[key]["time_s"].append(result.travel_time)
+    return out
+
+
+def _with_gaps(runs: dict, truth: float) -> dict:
+    return {key: {**r, "gap_pct": [_gap(t, truth) for t in r["time_s"]]}
+            for key, r in runs.items()}
+
+
+def _seeded_rows(seeds, runs: int) -> list[dict]:
+    """The reference, and qpso and qpso-polish side by side (1000 x 100, 6 control points,
+    1152 samples, generators 0 .. runs - 1) on seeded fields."""
+    from coordinator.planning.path import PathSettings
+    from coordinator.planning.planners import Budget
+    rows = []
+    for f in seeds:
+        problem = optimality_problem(f)
+        ref = _reference_row(problem)
+        pair = _side_by_side(problem, PathSettings(6, 1152), Budget(),
+                             [lambda k=k: np.random.default_rng(k) for k in range(runs)])
+        rows.append({"field": f, "reference": ref, **_with_gaps(pair, ref["time_s"])})
+    return rows
+
+
+def _cpu_totals(rows: list[dict], prefix: str = "") -> dict:
+    return {f"{prefix}{key}_cpu_seconds_total": float(sum(sum(r[key]["cpu_seconds"])
+                                                           for r in rows))
+            for key in ("qpso", "qpso_polish")}
+
+
+def _gaps(rows: list[dict], key: str) -> list[float]:
+    return [g for r in rows for g in r[key]["gap_pct"]]
+
+
+def scenario_problems(folder=None) -> list[tuple[str, object, PathProblem]]:
+    """Every 2D scenario under ``scenarios/`` (not its sub-folders), each vehicle from its
+    start to the scheme's base point (the fixed point, or the centroid or mass centre the
+    optimised schemes search about) at t = 0, on the charted world ``fleet plan`` starts
+    from: (scenario:vehicle, scenario, problem)."""
+    from pathlib import Path
+
+    from coordinator.planning.rendezvous import RendezvousProblem, base_point
+    from fleet.offline import fleet_vehicles
+    from fleet.scenario.reader import load_scenario
+    from fleet.scenario.world import chart_world
+    folder = Path(folder) if folder else Path(__file__).resolve().parents[1] / "scenarios"
+    out = []
+    for file in sorted(folder.glob("*.toml")):
+        scenario = load_scenario(file)
+        if scenario.dims != 2:
+            continue
+        world = chart_world(scenario)
+        point = base_point(RendezvousProblem(world=world, vehicles=fleet_vehicles(scenario),
+                                             terms=scenario.rendezvous))
+        for v in scenario.vehicles:
+            out.append((f"{scenario.name}:{v.id}", scenario,
+                        PathProblem(world, np.asarray(v.start, dtype=float), point, v.speed,
+                                    drag_constant=v.drag_constant)))
+    return out
+
+
+def _scenario_rows() -> list[dict]:
+    """The reference, and qpso and qpso-polish side by side with each scenario's own
+    [planner] path settings and budget and its planner stream for the vehicle."""
+    rows = []
+    index: dict[str, int] = {}
+    for name, scenario, problem in scenario_problems():
+        k = index[scenario.name] = index.get(scenario.name, -1) + 1
+        ref = _reference_row(problem)
+        spec = scenario.planner
+        pair = _side_by_side(problem, spec.path, spec.budget,
+                             [lambda s=scenario.seed, k=k: stream(s, Stream.PLANNER, k)])
+        rows.append({"vehicle": name, "reference": ref, **_with_gaps(pair, ref["time_s"])})
+    return rows
+
+
+def _variant_rows(runs: int) -> list[dict]:
+    """qpso-polish with parts of it left out or changed, on the Table 3.2 workload and the
+    seeded fields 0-11 (generators 0 .. runs - 1): the measurements behind its defaults."""
     from coordinator.planning.path import PathSettings
     from coordinator.planning.qpso import QPSOSettings
+    from coordinator.planning.qpso_polish import QPSOPolishSettings, qpso_polish_plan
+    from coordinator.planning.reference import reference_plan
+    base = QPSOPolishSettings()
+    variants = {
+        "polish only (1 swarm x 35 %, no front, no detours)": QPSOPolishSettings(
+            swarms=1, front_cells=0, passes=0),
+        "+ far-side detours": QPSOPolishSettings(swarms=1, front_cells=0),
+        "+ two swarms": QPSOPolishSettings(front_cells=0),
+        "+ coarse front (the default)": base,
+        "default, 8 control points": QPSOPolishSettings(control_points=8),
+        "default, 24 control points": QPSOPolishSettings(control_points=24),
+        "default, swarms at 50 %": QPSOPolishSettings(swarm_share=0.5),
+        "default, swarms at 20 %": QPSOPolishSettings(swarm_share=0.2),
+    }
+    t32 = parse_scenario(TABLE_3_2_2D, "bench:table-3.2-2d")
+    v = t32.vehicles[0]
+    problems = [PathProblem(build_world(t32), np.array(v.start), np.array(t32.rendezvous.point),
+                            v.speed)] + [optimality_problem(f) for f in range(12)]
+    truths = [reference_plan(p).travel_time for p in problems]
+    rows = []
+    for label, settings in variants.items():
+        gaps, cpu = [], 0.0
+        for problem, truth in zip(problems, truths, strict=True):
+            for k in range(runs):
+                c = time.process_time()
+                result = qpso_polish_plan(problem, PathSettings(6, 1152), QPSOSettings(1000, 100),
+                                          np.random.default_rng(k), settings=settings)
+                cpu += time.process_time() - c
+                gaps.append(_gap(result.travel_time, truth))
+        rows.append({"variant": label, **_distribution(gaps),
+                     "over_0_1_pct": int(sum(g > 0.1 for g in gaps)), "cpu_seconds": cpu})
+    return rows
+
+
+def bench_optimality(fields: int = 12, seeds: int = 2, closed_form: bool = True,
+                     redrawn: tuple[int, ...] = REDRAWN_SEEDS, scenarios: bool = True,
+                     variants: bool = True) -> dict:
+    """Against the truth: the closed-form Zermelo cases (reference, grid32, QPSO-ASD,
+    qpso-polish), then seeded vortex fields with obstacles, where the level-set reference is
+    the truth (QPSO-ASD 1000 x 100 and qpso-polish side by side, grid32, grid8 against it;
+    gap distribution: median and worst), the same on the held-out re-drawn fields and on every
+    2D scenario under scenarios/ (each vehicle to the base point), the Table 3.2 workload, and
+    qpso-polish's variants."""
+    from coordinator.planning.graph import grid8_plan, grid32_plan
+    from coordinator.planning.path import PathSettings
+    from coordinator.planning.planners import Budget
     out: dict = {"benchmark": "optimality"}
     if closed_form:
         out["closed_form"] = _closed_form_rows(1)
         gaps = [r["reference"]["gap_pct"] for r in out["closed_form"]]
         out["closed_form_reference_worst_gap_pct"] = float(max(np.abs(gaps)))
+        out["closed_form_qpso_polish_worst_gap_pct"] = float(max(
+            g for r in out["closed_form"] for g in r["qpso_polish"]["gap_pct"]))
     rows = []
-    vs_ref, g32_vs_ref, g8_vs_ref = [], [], []
+    vs_ref, polish_vs_ref, g32_vs_ref, g8_vs_ref = [], [], [], []
     for f in range(fields):
         problem = optimality_problem(f)
         ref = _reference_row(problem)
         g32, g32_seconds = _timed(lambda p=problem: grid32_plan(p))
         g8 = grid8_plan(problem)
-        qpso = [_timed(lambda p=problem, k=k: plan_path(p, PathSettings(6, 1152),
-                                                       QPSOSettings(1000, 100),
-                                                       np.random.default_rng(k)))
-                for k in range(seeds)]
         truth = ref["time_s"]
-        q_gaps = [_gap(q.travel_time, truth) for q, _ in qpso]
-        vs_ref.extend(q_gaps)
+        pair = _with_gaps(_side_by_side(problem, PathSettings(6, 1152), Budget(),
+                                        [lambda k=k: np.random.default_rng(k)
+                                         for k in range(seeds)]), truth)
+        vs_ref.extend(pair["qpso"]["gap_pct"])
+        polish_vs_ref.extend(pair["qpso_polish"]["gap_pct"])
         g32_vs_ref.append(_gap(g32.travel_time, truth))
         g8_vs_ref.append(_gap(g8.travel_time, truth))
         rows.append({"field": f, "reference": ref,
                      "grid32": {"time_s": g32.travel_time, "seconds": g32_seconds,
                                 "gap_pct": g32_vs_ref[-1]},
                      "grid8_gap_pct": g8_vs_ref[-1],
-                     "qpso": {"gap_pct": q_gaps,
-                              "seconds": float(np.median([s for _, s in qpso]))}})
+                     "qpso": {"gap_pct": pair["qpso"]["gap_pct"],
+                              "seconds": float(np.median(pair["qpso"]["seconds"])),
+                              "cpu_seconds": pair["qpso"]["cpu_seconds"]},
+                     "qpso_polish": {"gap_pct": pair["qpso_polish"]["gap_pct"],
+                                     "seconds": float(np.median(pair["qpso_polish"]["seconds"])),
+                                     "cpu_seconds": pair["qpso_polish"]["cpu_seconds"]}})
     out.update({
         "fields": rows,
         "qpso_vs_reference": _distribution(vs_ref),
@@ -315,6 +479,31 @@ def bench_optimality(fields: int = 12, seeds: int = 2, closed_form: bool = True)
         "reference_seconds_median": float(np.median([r["reference"]["seconds"]
                                                      for r in rows])),
     })
+    if rows:
+        out["qpso_polish_vs_reference"] = _distribution(polish_vs_ref)
+        out.update(_cpu_totals(rows))
+    t32 = parse_scenario(TABLE_3_2_2D, "bench:table-3.2-2d")
+    v = t32.vehicles[0]
+    problem = PathProblem(build_world(t32), np.array(v.start), np.array(t32.rendezvous.point),
+                          v.speed)
+    ref = _reference_row(problem)
+    pair = _side_by_side(problem, t32.planner.path, t32.planner.budget,
+                         [lambda k=k: stream(t32.seed, Stream.PLANNER, k) for k in range(seeds)])
+    out["table_3_2"] = {"reference": ref, **_with_gaps(pair, ref["time_s"])}
+    if redrawn:
+        again = _seeded_rows(redrawn, seeds)
+        out["redrawn"] = again
+        out["redrawn_qpso_vs_reference"] = _distribution(_gaps(again, "qpso"))
+        out["redrawn_qpso_polish_vs_reference"] = _distribution(_gaps(again, "qpso_polish"))
+        out.update(_cpu_totals(again, "redrawn_"))
+    if scenarios:
+        rows = _scenario_rows()
+        out["scenarios"] = rows
+        out["scenarios_qpso_vs_reference"] = _distribution(_gaps(rows, "qpso"))
+        out["scenarios_qpso_polish_vs_reference"] = _distribution(_gaps(rows, "qpso_polish"))
+        out.update(_cpu_totals(rows, "scenarios_"))
+    if variants:
+        out["qpso_polish_variants"] = _variant_rows(seeds)
     return out
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from coordinator.planning.intercept import Intercept, plan_intercept
 from coordinator.planning.path import PathPlan, PathProblem
-from coordinator.planning.planners import POPULATION, optimiser, plan
+from coordinator.planning.planners import POLISHED, POPULATION, optimiser, plan
 from coordinator.planning.rendezvous import (FleetFigures, FleetVehicle, RendezvousProblem,
                                              RendezvousScheme, base_point, plan_rendezvous)
 from fleet.errors import ScenarioError
@@ -188,7 +188,8 @@ def plan_report(fleet: FleetPlan) -> dict:
         "scenario": fleet.scenario.name,
         "seed": fleet.scenario.seed,
         "algorithm": spec.algorithm,
-        "decomposition": spec.path.decomposition if spec.algorithm in POPULATION else None,
+        "decomposition": (spec.path.decomposition if spec.algorithm in POPULATION + POLISHED
+                          else None),
         "vehicles": vehicles,
     }
     if fleet.intercept is not None:

@@ -1,7 +1,9 @@
 """Every planner by name, behind one call: the population optimisers over B-spline control
 points (QPSO, PSO, GA and the outside PSO / CMA-ES), the sampling planners (RRT, RRT*), the
-graph planners (A*, 8-connected and 32-heading Dijkstra) and the time-optimal reference (a
-level-set solve, its optimal path and a polish: :mod:`coordinator.planning.reference`).
+graph planners (A*, 8-connected and 32-heading Dijkstra), the time-optimal reference (a
+level-set solve, its optimal path and a polish: :mod:`coordinator.planning.reference`) and
+QPSO finished by the reference's tools (the right way round every disc, then a polish:
+:mod:`coordinator.planning.qpso_polish`).
 
 All of them score paths with the same cost (:mod:`coordinator.planning.cost`) and return a
 :class:`~coordinator.planning.path.PathPlan`.
@@ -35,6 +37,7 @@ class Algorithm(StrEnum):
     GRID8 = "grid8"
     REFERENCE = "reference"
     GRID32 = "grid32"
+    QPSO_POLISH = "qpso-polish"
 
 
 #: Optimisers of B-spline control points.
@@ -42,8 +45,11 @@ POPULATION = (Algorithm.QPSO, Algorithm.PSO, Algorithm.GA, Algorithm.PYSWARMS, A
 SAMPLING = (Algorithm.RRT, Algorithm.RRTSTAR)
 GRAPH = (Algorithm.ASTAR, Algorithm.GRID8, Algorithm.GRID32)
 LEVEL_SET = (Algorithm.REFERENCE,)
-#: Planners that search 2D grids or trees only.
-PLANAR = SAMPLING + GRAPH + LEVEL_SET
+#: QPSO swarms finished by the level-set front, far-side detours and the polish.
+POLISHED = (Algorithm.QPSO_POLISH,)
+#: Planners of single 2D paths only (grids, trees, level sets, the 2D polish): no 3D, no
+#: chosen meeting point, departure or moving target.
+PLANAR = SAMPLING + GRAPH + LEVEL_SET + POLISHED
 
 
 @dataclass(frozen=True)
@@ -118,13 +124,13 @@ def plan(name: Algorithm, problem: PathProblem, path: PathSettings, budget: Budg
     problem : PathProblem
         The problem.
     path : PathSettings
-        The path representation (population optimisers only).
+        The path representation (population optimisers and qpso-polish only).
     budget : Budget
         The planners' budget.
     rng : numpy.random.Generator
         The source of every draw (population and sampling planners).
     on_iteration : callable, optional
-        Called with (iteration, best fitness) by the population optimisers.
+        Called with (iteration, best fitness) by the population optimisers and qpso-polish.
 
     Returns
     -------
@@ -140,6 +146,11 @@ def plan(name: Algorithm, problem: PathProblem, path: PathSettings, budget: Budg
     if name == Algorithm.REFERENCE:
         from coordinator.planning.reference import reference_plan
         return reference_plan(problem)
+    if name == Algorithm.QPSO_POLISH:
+        from coordinator.planning.qpso_polish import qpso_polish_plan
+        swarm = optimiser(Algorithm.QPSO, budget)
+        assert isinstance(swarm, QPSOSettings)
+        return qpso_polish_plan(problem, path, swarm, rng, on_iteration)
     from coordinator.planning import graph
     if name == Algorithm.ASTAR:
         return graph.astar_plan(problem)

@@ -39,8 +39,8 @@ from coordinator.planning.path import PathPlan, PathProblem, finish_plan, infeas
 from coordinator.planning.polish import PolishResult, PolishSettings, polish_polygon
 from sim_ocean.model.world import World
 
-__all__ = ["ReferenceLevel", "ReferenceResult", "ReferenceSettings", "reference_plan",
-           "reference_solve"]
+__all__ = ["ReferenceLevel", "ReferenceResult", "ReferenceSettings", "Sides", "far_side_route",
+           "fit_and_polish", "fit_polygon", "other_sides", "reference_plan", "reference_solve"]
 
 
 @dataclass(frozen=True)
@@ -186,13 +186,32 @@ def fit_polygon(route: np.ndarray, control_points: int, order: int, samples: int
     return np.vstack([route[0], inner, route[-1]])
 
 
-def _detour(path: np.ndarray, clock: np.ndarray, t0: float, world: World,
-            k: int) -> np.ndarray | None:
+def far_side_route(path: np.ndarray, clock: np.ndarray, t0: float, world: World,
+                   k: int) -> np.ndarray | None:
     """The path with its pass of obstacle k's keep-out disc moved to the other side.
 
     The samples within two keep-out radii of the disc (as it is when the vehicle is there)
     are replaced by an arc round the far side at 1.25 radii; None when the path does not pass
     that close, or starts or ends there.
+
+    Parameters
+    ----------
+    path : numpy.ndarray
+        (N, 2) the path's samples.
+    clock : numpy.ndarray
+        (N,) the time since ``t0`` at which the vehicle reaches each sample (the cost's
+        ``record=True`` clock).
+    t0 : float
+        The departure time (s).
+    world : World
+        The world whose obstacle ``k`` is moved round.
+    k : int
+        The obstacle's index.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        (n, 2) the route round the far side, or None.
     """
     obstacles = world.obstacles
     times = t0 + clock
@@ -218,36 +237,100 @@ def _detour(path: np.ndarray, clock: np.ndarray, t0: float, world: World,
     return np.vstack([path[:a], arc, path[b + 1:]])
 
 
-def _polished(problem: PathProblem, route: np.ndarray, m: int,
-              polish: PolishSettings) -> PolishResult:
+def fit_and_polish(problem: PathProblem, route: np.ndarray, m: int,
+                   polish: PolishSettings) -> PolishResult:
+    """A B-spline of m control points fitted to ``route`` (:func:`fit_polygon`, inside the
+    operating area), then polished (:func:`~coordinator.planning.polish.polish_polygon`).
+
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem (2D).
+    route : numpy.ndarray
+        (n, 2) the route, start to goal.
+    m : int
+        Control points between the ends.
+    polish : PolishSettings
+        The polish's effort and samples.
+
+    Returns
+    -------
+    PolishResult
+        The polished polygon (the fitted one when no feasible polygon was seen).
+    """
     polygon = fit_polygon(route, m, polish.order, polish.samples)
     assert problem.world.lower is not None and problem.world.upper is not None
     polygon[1:-1] = np.clip(polygon[1:-1], problem.world.lower, problem.world.upper)
     return polish_polygon(problem.world, polygon, problem.speed, problem.t0, polish)
 
 
-def _other_sides(problem: PathProblem, best: PolishResult, m: int,
-                 polish: PolishSettings) -> tuple[PolishResult, int]:
+@dataclass(frozen=True, eq=False)
+class Sides:
+    """What :func:`other_sides` found.
+
+    Attributes
+    ----------
+    best : PolishResult
+        The fastest feasible polished path (the given one when no detour beat it).
+    tried : int
+        Detours polished.
+    iterations, evaluations : int
+        Their L-BFGS iterations and paths evaluated.
+    """
+
+    best: PolishResult
+    tried: int
+    iterations: int
+    evaluations: int
+
+
+def other_sides(problem: PathProblem, best: PolishResult, m: int, polish: PolishSettings,
+                passes: int = 1) -> Sides:
     """Try the far side of every keep-out disc the path passes close to; keep what is faster.
 
     The level-set front's first-order error next to a disc (about 0.3-0.7 % at practical
     spacings) can exceed the difference between going round either side; the polish times
-    each side exactly. Returns the best result and how many detours were polished.
+    each side exactly.
+
+    Parameters
+    ----------
+    problem : PathProblem
+        The problem (2D).
+    best : PolishResult
+        The polished path to start from.
+    m : int
+        Control points of every detour's B-spline.
+    polish : PolishSettings
+        The detours' polish.
+    passes : int
+        Rounds over the discs; a round that improves nothing ends them (two discs whose
+        sides must change together are found by a later round, once the first has changed).
+
+    Returns
+    -------
+    Sides
+        The best result, how many detours were polished and what they cost.
     """
     world = problem.world
-    tried = 0
-    for k in range(len(world.obstacles)):
-        path = path_points(best.polygon, polish.order, polish.samples)
-        costs = evaluate_paths(path[None], problem.speed, world, problem.t0, record=True)
-        assert costs.clock is not None
-        route = _detour(path, costs.clock[0], problem.t0, world, k)
-        if route is None:
-            continue
-        tried += 1
-        candidate = _polished(problem, route, m, polish)
-        if candidate.feasible and candidate.travel_time < best.travel_time:
-            best = candidate
-    return best, tried
+    tried = iterations = evaluations = 0
+    for _ in range(passes):
+        improved = False
+        for k in range(len(world.obstacles)):
+            path = path_points(best.polygon, polish.order, polish.samples)
+            costs = evaluate_paths(path[None], problem.speed, world, problem.t0, record=True)
+            assert costs.clock is not None
+            route = far_side_route(path, costs.clock[0], problem.t0, world, k)
+            if route is None:
+                continue
+            tried += 1
+            candidate = fit_and_polish(problem, route, m, polish)
+            iterations += candidate.iterations
+            evaluations += candidate.evaluations
+            if candidate.feasible and candidate.travel_time < best.travel_time:
+                best, improved = candidate, True
+        if not improved:
+            break
+    return Sides(best, tried, iterations, evaluations)
 
 
 def _solve(problem: PathProblem, spacing: float, control_points: tuple[int, int],
@@ -264,9 +347,11 @@ def _solve(problem: PathProblem, spacing: float, control_points: tuple[int, int]
     detours = 0
     if len(problem.world.obstacles):
         quick = replace(polish, iterations=max(polish.iterations // 4, 20))
-        first = _polished(problem, route, m, quick)
-        best, detours = _other_sides(problem, first, m, quick) if first.feasible else (first,
-                                                                                        0)
+        first = fit_and_polish(problem, route, m, quick)
+        best, detours = first, 0
+        if first.feasible:
+            sides = other_sides(problem, first, m, quick)
+            best, detours = sides.best, sides.tried
         # Continue from the fastest side at the final penalty weight.
         finish = replace(polish, weights=polish.weights[-1:])
         polished = polish_polygon(problem.world, best.polygon, problem.speed, problem.t0,
@@ -274,7 +359,7 @@ def _solve(problem: PathProblem, spacing: float, control_points: tuple[int, int]
         if not polished.feasible or (best.feasible and best.travel_time < polished.travel_time):
             polished = best
     else:
-        polished = _polished(problem, route, m, polish)
+        polished = fit_and_polish(problem, route, m, polish)
     return ReferenceLevel(front, route, polished, polish.samples, detours, spacing)
 
 

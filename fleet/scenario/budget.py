@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
-from coordinator.planning.planners import GRAPH, LEVEL_SET, POPULATION, SAMPLING, Algorithm
+from coordinator.planning.planners import (GRAPH, LEVEL_SET, POLISHED, POPULATION, SAMPLING,
+                                           Algorithm)
 from coordinator.planning.rendezvous import RendezvousScheme
 from fleet.errors import FleetInputError
 from fleet.scenario.specs import Scenario
@@ -58,6 +59,7 @@ RRTSTAR_PAIR_S = 25e-9     # RRT* rewiring: per pair of nodes (quadratic: 7 s at
 GRAPH_EDGE_S = 2e-6        # one edge relaxed by the graph search (measured 1.3-1.9 us)
 LEVEL_SET_NODE_STEP_S = 50e-9   # one node, one step of the level-set front (measured 30-43 ns)
 LEVEL_SET_NODE_BYTES = 112      # per node of the finer solve: 14 arrays of doubles and flags
+POLISH_PATH_S = 0.1        # qpso-polish beyond its swarms: front, polishes (measured 0.03-0.7 s)
 
 
 @dataclass(frozen=True)
@@ -149,6 +151,11 @@ def plan_cost(scenario: Scenario, joint: bool | None = None) -> Cost:
     if joint is None:
         joint = n > 1 or scenario.rendezvous.scheme != RendezvousScheme.FIXED
     algorithm = spec.algorithm
+    if algorithm in POLISHED:   # its swarms share the budget; the polish is a small addition
+        swarms = plan_cost(replace(scenario, planner=replace(spec, algorithm=Algorithm.QPSO)),
+                           joint=False)
+        return Cost("one plan", swarms.bytes, swarms.seconds + n * POLISH_PATH_S,
+                    swarms.made_of)
     if algorithm in POPULATION:
         run = scenario.run
         population = float(max(spec.budget.population, run.replan_population or 0))

@@ -105,8 +105,8 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
                             "point is a decision variable)")
     if dims == 3 and planner.algorithm in PLANAR:
         raise ScenarioError(source, "planner.algorithm", planner.algorithm.value,
-                            "a population optimiser for a 3D scenario (the graph and sampling "
-                            "planners search 2D grids and trees)")
+                            "a population optimiser for a 3D scenario (the graph, sampling, "
+                            "reference and qpso-polish planners plan in 2D)")
     top.done()
     obstacles = replace(obstacles, keep_out_sigmas=planner.keep_out_sigmas)
     _check_uncharted_starts(source, obstacles, uncharted, vehicles)
