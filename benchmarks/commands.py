@@ -176,9 +176,12 @@ def register(sub) -> None:
                        "iterations, 6 control points, 1152 samples). rendezvous: three vehicles "
                        "planned together with DSSD at the same budget. optimality: the "
                        "closed-form Zermelo cases (uniform, linear shear, time-varying, discs; "
-                       "NetCDF fields) with the level-set reference, grid32 and QPSO-ASD, then "
-                       "QPSO-ASD, grid32 and grid8 against the reference on 12 seeded fields x 2 "
-                       "seeds (gap median and worst). scaling: "
+                       "NetCDF fields) with the level-set reference, grid32, QPSO-ASD and "
+                       "qpso-polish, then QPSO-ASD, qpso-polish, grid32 and grid8 against the "
+                       "reference on 12 seeded fields x 2 seeds (gap median and worst), qpso and "
+                       "qpso-polish side by side (gaps, wall and CPU seconds) on 20 re-drawn "
+                       "fields, the Table 3.2 workload and every 2D scenario under scenarios/, "
+                       "and qpso-polish's variants. scaling: "
                        "rendezvous planning time for fleets of 2 to 20 vehicles. replan: one "
                        "on-line re-planning cycle (100 particles, 10 iterations, 12 control "
                        "points, 1152 samples), key cycle_ms. run: the default fleet (or "
@@ -196,6 +199,6 @@ def register(sub) -> None:
     p.add_argument("--repeats", type=int, default=5,
                    help="timed runs after the warm-up (default 5)")
     p.add_argument("--reference", action="store_true",
-                   help="planner: also run the level-set reference, grid32 and the 8-connected "
-                   "grid")
+                   help="planner: also run the level-set reference, grid32, the 8-connected "
+                   "grid and qpso-polish (timed like QPSO)")
     p.set_defaults(func=cmd_bench)

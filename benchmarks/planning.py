@@ -391,6 +391,8 @@ def _scenario_rows() -> list[dict]:
 def _variant_rows(runs: int) -> list[dict]:
     """qpso-polish with parts of it left out or changed, on the Table 3.2 workload and the
     seeded fields 0-11 (generators 0 .. runs - 1): the measurements behind its defaults."""
+    from dataclasses import replace
+
     from coordinator.planning.path import PathSettings
     from coordinator.planning.qpso import QPSOSettings
     from coordinator.planning.qpso_polish import QPSOPolishSettings, qpso_polish_plan
@@ -402,10 +404,13 @@ def _variant_rows(runs: int) -> list[dict]:
         "+ far-side detours": QPSOPolishSettings(swarms=1, front_cells=0),
         "+ two swarms": QPSOPolishSettings(front_cells=0),
         "+ coarse front (the default)": base,
-        "default, 8 control points": QPSOPolishSettings(control_points=8),
-        "default, 24 control points": QPSOPolishSettings(control_points=24),
-        "default, swarms at 50 %": QPSOPolishSettings(swarm_share=0.5),
-        "default, swarms at 20 %": QPSOPolishSettings(swarm_share=0.2),
+        "default, 8 control points": replace(base, control_points=8),
+        "default, 16 control points": replace(base, control_points=16),
+        "default, 32 control points": replace(base, control_points=32),
+        "default, final polish 100 iterations": replace(base, final_iterations=100),
+        "default, final polish 400 iterations": replace(base, final_iterations=400),
+        "default, swarms at 50 %": replace(base, swarm_share=0.5),
+        "default, swarms at 20 %": replace(base, swarm_share=0.2),
     }
     t32 = parse_scenario(TABLE_3_2_2D, "bench:table-3.2-2d")
     v = t32.vehicles[0]

@@ -73,10 +73,10 @@ class QPSOPolishSettings:
     swarms: int = 2
     swarm_share: float = 0.35
     front_cells: int = 64
-    control_points: int = 16
+    control_points: int = 24
     screen_divisor: int = 4
     screen_iterations: int = 40
-    final_iterations: int = 100
+    final_iterations: int = 200
     passes: int = 3
 
     def __post_init__(self) -> None:
