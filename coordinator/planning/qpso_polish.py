@@ -73,7 +73,7 @@ class QPSOPolishSettings:
     swarms: int = 2
     swarm_share: float = 0.35
     front_cells: int = 64
-    control_points: int = 24
+    control_points: int = 32
     screen_divisor: int = 4
     screen_iterations: int = 40
     final_iterations: int = 200
