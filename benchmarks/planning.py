@@ -408,8 +408,11 @@ def _variant_rows(runs: int) -> list[dict]:
         "default, 16 control points": replace(base, control_points=16),
         "default, 24 control points": replace(base, control_points=24),
         "default, 48 control points": replace(base, control_points=48),
-        "default, final polish 100 iterations": replace(base, final_iterations=100),
-        "default, final polish 400 iterations": replace(base, final_iterations=400),
+        "default, finish 100 iterations at all samples only": replace(
+            base, middle_iterations=0, final_iterations=100),
+        "default, finish 200 iterations at all samples only": replace(
+            base, middle_iterations=0, final_iterations=200),
+        "default, screening at samples / 4": replace(base, screen_divisor=4),
         "default, swarms at 50 %": replace(base, swarm_share=0.5),
         "default, swarms at 20 %": replace(base, swarm_share=0.2),
     }

@@ -13,7 +13,7 @@ reference: qpso-polish", has the measurements behind every choice):
    at that resolution: another basin when the swarms agree on a wrong one.
 2. **Screening.** Each candidate is fitted with a B-spline of ``control_points`` control
    points and polished (:func:`~coordinator.planning.reference.fit_and_polish`: the exact
-   adjoint gradient and L-BFGS of :mod:`coordinator.planning.polish`) at a quarter of the
+   adjoint gradient and L-BFGS of :mod:`coordinator.planning.polish`) at an eighth of the
    samples, with the keep-out penalty at full weight from the start, so that each stays in its
    own way round the discs. The fastest feasible one is kept.
 3. **The way round.** For every disc the path passes within two keep-out radii of, the pass
@@ -21,8 +21,10 @@ reference: qpso-polish", has the measurements behind every choice):
    rounds over the discs repeat while one improves, so that two discs whose sides must change
    together are found one after the other (the Table 3.2 optimum passes east of both the
    (40, 58) km and the (52, 74) km disc; QPSO goes west of both).
-4. **The finish.** The winner is polished at the path's full samples; the plan is the fastest
-   feasible of that and the swarms' own best paths.
+4. **The finish.** The winner is polished at half the path's samples, then at all of them
+   (coarse to fine: a moving disc's hug needs a few hundred iterations, which cost half as
+   much at half the samples); the plan is the fastest feasible of that and the swarms' own
+   best paths.
 
 2D only (the level-set front and the polish are); the scenario reader refuses it in 3D.
 """
@@ -37,7 +39,7 @@ from coordinator.planning.bspline import path_points
 from coordinator.planning.levelset import arrival_field, backtrack
 from coordinator.planning.path import (PathPlan, PathProblem, PathSettings, finish_plan,
                                        infeasible_plan, plan_path)
-from coordinator.planning.polish import PolishSettings, polish_polygon
+from coordinator.planning.polish import PolishResult, PolishSettings, polish_polygon
 from coordinator.planning.population import OnIteration
 from coordinator.planning.qpso import QPSOSettings
 from coordinator.planning.reference import fit_and_polish, other_sides
@@ -64,8 +66,10 @@ class QPSOPolishSettings:
         The screening polishes use samples / this (at least 64).
     screen_iterations : int
         L-BFGS iterations of each screening polish.
+    middle_iterations : int
+        L-BFGS iterations of the winner's polish at half the samples (0: none).
     final_iterations : int
-        L-BFGS iterations of the final polish.
+        L-BFGS iterations of the final polish, at the path's samples.
     passes : int
         At most this many rounds of far-side detours.
     """
@@ -74,9 +78,10 @@ class QPSOPolishSettings:
     swarm_share: float = 0.35
     front_cells: int = 64
     control_points: int = 32
-    screen_divisor: int = 4
+    screen_divisor: int = 8
     screen_iterations: int = 40
-    final_iterations: int = 200
+    middle_iterations: int = 100
+    final_iterations: int = 50
     passes: int = 3
 
     def __post_init__(self) -> None:
@@ -88,6 +93,9 @@ class QPSOPolishSettings:
             raise ValueError(f"front_cells must be 0 (off) or >= 2, got {self.front_cells}")
         if self.control_points < 1 or self.screen_divisor < 1 or self.passes < 0:
             raise ValueError("control_points and screen_divisor must be >= 1, passes >= 0")
+        if self.screen_iterations < 1 or self.middle_iterations < 0 or self.final_iterations < 1:
+            raise ValueError("screen_iterations and final_iterations must be >= 1, "
+                             "middle_iterations >= 0")
 
 
 def _swarm_budget(swarm: QPSOSettings, settings: QPSOPolishSettings) -> tuple[int, QPSOSettings]:
@@ -108,6 +116,58 @@ def _front_route(problem: PathProblem, cells: int) -> np.ndarray | None:
     if not front.reached:
         return None
     return backtrack(front, world, problem.start, problem.goal, problem.speed)
+
+
+@dataclass
+class _Work:
+    """L-BFGS (and swarm) iterations and paths evaluated so far."""
+
+    iterations: int
+    evaluations: int
+
+    def add(self, result: PolishResult) -> PolishResult:
+        self.iterations += result.iterations
+        self.evaluations += result.evaluations
+        return result
+
+
+def _swarms(problem: PathProblem, path: PathSettings, swarm: QPSOSettings,
+            settings: QPSOPolishSettings, rng: np.random.Generator,
+            on_iteration: OnIteration | None) -> tuple[list[PathPlan], list[float]]:
+    """The swarms' plans, one after the other, and their running best fitness."""
+    count, each = _swarm_budget(swarm, settings)
+    plans: list[PathPlan] = []
+    history: list[float] = []
+    for k in range(count):
+        def report(it: int, best: float, offset: int = k * each.iterations) -> None:
+            if on_iteration is not None:
+                on_iteration(offset + it, min([best] + [p.fitness for p in plans]))
+        plans.append(plan_path(problem, path, each, rng, report))
+        h = plans[-1].history
+        history.extend(np.minimum.accumulate(np.minimum(h, history[-1]) if history else h))
+    return plans, history
+
+
+def _finish(problem: PathProblem, best: PolishResult, screen: PolishSettings, samples: int,
+            settings: QPSOPolishSettings, work: _Work) -> np.ndarray | None:
+    """Steps 3 and 4 of the module docstring from the best screened path: its polygon, None
+    when the final polish found nothing feasible."""
+    if len(problem.world.obstacles) and settings.passes:
+        sides = other_sides(problem, best, settings.control_points, screen, settings.passes)
+        best = sides.best
+        work.iterations += sides.iterations
+        work.evaluations += sides.evaluations
+    stages = [(max(samples // 2, 64), settings.middle_iterations)] \
+        if settings.middle_iterations else []
+    for n, iterations in stages + [(samples, settings.final_iterations)]:
+        result = work.add(polish_polygon(problem.world, best.polygon, problem.speed,
+                                         problem.t0, replace(screen, samples=n,
+                                                             iterations=iterations)))
+        if result.feasible:
+            best = result
+        elif n == samples:
+            return None
+    return best.polygon
 
 
 def qpso_polish_plan(problem: PathProblem, path: PathSettings, swarm: QPSOSettings,
@@ -148,44 +208,24 @@ def qpso_polish_plan(problem: PathProblem, path: PathSettings, swarm: QPSOSettin
     why = problem.endpoint_problem()
     if why:
         return infeasible_plan(problem, why)
-    count, each = _swarm_budget(swarm, settings)
-    plans: list[PathPlan] = []
-    history: list[float] = []
-    for k in range(count):
-        def report(it: int, best: float, offset: int = k * each.iterations) -> None:
-            if on_iteration is not None:
-                on_iteration(offset + it, min([best] + [p.fitness for p in plans]))
-        plans.append(plan_path(problem, path, each, rng, report))
-        h = plans[-1].history
-        history.extend(np.minimum.accumulate(np.minimum(h, history[-1]) if history else h))
+    plans, history = _swarms(problem, path, swarm, settings, rng, on_iteration)
     routes = [p.path for p in plans]
     if settings.front_cells:
         route = _front_route(problem, settings.front_cells)
         if route is not None:
             routes.append(route)
-    m = settings.control_points
     screen = PolishSettings(order=path.order,
                             samples=max(path.samples // settings.screen_divisor, 64),
                             iterations=settings.screen_iterations, weights=(1.0,))
-    polished = [fit_and_polish(problem, r, m, screen) for r in routes]
-    iterations = sum(p.iterations for p in plans) + sum(p.iterations for p in polished)
-    evaluations = sum(p.evaluations for p in plans) + sum(p.evaluations for p in polished)
+    polished = [fit_and_polish(problem, r, settings.control_points, screen) for r in routes]
+    work = _Work(sum(p.iterations for p in plans) + sum(p.iterations for p in polished),
+                 sum(p.evaluations for p in plans) + sum(p.evaluations for p in polished))
     candidates = list(plans)
     feasible = [p for p in polished if p.feasible]
     if feasible:
-        best = min(feasible, key=lambda p: p.travel_time)
-        if len(problem.world.obstacles) and settings.passes:
-            sides = other_sides(problem, best, m, screen, settings.passes)
-            best = sides.best
-            iterations += sides.iterations
-            evaluations += sides.evaluations
-        final = polish_polygon(problem.world, best.polygon, problem.speed, problem.t0,
-                               replace(screen, samples=path.samples,
-                                       iterations=settings.final_iterations))
-        iterations += final.iterations
-        evaluations += final.evaluations
-        if final.feasible:
-            polygon = final.polygon
+        polygon = _finish(problem, min(feasible, key=lambda p: p.travel_time), screen,
+                          path.samples, settings, work)
+        if polygon is not None:
             candidates.append(finish_plan(problem, path_points(polygon, path.order,
                                                                path.samples),
                                           polygon[1:-1], np.zeros(0), 0, 0))
@@ -193,6 +233,6 @@ def qpso_polish_plan(problem: PathProblem, path: PathSettings, swarm: QPSOSettin
     history.append(min(history[-1], chosen.fitness))
     if on_iteration is not None:
         on_iteration(swarm.iterations, history[-1])
-    return replace(chosen, history=np.array(history), iterations=iterations,
-                   evaluations=evaluations,
+    return replace(chosen, history=np.array(history), iterations=work.iterations,
+                   evaluations=work.evaluations,
                    decomposition=min(plans, key=lambda p: p.fitness).decomposition)

@@ -305,6 +305,7 @@ def other_sides(problem: PathProblem, best: PolishResult, m: int, polish: Polish
     passes : int
         Rounds over the discs; a round that improves nothing ends them (two discs whose
         sides must change together are found by a later round, once the first has changed).
+        A disc is tried again only if the path has changed since its last try.
 
     Returns
     -------
@@ -313,9 +314,14 @@ def other_sides(problem: PathProblem, best: PolishResult, m: int, polish: Polish
     """
     world = problem.world
     tried = iterations = evaluations = 0
+    version = 0                      # how many times the best has changed
+    seen: dict[int, int] = {}        # disc -> the version its detour was last built from
     for _ in range(passes):
         improved = False
         for k in range(len(world.obstacles)):
+            if seen.get(k) == version:
+                continue             # tried from this very path already
+            seen[k] = version
             path = path_points(best.polygon, polish.order, polish.samples)
             costs = evaluate_paths(path[None], problem.speed, world, problem.t0, record=True)
             assert costs.clock is not None
@@ -328,6 +334,8 @@ def other_sides(problem: PathProblem, best: PolishResult, m: int, polish: Polish
             evaluations += candidate.evaluations
             if candidate.feasible and candidate.travel_time < best.travel_time:
                 best, improved = candidate, True
+                version += 1
+                seen[k] = version    # its far side is the path it came from
         if not improved:
             break
     return Sides(best, tried, iterations, evaluations)
