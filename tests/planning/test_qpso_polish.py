@@ -99,7 +99,7 @@ def test_within_a_tenth_of_a_percent_of_the_reference_on_seeded_fields():
     for field in (1, 3, 4, 5, 7):       # QPSO-ASD is +0.2 to +0.9 % on these
         problem = optimality_problem(field)
         truth = reference_plan(problem).travel_time
-        for seed in range(2):
+        for seed in (0,):            # seed 1 too in `fleet bench optimality` (suite time)
             polished = plan(Algorithm.QPSO_POLISH, problem, PATH, Budget(),
                             np.random.default_rng(seed))
             qpso = plan(Algorithm.QPSO, problem, PATH, Budget(), np.random.default_rng(seed))
