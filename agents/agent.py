@@ -31,7 +31,7 @@ import numpy as np
 from agents.guidance import GuidanceSettings, Steer, Track
 from agents.local_planner import LocalPlanner
 from agents.lost_link import LostLinkPolicy
-from agents.mission import (Action, Arrived, HoldingShort, LinkLost, PlanApplied,
+from agents.mission import (Action, Arrived, Escaping, HoldingShort, LinkLost, PlanApplied,
                             RecoveryRequested, ReportState, SendCommand, Tick, VehicleMode,
                             adopt_local, decide, initial_state, link_changed, offer_plan)
 from agents.plan_book import PlanBook
@@ -376,6 +376,8 @@ class VehicleAgent:
                 self.log.warning("no coordinator for %.0f s: %s", silent_for, policy)
             case HoldingShort(t=t, why=why):
                 self.log.warning("holding short at t = %.0f s: %s", t, why)
+            case Escaping(t=t, why=why):
+                self.log.warning("escaping at t = %.0f s: %s", t, why)
             case Arrived(t=t, stamp_ns=stamp):
                 self.log.info("arrived at t = %.0f s", t)
                 self.out.send(keys.events(self.vid), FleetEvent("arrived", self.vid, "", t), stamp)
@@ -428,5 +430,6 @@ class VehicleAgent:
                 "plans_refused": self.plans_refused, "lost_link_events": self.lost_link_events,
                 "obstacles_known": len(self.memory), "detections_reported":
                 self.detections_reported, "safe_actions": self.state.safe_actions,
+                "escapes": self.state.escapes,
                 "repeated_ticks": self.repeated_ticks,
                 "inbox": self.inbox.stats(), "sent": self.out.sent}

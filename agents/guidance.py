@@ -26,7 +26,11 @@ part of the line-of-sight direction that points into the region is taken out, fu
 boundary (:func:`keep_clear`): the vehicle turns along the boundary instead of cutting into
 it, as line-of-sight guidance would on a path that hugs it. :func:`track_hazard` finds where
 the track ahead enters a known region; :mod:`agents.mission` holds short of it
-(:func:`standoff`) until a safe track arrives.
+(:func:`standoff`) until a safe track arrives. Holding short is safe only from a region that
+does not come to the vehicle: one that has it inside, or that grows or drifts to within
+``escape_gap`` of it within ``keep_out_horizon`` seconds, is escaped (:func:`escape`): the
+vehicle drives out at full speed the way that takes it clear of every known region soonest,
+for a single growing disc straight out along its radius.
 """
 
 from __future__ import annotations
@@ -53,6 +57,8 @@ class GuidanceSettings:
     keep_out_horizon: float = 60.0      # s: the regions as they will be this much later, too
     guard_distance: float = 300.0       # m: hold short when the track enters a known region
                                         # deeper than keep_out_band within this distance
+    escape_gap: float = 150.0           # m: drive out of a region that comes this close
+    escape_headings: int = 72           # ground directions tried for the way out
     apart: SeparationSettings = field(default_factory=SeparationSettings)   # keeping apart
 
 
@@ -273,6 +279,78 @@ def standoff(point: np.ndarray, t: float, obstacles: Obstacles | None,
                 n = off / d if d > 1e-9 else np.array([1.0, 0.0, 0.0])
                 q = centres[k] + (float(radii[k]) + gap) * n
     return q
+
+
+def escape(position: np.ndarray, t: float, obstacles: Obstacles | None, speed: float,
+           settings: GuidanceSettings) -> np.ndarray | None:
+    """The ground direction out of the known regions that have the vehicle or come to it.
+
+    A region threatens when the vehicle is inside it now, or when it grows or drifts towards
+    the vehicle (its clearance ``keep_out_horizon`` seconds later is smaller than now) to
+    within ``escape_gap`` of it. For each of ``escape_headings`` ground directions, and the
+    radial directions out of every threatening region, the vehicle is predicted driving
+    straight at ``speed`` while every known region moves and grows by (2-10)/(2-11); the way
+    out is the direction that first has it ``escape_gap`` clear of every threatening region
+    and outside every other one (ties: the least turning from the radial of the nearest
+    threat). For one growing disc this is straight out along its radius, the shortest way
+    out, which the vehicle beats while its speed exceeds the radius's growth k d_U.
+
+    Parameters
+    ----------
+    position : ndarray, shape (3,)
+        The vehicle, m.
+    t : float
+        Now, s.
+    obstacles : Obstacles or None
+        The vehicle's obstacle memory.
+    speed : float
+        Its ground speed over the escape, m/s (> 0).
+    settings : GuidanceSettings
+        ``escape_gap``, ``keep_out_horizon``, ``escape_headings``.
+
+    Returns
+    -------
+    ndarray, shape (3,) or None
+        A unit horizontal direction, or None when no region threatens (holding is safe).
+    """
+    if obstacles is None or len(obstacles) == 0 or speed <= 0:
+        return None
+    p = np.asarray(position, dtype=float)
+    gap = settings.escape_gap
+    later = t + settings.keep_out_horizon
+    now = obstacles.clearance(p[None], t)[0]
+    ahead = obstacles.clearance(p[None], later)[0]
+    threat = (now < 0.0) | ((ahead < gap) & (ahead < now - 1e-9))
+    if not threat.any():
+        return None
+    centres = obstacles.centres(t)
+    radial = p[None, :2] - centres[threat, :2]
+    dist = np.linalg.norm(radial, axis=1)
+    radial = np.where(dist[:, None] > 1e-9, radial / np.maximum(dist, 1e-9)[:, None],
+                      np.array([1.0, 0.0]))
+    angles = np.linspace(0.0, 2.0 * np.pi, settings.escape_headings, endpoint=False)
+    heads = np.vstack([radial, np.column_stack([np.cos(angles), np.sin(angles)])])   # (H, 2)
+    # How long the way out can take: across the widest threatening region and back out of its
+    # growth, at the speed left over.
+    grow = float(np.max(obstacles.keep_out_sigmas * obstacles.sigma_growth[threat]))
+    reach = float(np.max(obstacles.keep_out_radius(t)[threat])) + gap
+    horizon = 2.0 * reach / max(speed - grow, 0.1 * speed)
+    steps = np.linspace(0.0, horizon, 200)                                          # (S,)
+    pts = p[None, None, :2] + speed * steps[None, :, None] * heads[:, None, :]      # (H, S, 2)
+    flat = np.column_stack([pts.reshape(-1, 2), np.full(pts.shape[0] * pts.shape[1], p[2])])
+    when = np.tile(t + steps, len(heads))
+    clear = obstacles.clearance(flat, when).reshape(len(heads), len(steps), -1)     # (H, S, K)
+    ok = np.all(np.where(threat[None, None, :], clear >= gap, clear >= 0.0), axis=2)  # (H, S)
+    first = np.where(ok.any(axis=1), np.argmax(ok, axis=1), len(steps))
+    nearest = radial[int(np.argmin(now[threat]))]
+    turn = -heads @ nearest                                        # -cos: less is straighter
+    best = int(np.lexsort((turn, first))[0])
+    if first[best] == len(steps):      # no way out in time: the one that stays clearest
+        best = int(np.argmax(np.min(np.where(threat[None, :], clear[:, -1] - gap,
+                                             clear[:, -1]), axis=1)))
+    out = np.zeros(3)
+    out[:2] = heads[best]
+    return out
 
 
 def steer(track: Track, position: np.ndarray, t: float, current: np.ndarray, full_speed: float,

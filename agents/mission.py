@@ -33,7 +33,12 @@ locally at once (:class:`agents.agent.VehicleAgent`) and the coordinator re-plan
 until a safe track arrives, the safe action is to *hold short*: once the crossing is within
 ``guard_distance`` metres along the track and deeper than guidance's keep-out band, the vehicle
 keeps station where it is, backing away when the region grows or drifts towards it
-(:func:`agents.guidance.standoff`); mode stays ``following``.
+(:func:`agents.guidance.standoff`); mode stays ``following``. Holding is not safe from a region
+that grows or drifts onto the vehicle: in every mode but following a clear track (where
+guidance turns along a boundary and drives straight out of a region it is in), a vehicle that
+is inside a known region, or that one will come within ``escape_gap`` of by
+``keep_out_horizon`` seconds, *escapes*: it drives at full speed the shortest way out
+(:func:`agents.guidance.escape`) and then holds where it got out.
 
 :func:`decide` takes one navigation sample (a :class:`Tick`) and answers the new
 :class:`AgentState` and the :data:`Action` list the shell (:class:`agents.agent.VehicleAgent`)
@@ -50,12 +55,13 @@ from typing import Protocol
 
 import numpy as np
 
-from agents.guidance import (GuidanceSettings, Steer, Track, keep_station, standoff, steer,
-                             track_hazard)
+from agents.guidance import (GuidanceSettings, Steer, Track, escape, keep_station, standoff,
+                             steer, track_hazard)
 from agents.plan_book import PlanBook, due, offer
 from agents.separation import Neighbour, keep_apart
 from protocols.messages import Plan
 from protocols.units import NS
+from sim_ocean.model.kinematics import water_heading
 from sim_ocean.model.obstacles import Obstacles
 
 
@@ -122,6 +128,8 @@ class AgentState:
     lost_link_events: int = 0
     hazard: str | None = None
     safe_actions: int = 0
+    escapes: int = 0                    # spells of escaping a region that came to the vehicle
+    escaping: bool = False
 
     @property
     def guarding(self) -> bool:
@@ -212,8 +220,17 @@ class HoldingShort:
     why: str
 
 
+@dataclass(frozen=True)
+class Escaping:
+    """An escape begins at time t (s): a known region has the vehicle or comes to it
+    (``why``); it drives out the shortest way."""
+
+    t: float
+    why: str
+
+
 Action = (PlanApplied | LinkLost | Arrived | RecoveryRequested | SendCommand | ReportState
-          | HoldingShort)
+          | HoldingShort | Escaping)
 
 
 @dataclass(frozen=True, eq=False)
@@ -305,6 +322,7 @@ def decide(settings: MissionSettings, state: AgentState,
     current = np.asarray(tick.current, float)
     step = _by_mode(settings, state, position, current, tick.t, tick.target, tick.obstacles,
                     tick.target_velocity)
+    step = _escape(settings, step, position, current, tick.t, tick.obstacles)
     step = _apart(settings, step, tick, position, current)
     actions = applied + step.events
     state = step.state
@@ -312,6 +330,36 @@ def decide(settings: MissionSettings, state: AgentState,
         state = replace(state, last_state_t=tick.t)
         actions += (ReportState(),)
     return state, actions + (SendCommand(step.command),)
+
+
+def _escape(settings: MissionSettings, step: _Step, position: np.ndarray, current: np.ndarray,
+            t: float, obstacles: Obstacles | None) -> _Step:
+    """The step, or, when a known region has the vehicle or grows or drifts onto it and the
+    vehicle is not following a clear track, the escape: full speed the shortest way out
+    (:func:`agents.guidance.escape`), the hold point moved to where the vehicle is (it holds
+    where it got out, not back in the region's way)."""
+    state = step.state
+    on_clear_track = state.mode == VehicleMode.FOLLOWING and not state.guarding
+    way = None if on_clear_track else escape(position, t, obstacles, settings.full_speed,
+                                             settings.guidance)
+    if way is None:
+        if not state.escaping:
+            return step
+        if state.hold_point is None or on_clear_track:
+            return replace(step, state=replace(state, escaping=False))
+        # Out: hold where it got out, not where it held before the region came.
+        return _Step(replace(state, escaping=False, hold_point=position.copy()),
+                     keep_station(position, position, current, settings.full_speed,
+                                  settings.guidance.station_gain), step.events)
+    events = step.events
+    if not state.escaping:
+        state = replace(state, escapes=state.escapes + 1)
+        events += (Escaping(t, f"a known region comes to the vehicle in mode {state.mode}"),)
+    hold = position.copy() if state.hold_point is not None else None
+    state = replace(state, escaping=True, hold_point=hold)
+    wx, wy, wz = water_heading(way[0], way[1], way[2], current[0], current[1], current[2],
+                               settings.full_speed)
+    return _Step(state, np.array([wx, wy, wz]), events)
 
 
 def _apart(settings: MissionSettings, step: _Step, tick: Tick, position: np.ndarray,

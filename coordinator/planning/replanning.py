@@ -674,6 +674,54 @@ def widened(obstacles: Obstacles, metres: float) -> Obstacles:
     return replace(obstacles, sigma=obstacles.sigma + metres / obstacles.keep_out_sigmas)
 
 
+def growth_margins(obstacles: Obstacles, starts: np.ndarray, t0: float, margin: float,
+                   slack: float) -> np.ndarray:
+    """Per obstacle, how much wider than its keep-out radius a plan made at ``t0`` keeps clear.
+
+    A plan that hugs a region's boundary is unsafe as soon as the vehicle lags its schedule
+    (guidance slows near a boundary, keeps apart from others, crabs into the current): the
+    region grows by k d_U every second of lag. So the planner avoids each region as it will be
+    ``slack`` seconds later than planned, plus ``margin`` metres: ``margin + k d_U slack``. A
+    region no wider than a start's clearance allows (a vehicle next to it must be able to plan
+    its way away: its start must stay outside), so the margin is at most each start's clearance
+    at ``t0`` less 1 m, and 0 for a region a start is inside.
+
+    Parameters
+    ----------
+    obstacles : Obstacles
+        The picture at ``t0``.
+    starts : numpy.ndarray
+        (V, d) where the vehicles are at ``t0``.
+    t0 : float
+        The planning time, s.
+    margin : float
+        Metres added to every radius, >= 0.
+    slack : float
+        Seconds of growth added to every radius, >= 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        (K,) metres added to each keep-out radius, >= 0.
+    """
+    if len(obstacles) == 0:
+        return np.zeros(0)
+    want = margin + obstacles.keep_out_sigmas * obstacles.sigma_growth * slack
+    starts = np.atleast_2d(np.asarray(starts, dtype=float))
+    if not len(starts):
+        return want
+    room = np.min(obstacles.clearance(starts, t0), axis=0) - 1.0
+    return np.clip(np.minimum(want, room), 0.0, None)
+
+
+def widened_each(obstacles: Obstacles, metres: np.ndarray) -> Obstacles:
+    """The same obstacles with keep-out radius k of obstacle k larger by ``metres[k]``."""
+    if len(obstacles) == 0 or not np.any(metres):
+        return obstacles
+    return replace(obstacles, sigma=obstacles.sigma + np.asarray(metres, float)
+                   / obstacles.keep_out_sigmas)
+
+
 def planning_obstacles(known: Obstacles, safety: SafetySettings) -> Obstacles:
     """The regions a planner avoids: the known ones widened by ``plan_margin``."""
     return widened(known, safety.plan_margin)

@@ -46,9 +46,11 @@ from coordinator.planning.fleet_replanning import FleetReplanState, replan_rende
 from coordinator.planning.intercept import Intercept, replan_to_target, target_point
 from coordinator.planning.rendezvous import (FleetVehicle, RendezvousPlan, RendezvousProblem,
                                              RendezvousScheme, RendezvousTerms)
-from coordinator.planning.replanning import follow
-from coordinator.service.fleet_view import (FleetView, plan_reason, planned, round_complete,
-                                            with_change, with_hazards, with_liveliness,
+from coordinator.planning.replanning import follow, growth_margins, widened_each
+from coordinator.service.fleet_view import (FleetView, deferred, plan_reason, planned,
+                                            round_complete, unsettled, with_change,
+                                            with_failure, with_hazards, with_knowledge,
+                                            with_liveliness, with_published, with_settled,
                                             with_state)
 from protocols import keys
 from protocols.bus import Bus
@@ -85,6 +87,10 @@ class CoordinatorSettings:
     standby: bool = False               # follow until no other coordinator is alive
     target: MovingTarget | None = None  # a moving rendezvous target, as declared at t = 0
     target_tolerance: float = 50.0      # m the predicted meeting point may move before re-plan
+    plan_margin: float = 100.0          # m wider than every keep-out radius a plan keeps clear
+    plan_slack: float = 300.0           # s of each region's growth a plan keeps clear of too
+    backoff_base: float = 60.0          # s: failed re-plans in a row wait 60, 120, 240, ... s
+    backoff_cap: float = 960.0          # s: the longest wait
 
 
 class Coordinator:
@@ -134,6 +140,10 @@ class Coordinator:
         self.plans_published_wall = 0.0      # when they were first sent
         self.plans_resent = 0
         self.receipts_missing = 0
+        self.replan_failures = 0             # re-plans that found no safe plan, or did not hold
+        self.plans_rejected_unsafe = 0       # plans the safety check kept from going out
+        self.replans_deferred = 0            # rounds a hazard re-plan waited (back-off)
+        self._deferred_until = -1            # the back-off already logged
         self.pool = DaemonExecutor(1, thread_name_prefix="planner")   # abandoned at stop
         self._tasks: set[asyncio.Task] = set()
 
@@ -234,9 +244,12 @@ class Coordinator:
         names, the order the planner gets the obstacles in) must not depend on it. A round waits
         for every report its states announce (:meth:`_reports_outstanding`), so it holds every
         report up to its tick."""
+        known = set(self.picture.ids)
         for _, _, vid, seen in sorted(self._reports, key=lambda r: r[:2]):
             self.picture = fuse(self.picture, seen, vid)
         self._reports.clear()
+        if not known.issuperset(self.picture.ids):   # a new obstacle: the back-off restarts
+            self.view = with_knowledge(self.view)
 
     def _on_target(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, TargetState, sender="sim")
@@ -363,10 +376,22 @@ class Coordinator:
         if not self.leader:            # a standby follows the fleet but never plans
             self._release_ack()
             return
+        self.view = with_settled(self.view, stamp)
+        fresh = unsettled(self.view, stamp)
+        owed = len(self.view.changes)
         self.view = with_hazards(self.view, self._hazards(stamp))
+        if fresh and len(self.view.changes) > owed:   # the last plan did not hold: a failure
+            self._failed(stamp, self.view.changes[-1])
         if not self.view.changes:
             self._watch_target()
         why = plan_reason(self.view, stamp, int(round(self.settings.replan_period * NS)))
+        if why is None and deferred(self.view, stamp):
+            self.replans_deferred += 1
+            if self._deferred_until != self.view.retry_at_ns:
+                self._deferred_until = self.view.retry_at_ns
+                self.log.warning("re-plan backs off until t = %.0f s after %d failed re-plans "
+                                 "in a row: %s", self.view.retry_at_ns / NS, self.view.failures,
+                                 "; ".join(self.view.changes))
         if why is None or self.currents is None:
             self._release_ack()
             return
@@ -380,10 +405,22 @@ class Coordinator:
         optimiser = self.settings.first_plan if self.plans_made == 0 else self.settings.replan
         rng = self.planner_rng(self.plans_made)
         self.log.info("planning at t = %.0f s for %s: %s", stamp / NS, ", ".join(members), why)
-        task = asyncio.ensure_future(self._plan(problem, optimiser, rng, members, stamp, why,
+        attempts = [p for p in (self._widened(problem), problem) if p is not None]
+        task = asyncio.ensure_future(self._plan(attempts, optimiser, rng, members, stamp, why,
                                                 len(self.view.changes)))
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
+
+    def _failed(self, stamp: int, why: str, retry: bool = False) -> None:
+        """A re-plan failed (no safe plan, or its plan did not hold): back off; with
+        ``retry`` (no plan went out) the re-plan is owed again once the back-off has run."""
+        self.replan_failures += 1
+        self.view = with_failure(self.view, stamp, int(round(self.settings.backoff_base * NS)),
+                                 int(round(self.settings.backoff_cap * NS)),
+                                 f"retry after: {why}"[:200] if retry else None)
+        self.log.warning("re-plan failure %d in a row at t = %.0f s (%s): next hazard re-plan "
+                         "not before t = %.0f s", self.view.failures, stamp / NS, why,
+                         self.view.retry_at_ns / NS)
 
     def _hazards(self, stamp: int) -> dict[str, str]:
         """Every travelling vehicle's committed plan that enters a keep-out region of the
@@ -402,12 +439,28 @@ class Coordinator:
             j = int(np.argmin(np.linalg.norm(path - here, axis=1)))
             ahead = np.vstack([here[None], path[j + 1:]])
             when = t + np.concatenate([[0.0], times[j + 1:] - times[j]])
-            hit = first_conflict(ahead, np.maximum(when, t), obstacles)
+            hit = first_conflict(ahead, np.maximum(when, t), obstacles, leaving=True)
             if hit is not None:
                 track = self.picture.tracks[hit[1]].track_id
                 found[f"{vid}|{plan_id}|{track}"] = (f"{vid}'s plan enters the keep-out region "
                                                      f"of {track}")
         return found
+
+    def _widened(self, problem: RendezvousProblem) -> RendezvousProblem | None:
+        """``problem`` with every keep-out region wider by the planning margin and
+        ``plan_slack`` seconds of its growth
+        (:func:`coordinator.planning.replanning.growth_margins`), so that the plan still holds
+        when a vehicle lags it; None when that widens nothing."""
+        obstacles = problem.world.obstacles
+        if not len(obstacles):
+            return None
+        starts = np.array([v.start for v in problem.vehicles])
+        margins = growth_margins(obstacles, starts, problem.t0, self.settings.plan_margin,
+                                 self.settings.plan_slack)
+        if not np.any(margins > 0):
+            return None
+        return replace(problem, world=replace(problem.world,
+                                              obstacles=widened_each(obstacles, margins)))
 
     def _problem(self, members: list[str], stamp: int) -> RendezvousProblem | None:
         terms = self.settings.rendezvous
@@ -446,41 +499,88 @@ class Coordinator:
             return 0.0, 0.0
         return max(0.0, lo - t), hi - t
 
-    async def _plan(self, problem: RendezvousProblem, optimiser: OptimiserSettings,
+    async def _plan(self, attempts: list[RendezvousProblem], optimiser: OptimiserSettings,
                     rng: np.random.Generator, members: list[str], stamp: int, why: str,
                     consumed: int) -> None:
+        """Plan each of ``attempts`` in turn (the picture widened by the planning margin, then
+        as it is) until one gives a plan that is feasible and safe (:meth:`_unsafe`); publish
+        it, or record the last failure and back off. A plan known to enter a keep-out region
+        is never sent."""
         loop = asyncio.get_running_loop()
         started = time.perf_counter()
         try:
             if self.settings.planner_delay > 0:
                 await asyncio.sleep(self.settings.planner_delay)
-            how: Intercept | None = None
-            if self.target is not None:
-                replanned, how = await loop.run_in_executor(
-                    self.pool, replan_to_target, problem, self.target, self.population,
-                    self.settings.path, optimiser, self.settings.replan, rng,
-                    self.settings.target_tolerance, self.meet_time)
-            else:
-                replanned = await loop.run_in_executor(
-                    self.pool, replan_rendezvous, problem, self.population, self.settings.path,
-                    optimiser, rng)
-            seconds = time.perf_counter() - started
-            self.population = replanned.state
-            self._publish(problem, replanned.plan, members, stamp, why, seconds, how)
+            last: tuple[RendezvousProblem, RendezvousPlan] | None = None
+            for k, problem in enumerate(attempts):
+                how: Intercept | None = None
+                if self.target is not None:
+                    replanned, how = await loop.run_in_executor(
+                        self.pool, replan_to_target, problem, self.target, self.population,
+                        self.settings.path, optimiser, self.settings.replan, rng,
+                        self.settings.target_tolerance, self.meet_time)
+                else:
+                    replanned = await loop.run_in_executor(
+                        self.pool, replan_rendezvous, problem, self.population,
+                        self.settings.path, optimiser, rng)
+                result = replanned.plan
+                unsafe = self._unsafe(result, attempts[-1], stamp) if result.feasible else None
+                if result.feasible and unsafe is None:
+                    self.population = replanned.state
+                    record = {"attempt": k + 1, "attempts": len(attempts),
+                              "widened": problem is not attempts[-1]}
+                    self._publish(problem, result, members, stamp, why,
+                                  time.perf_counter() - started, how, record)
+                    return
+                if unsafe is not None:
+                    self.plans_rejected_unsafe += 1
+                    vid, reason = unsafe
+                    self.log.warning("plan at t = %.0f s (attempt %d of %d) not sent: %s",
+                                     stamp / NS, k + 1, len(attempts), reason)
+                    plans = dict(result.plans)
+                    plans[vid] = replace(plans[vid], feasible=False, reason=reason)
+                    result = replace(result, plans=plans)
+                last = (problem, result)
+            assert last is not None
+            self._publish(last[0], last[1], members, stamp, why, time.perf_counter() - started,
+                          None, {"attempt": len(attempts), "attempts": len(attempts),
+                                 "widened": False})
         except Exception as exc:  # a planner failure must not stop the coordinator
             self.log.exception("planning failed: %s", exc)
+            self._failed(stamp, f"planning failed: {exc}", retry=True)
         finally:
             self.planning = False
             self.view = planned(self.view, members, stamp, consumed)
             self._release_ack()
             self._maybe_round()
 
+    def _unsafe(self, result: RendezvousPlan, problem: RendezvousProblem,
+                stamp: int) -> tuple[str, str] | None:
+        """(vehicle, why) ``result`` must not go out, or None: a vehicle's path, timed as it
+        would be driven (:func:`coordinator.planning.replanning.follow`), enters a keep-out
+        region of the picture at the time the vehicle would be there (the way out of a region
+        a vehicle starts in excepted)."""
+        if not len(self.picture):
+            return None
+        t0 = stamp / NS
+        obstacles = obstacles_at(self.picture, t0)
+        departures = result.departures or {}
+        for vid, p in result.plans.items():
+            times = follow(p.path, p.speed, problem.world, t0 + departures.get(vid, 0.0))[0]
+            hit = first_conflict(np.asarray(p.path, float), times, obstacles, leaving=True)
+            if hit is not None:
+                return vid, (f"{vid}'s plan enters the keep-out region of "
+                             f"{self.picture.tracks[hit[1]].track_id} at t = "
+                             f"{times[hit[0]]:.0f} s, when the vehicle would be there")
+        return None
+
     def _publish(self, problem: RendezvousProblem, result: RendezvousPlan, members: list[str],
-                 stamp: int, why: str, seconds: float, how: Intercept | None = None) -> None:
+                 stamp: int, why: str, seconds: float, how: Intercept | None = None,
+                 extra: dict | None = None) -> None:
         self.plans_made += 1
         t0 = stamp / NS
         record = {"t": t0, "reason": why, "members": members, "feasible": result.feasible,
-                  "planner_seconds": seconds, "fitness": result.fitness}
+                  "planner_seconds": seconds, "fitness": result.fitness, **(extra or {})}
         if how is not None:
             record["target"] = {"aimed_at_s": how.aimed_at, "meet_s": how.meet_time,
                                 "gap_m": how.gap, "rounds": how.rounds}
@@ -491,6 +591,7 @@ class Coordinator:
             self.history.append(record)
             self.out.send(self.events_key, FleetEvent("replanned", self.settings.name,
                                                   f"infeasible: {reason}"[:200]), stamp)
+            self._failed(stamp, f"no feasible rendezvous: {reason}", retry=True)
             return
         world = problem.world
         departures = result.departures or {}
@@ -515,6 +616,7 @@ class Coordinator:
             self.unreceipted[vid] = msg
             self.committed[vid] = (plan_id, np.asarray(p.path, float), schedules[vid])
         self.plans_sent_wall = self.plans_published_wall = time.monotonic()
+        self.view = with_published(self.view, stamp, int(round(self.settings.backoff_base * NS)))
         record.update({"M": result.M, "S": result.S, "E": result.E,
                        "rendezvous_point": self.point.tolist(), "rendezvous_time_s": meet,
                        "slots": {vid: to_3d((result.point + offset)[None])[0].tolist()
@@ -575,5 +677,8 @@ class Coordinator:
                 "unknown_vehicles": self.unknown_vehicles, "round_timeouts": self.round_timeouts,
                 "plans_resent": self.plans_resent, "receipts_missing": self.receipts_missing,
                 "target_replans": self.target_replans,
+                "replan_failures": self.replan_failures,
+                "plans_rejected_unsafe": self.plans_rejected_unsafe,
+                "replans_deferred": self.replans_deferred,
                 "obstacle_tracks": list(self.picture.ids), "hazards_found": self.hazards_found,
                 "inbox": self.inbox.stats(), "sent": self.out.sent}

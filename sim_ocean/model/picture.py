@@ -214,10 +214,15 @@ def obstacles_at(picture: ObstaclePicture, t: float) -> Obstacles:
                      picture.keep_out_sigmas)
 
 
-def first_conflict(points: np.ndarray, times: np.ndarray,
-                   obstacles: Obstacles) -> tuple[int, int] | None:
+def first_conflict(points: np.ndarray, times: np.ndarray, obstacles: Obstacles,
+                   leaving: bool = False) -> tuple[int, int] | None:
     """The first point of a timed path inside a keep-out region
     (:meth:`~sim_ocean.model.obstacles.Obstacles.clearance` < 0 at the point's time).
+
+    With ``leaving``, a path that starts inside a region (a vehicle a region grew or drifted
+    onto) may drive out of it: the leading run of points inside a region its first point is
+    in does not count; entering that region again after leaving it does, as does any point
+    inside another region.
 
     Parameters
     ----------
@@ -227,6 +232,8 @@ def first_conflict(points: np.ndarray, times: np.ndarray,
         When the vehicle is at each point, s.
     obstacles : Obstacles
         The keep-out regions (a planner's picture, never the truth).
+    leaving : bool
+        Excuse the way out of the regions the path starts in.
 
     Returns
     -------
@@ -237,6 +244,9 @@ def first_conflict(points: np.ndarray, times: np.ndarray,
     if len(obstacles) == 0 or len(points) == 0:
         return None
     inside = obstacles.clearance(points, times) < 0.0                          # (N, K)
+    if leaving:
+        run = np.logical_and.accumulate(inside, axis=0)     # still inside since the start
+        inside &= ~run
     hit = np.flatnonzero(inside.any(axis=1))
     if not len(hit):
         return None

@@ -131,3 +131,28 @@ def test_metres_inside_takes_the_obstacles_own_keep_out_factor():
         obs = _seen(0.0, [[0.0, 0.0]], [100.0], k=k)
         assert metres_inside(pts, times, obs) == pytest.approx(2 * 100.0 * k)
         assert metres_inside(pts, times, obs, 2.0) == pytest.approx(400.0)   # given: the log's
+
+
+def test_first_conflict_leaving_excuses_only_the_way_out_of_a_region_the_path_starts_in():
+    # A disc of radius 2 x 50 = 100 m at the origin; the path starts at its centre and runs
+    # east at 10 m/s, a point every 20 m.
+    x = np.arange(0.0, 401.0, 20.0)
+    path = np.column_stack([x, np.zeros_like(x)])
+    disc = Obstacles(np.zeros((1, 2)), np.zeros((1, 2)), np.array([50.0]), np.zeros(1))
+    assert first_conflict(path, x / 10.0, disc) == (0, 0)
+    assert first_conflict(path, x / 10.0, disc, leaving=True) is None
+    # Coming back in after leaving counts: out to 200 m, back to 60 m (inside again).
+    back = np.vstack([path[:11], [[140.0, 0.0], [60.0, 0.0]]])
+    times = np.concatenate([x[:11] / 10.0, [28.0, 36.0]])
+    assert first_conflict(back, times, disc, leaving=True) == (12, 0)
+    # A second region on the way out is not excused: one 40 m in radius at x = 300 m.
+    two = Obstacles(np.array([[0.0, 0.0], [300.0, 0.0]]), np.zeros((2, 2)),
+                    np.array([50.0, 20.0]), np.zeros(2))
+    assert first_conflict(path, x / 10.0, two, leaving=True) == (14, 1)     # x = 280 m
+    # A growing disc the vehicle leaves too slowly: growth 4 m/s of radius (sigma 2 m/s)
+    # against 1 m/s out: still inside at every point, so the whole run is the way out...
+    slow = Obstacles(np.zeros((1, 2)), np.zeros((1, 2)), np.array([50.0]), np.array([2.0]))
+    assert first_conflict(path, x, slow, leaving=True) is None
+    # ...but a path that gets out and is caught again by the growth is not.
+    caught = np.array([[0.0, 0.0], [120.0, 0.0], [120.0, 0.0]])
+    assert first_conflict(caught, np.array([0.0, 1.0, 20.0]), slow, leaving=True) == (2, 0)

@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 from coordinator.planning.replanning import (SafeAction, SafetySettings, check_ahead,
-                                             entry_time, escape_heading, planning_obstacles,
-                                             section_safe, widened)
+                                             entry_time, escape_heading, growth_margins,
+                                             planning_obstacles, section_safe, widened,
+                                             widened_each)
+from sim_ocean.model.picture import first_conflict
 from sim_ocean.model.obstacles import Obstacles, metres_inside
 
 SAFETY = SafetySettings()           # plan 5 m, check 2 m, latency 4 s, sweeps every 4 s
@@ -145,3 +147,34 @@ def test_the_guard_takes_the_obstacles_own_keep_out_factor():
     wide = Obstacles(np.array([[32.0, 0.0]]), np.zeros((1, 2)), np.array([10.0]), np.zeros(1),
                      keep_out_sigmas=3.0)
     np.testing.assert_allclose(escape_heading(here, 0.0, wide, SAFETY), [-1.0, 0.0])
+
+
+def test_a_plan_keeps_clear_of_the_growth_it_would_meet_if_it_lagged():
+    # Two regions: sigma 100 m growing 0.15 m/s (k = 2: radius 200 m, +0.3 m/s) and a static one.
+    obs = Obstacles(np.array([[0.0, 0.0], [5000.0, 0.0]]), np.zeros((2, 2)),
+                    np.array([100.0, 100.0]), np.array([0.15, 0.0]))
+    far = np.array([[-3000.0, 0.0]])
+    # margin 100 m + 300 s of growth (90 m) on the growing one, 100 m on the static one
+    np.testing.assert_allclose(growth_margins(obs, far, 0.0, 100.0, 300.0), [190.0, 100.0])
+    # A start 150 m off the growing region's edge: its margin stops 1 m short of the start.
+    near = np.array([[350.0, 0.0]])
+    np.testing.assert_allclose(growth_margins(obs, near, 0.0, 100.0, 300.0), [149.0, 100.0])
+    # A start inside it: no margin there (the vehicle plans, or escapes, its way out).
+    inside = np.array([[150.0, 0.0]])
+    np.testing.assert_allclose(growth_margins(obs, inside, 0.0, 100.0, 300.0), [0.0, 100.0])
+    np.testing.assert_allclose(widened_each(obs, np.array([190.0, 100.0])).keep_out_radius(0.0),
+                               [390.0, 300.0])
+    # The point: a path that grazes the growing region on schedule (clear by 10 m at t = 1000 s)
+    # is inside it once the vehicle lags 100 s (the radius grew 30 m more); the path that keeps
+    # the margins is clear with that lag too.
+    y = 200.0 + 0.3 * 1000.0 + 10.0
+    x = np.linspace(-2000.0, 2000.0, 81)
+    grazing = np.column_stack([x, np.full_like(x, y)])
+    times = 1000.0 + x / 2.0
+    assert first_conflict(grazing, times, obs) is None
+    assert first_conflict(grazing, times + 100.0, obs) is not None
+    wide = widened_each(obs, growth_margins(obs, far, 0.0, 100.0, 300.0))
+    assert first_conflict(grazing, times, wide) is not None    # the planner refuses the graze
+    kept = np.column_stack([x, np.full_like(x, y + 190.0)])
+    assert first_conflict(kept, times, wide) is None
+    assert first_conflict(kept, times + 300.0, obs) is None    # holds for a lag of 300 s

@@ -17,7 +17,7 @@ import pytest
 
 from agents.agent import AgentSettings
 from agents.guidance import GuidanceSettings, Track, keep_clear, steer, track_hazard
-from agents.mission import (HoldingShort, SendCommand, Tick, VehicleMode, decide,
+from agents.mission import (Escaping, HoldingShort, SendCommand, Tick, VehicleMode, decide,
                             initial_state, link_changed, offer_plan)
 from fleet.components import agent_service, sim_service
 from fleet.scenario.reader import load_scenario
@@ -192,6 +192,60 @@ def test_a_vehicle_holding_short_that_holds_in_another_mode_holds_short_again_af
     state, actions = decide(s, state, _tick(400.0, 450.0, obstacles=region))
     assert state.guarding and state.safe_actions == 3
     np.testing.assert_allclose(state.hold_point, [450.0, 0.0, 0.0])
+
+
+def _drive(settings, state, region, start, t_end, dt=10.0):
+    """Tick the agent core from ``start`` (calm water: the command is the ground velocity)
+    until ``t_end``; (states, times, positions, clearances) of every tick."""
+    p = np.array([*start, 0.0])
+    ts, ps, cs, events = [], [], [], []
+    for t in np.arange(0.0, t_end + 1e-9, dt):
+        state, actions = decide(settings, state, _tick(float(t), p[0], p[1], obstacles=region))
+        events += [a for a in actions if isinstance(a, Escaping)]
+        ts.append(t)
+        ps.append(p.copy())
+        cs.append(float(region.clearance(p[None], float(t))[0, 0]))
+        p = p + dt * _command(actions)
+    return state, np.array(ts), np.array(ps), np.array(cs), events
+
+
+def test_a_vehicle_a_growing_region_comes_to_escapes_it_the_shortest_way_instead_of_holding():
+    s = AgentSettings("auv1", "auv", 3.0)
+    # A region 200 m east of a vehicle waiting for its plan, radius 2 x 100 m growing 2 m/s
+    # (sigma_growth 1 m/s): holding where it is, the region reaches it at t = 100 s.
+    grows = _region(400.0, 0.0, 100.0, growth=1.0)
+    state = link_changed(initial_state(s), True, 0.0)
+    held = [float(grows.clearance(np.zeros((1, 2)), t)[0, 0]) for t in (90.0, 110.0)]
+    assert held[0] > 0 > held[1]
+    # The core escapes at once (by t + 60 s the region is 80 m off, within the 150 m gap),
+    # due west at full speed, away from the centre: it outruns the growth by 1 m/s. Once the
+    # region is the gap away 60 s ahead it holds again, until the growth brings it back: a
+    # spell of escape each time.
+    state, ts, ps, cs, events = _drive(s, state, grows, (0.0, 0.0), 600.0)
+    assert events[0].t == 0.0 and state.escapes == len(events) > 1
+    assert np.all(np.abs(ps[1:, 1]) < 1e-6) and np.all(np.diff(ps[:, 0]) <= 0.0)
+    np.testing.assert_allclose(ps[1, 0], -30.0)
+    assert cs.min() > 0.0                         # never inside: 200 m at t = 0, never less
+    assert cs.min() >= 149.0                      # it keeps the escape gap (150 m, one tick)
+    # Without a region coming (a static one as close): it holds, no escape.
+    still = _region(400.0, 0.0, 100.0)
+    state = link_changed(initial_state(s), True, 0.0)
+    state, ts, ps, cs, events = _drive(s, state, still, (0.0, 0.0), 100.0)
+    assert not events and np.allclose(ps, 0.0)
+
+
+def test_a_vehicle_engulfed_by_a_growing_region_drives_straight_out_along_its_radius():
+    s = AgentSettings("auv1", "auv", 2.0)
+    # Inside: 100 m from the centre of a region of radius 300 m growing 0.5 m/s. Radially out
+    # at 2 m/s it gains 1.5 m/s on the boundary: out after 200 / 1.5 = 133 s, that is at the
+    # tick of t = 140 s; any other heading takes longer.
+    grows = _region(0.0, 0.0, 150.0, growth=0.25)
+    state = link_changed(initial_state(s), True, 0.0)
+    state, ts, ps, cs, events = _drive(s, state, grows, (100.0, 0.0), 400.0)
+    assert events and events[0].t == 0.0
+    np.testing.assert_allclose(ps[1], [120.0, 0.0, 0.0], atol=1e-9)     # due east, radially
+    assert cs[ts == 130.0][0] < 0.0 <= cs[ts == 140.0][0]
+    assert np.all(cs[ts >= 140.0] >= 0.0)         # and it stays out of the growing region
 
 
 # ---- the coordinator's re-plan trigger (pure) ------------------------------------------------
