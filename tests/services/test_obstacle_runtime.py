@@ -272,6 +272,80 @@ def test_an_unsafe_committed_plan_is_owed_a_replan_once_before_the_periodic_one(
     assert plan_reason(view, 60 * NS, period) == "auv2's plan enters ... track2"
 
 
+def test_re_plans_that_keep_failing_back_off_doubling_to_a_cap_and_start_afresh_on_news():
+    from coordinator.service.fleet_view import (FleetView, backoff_interval, deferred,
+                                                plan_reason, planned, unsettled, with_change,
+                                                with_failure, with_hazards, with_knowledge,
+                                                with_liveliness, with_published, with_settled,
+                                                with_state)
+    from protocols.messages import VehicleState
+    base, cap = 60 * NS, 960 * NS
+    assert [backoff_interval(n, base, cap) / NS for n in range(8)] == \
+        [0, 60, 120, 240, 480, 960, 960, 960]
+    view = with_liveliness(FleetView.expecting(("auv1",)), "auv1", True)
+    view = with_state(view, VehicleState("auv1", "auv", np.zeros(3), np.zeros(3), 0.0, 1.0, 0.0,
+                                         "following", 1, 1), 0)
+    view = planned(view, ["auv1"], 0)
+    period = 1800 * NS
+    # A hazard; the re-plan at t = 100 s finds no safe plan: owed again, not before 160 s.
+    view = with_hazards(view, {"auv1|p1|chart1": "auv1's plan enters chart1"})
+    view = planned(with_failure(view, 100 * NS, base, cap, "retry after: no safe plan"),
+                   ["auv1"], 100 * NS, 1)
+    assert view.failures == 1 and view.changes == ("retry after: no safe plan",)
+    assert deferred(view, 159 * NS) and plan_reason(view, 159 * NS, period) is None
+    assert plan_reason(view, 160 * NS, period) == "retry after: no safe plan"
+    # Failing again at 160 s: 120 s; at 280 s: 240 s (retry at 520 s), ...
+    view = planned(with_failure(view, 160 * NS, base, cap, "retry"), ["auv1"], 160 * NS, 1)
+    assert plan_reason(view, 279 * NS, period) is None and plan_reason(view, 280 * NS, period)
+    view = planned(with_failure(view, 280 * NS, base, cap, "retry"), ["auv1"], 280 * NS, 1)
+    assert view.retry_at_ns == 520 * NS
+    # ... and news (a fleet change, a new obstacle track) lifts the back-off at once.
+    assert plan_reason(with_change(view, "auv2 joined"), 281 * NS, period) == "retry; auv2 joined"
+    assert plan_reason(with_knowledge(view), 281 * NS, period) == "retry"
+    # A plan goes out at 520 s: a success only once it holds 60 s; a hazard before that is
+    # one more failure (the 4th: 480 s), after that the count starts afresh.
+    view = with_published(planned(view, ["auv1"], 520 * NS), 520 * NS, base)
+    assert unsettled(view, 579 * NS) and not unsettled(view, 580 * NS)
+    assert with_failure(view, 570 * NS, base, cap).retry_at_ns == (570 + 480) * NS
+    settled = with_settled(view, 580 * NS)
+    assert settled.failures == 0 and settled.retry_at_ns == -1
+    assert with_settled(view, 579 * NS).failures == 3
+
+
+def test_the_coordinator_does_not_send_a_plan_that_enters_a_region_grown_by_its_arrival_time():
+    from types import SimpleNamespace
+
+    from fleet.components import coordinator_service
+    from sim_ocean.model.picture import charted_picture
+    scenario = load_scenario(UNCHARTED)
+    coordinator = coordinator_service(scenario, MemoryNetwork().bus("coordinator"))
+    world = build_world(scenario)
+    # Due east from the origin to (4000, 0) at 2 m/s. A region 600 m north of x = 3000 m, of
+    # radius 2 x 200 m: clear of the whole path by 200 m at the planning time t = 0 ...
+    x = np.linspace(0.0, 4000.0, 81)
+    path = np.column_stack([x, np.zeros_like(x)])
+    plan = SimpleNamespace(plans={"auv2": SimpleNamespace(path=path, speed=2.0)}, departures={})
+    problem = SimpleNamespace(world=world)
+    static = Obstacles(np.array([[3000.0, 600.0]]), np.zeros((1, 2)), np.array([200.0]),
+                       np.zeros(1))
+    assert not static.contains(path, 0.0).any()
+    coordinator.picture = charted_picture(static)
+    assert coordinator._unsafe(plan, problem, 0) is None
+    # ... but growing 0.5 m/s of sigma (1 m/s of radius) it covers x = 3000 m long before the
+    # vehicle is there (about 1500 s on): that plan must not go out, and the reason says why.
+    grows = replace(static, sigma_growth=np.array([0.5]))
+    assert not grows.contains(path, 0.0).any()
+    coordinator.picture = charted_picture(grows)
+    vid, why = coordinator._unsafe(plan, problem, 0)
+    assert vid == "auv2" and why.startswith("auv2's plan enters the keep-out region of chart0")
+    entered = float(why.split("t = ")[1].split(" s")[0])
+    assert 300.0 < entered < 2000.0
+    # A vehicle that starts inside a region and plans straight out of it is not refused.
+    around = Obstacles(np.zeros((1, 2)), np.zeros((1, 2)), np.array([100.0]), np.array([0.1]))
+    coordinator.picture = charted_picture(around)
+    assert coordinator._unsafe(plan, problem, 0) is None
+
+
 def test_the_fleet_picture_does_not_depend_on_which_report_of_a_tick_came_first():
     from fleet.components import coordinator_service
     scenario = load_scenario(UNCHARTED)
