@@ -221,7 +221,7 @@ def test_a_vehicle_a_growing_region_comes_to_escapes_it_the_shortest_way_instead
     # due west at full speed, away from the centre: it outruns the growth by 1 m/s. Once the
     # region is the gap away 60 s ahead it holds again, until the growth brings it back: a
     # spell of escape each time.
-    state, ts, ps, cs, events = _drive(s, state, grows, (0.0, 0.0), 600.0)
+    state, _, ps, cs, events = _drive(s, state, grows, (0.0, 0.0), 600.0)
     assert events[0].t == 0.0 and state.escapes == len(events) > 1
     assert np.all(np.abs(ps[1:, 1]) < 1e-6) and np.all(np.diff(ps[:, 0]) <= 0.0)
     np.testing.assert_allclose(ps[1, 0], -30.0)
@@ -230,7 +230,7 @@ def test_a_vehicle_a_growing_region_comes_to_escapes_it_the_shortest_way_instead
     # Without a region coming (a static one as close): it holds, no escape.
     still = _region(400.0, 0.0, 100.0)
     state = link_changed(initial_state(s), True, 0.0)
-    state, ts, ps, cs, events = _drive(s, state, still, (0.0, 0.0), 100.0)
+    state, _, ps, _, events = _drive(s, state, still, (0.0, 0.0), 100.0)
     assert not events and np.allclose(ps, 0.0)
 
 
