@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -65,6 +67,7 @@ class AgentSettings:
     surface_speed: float = 0.5          # m/s climb rate of an AUV surfacing
     recovery_at: float | None = None    # s: on its own survey until then, then asks for recovery
     target: bool = False                # the rendezvous is a moving target (ocean/target)
+    peer_wait: float = 10.0             # wall s a tick waits for the peer reports it names
 
     def __post_init__(self) -> None:
         if self.lost_link not in POLICIES:
@@ -91,6 +94,7 @@ class VehicleAgent:
         self.state = initial_state(settings)
         self.coordinators: set[str] = set()
         self.last_nav: NavSample | None = None
+        self._nav_env: Envelope | None = None     # the sample of the tick being answered
         self._t = 0.0
         self._stamp = 0
         self.plans_refused = 0
@@ -109,6 +113,10 @@ class VehicleAgent:
         self._report_sent: ObstacleReport | None = None   # and what it said
         self._target_stamp = -1                    # the latest target report taken
         self._parked_nav: Envelope | None = None   # a sample waiting for its tick's companions
+        self._peers_since: tuple[int, float] = (-1, 0.0)   # (tick stamp, wall s) first parked
+                                                  # for its peers' reports
+        self.peers_waited = 0                     # ticks parked for the peers' reports
+        self.peers_given_up = 0                   # ticks answered without them (peer_wait)
         self.detections_reported = 0
         self._replanned_for: tuple[str | None, Track | None] = (None, None)   # (hazard, track)
                                                   # the last local re-plan answered
@@ -219,11 +227,48 @@ class VehicleAgent:
 
     def _companions_missing(self, env: Envelope) -> bool:
         """A navigation sample's flags say a report of its tick went out before it (the
-        detections, the moving target's) that is not in yet."""
+        detections, the moving target's) that is not in yet, or name the other vehicles'
+        reports (and the plans they name) that the simulator held (keeping apart only)."""
         nav = env.message
         return bool((nav.detections and env.stamp_ns != self._detections_stamp)
                     or (nav.target and self.settings.target
-                        and env.stamp_ns != self._target_stamp))
+                        and env.stamp_ns != self._target_stamp)
+                    or self._peers_missing(env))
+
+    @staticmethod
+    def _named_peers(env: Envelope) -> dict[str, int]:
+        """The peer reports a navigation sample names: vehicle id to the report's stamp."""
+        nav = env.message
+        if not isinstance(nav, NavSample):
+            return {}
+        return {p: int(s) for p, s in zip(nav.peers, nav.peer_stamps, strict=True)}
+
+    def _peers_missing(self, env: Envelope) -> bool:
+        """The peer reports a tick names are not all in, and the tick has waited for them
+        less than ``peer_wait`` wall seconds (from its first arrival, when a timer is set to
+        check again). After that the tick is answered without them: a report lost on a link
+        the navigation sample kept, or from a peer that died after sending it, does not stall
+        the fleet."""
+        named = self._named_peers(env)
+        if not self.settings.guidance.apart.active or not named:
+            return False
+        missing = self.contacts.missing(named)
+        if not missing:
+            return False
+        now = time.monotonic()
+        if self._peers_since[0] != env.stamp_ns:
+            self._peers_since = (env.stamp_ns, now)
+            self.peers_waited += 1
+            asyncio.get_running_loop().call_later(self.settings.peer_wait, self._release_nav)
+        elif math.isnan(self._peers_since[1]):   # given up on already
+            return False
+        elif now - self._peers_since[1] >= self.settings.peer_wait:
+            self.peers_given_up += 1
+            self._peers_since = (env.stamp_ns, math.nan)
+            self.log.warning("t = %.0f s: answering without the reports of %s (%g s waited)",
+                             env.stamp_ns / NS, ", ".join(missing), self.settings.peer_wait)
+            return False
+        return True
 
     def _release_nav(self) -> None:
         """Answer the parked navigation sample once its tick's companions are in."""
@@ -242,9 +287,12 @@ class VehicleAgent:
         return None if self._target is None else np.array([*self._target.velocity(t), 0.0])
 
     def _neighbours(self, stamp_ns: int) -> tuple[Neighbour, ...]:
-        """The other vehicles as heard before the tick at ``stamp_ns``, their slots riding
-        with the moving target when there is one."""
-        return self.contacts.before(stamp_ns, self._target_at(stamp_ns / NS))
+        """The other vehicles as heard before the tick at ``stamp_ns`` (the reports its
+        navigation sample names), their slots riding with the moving target when there is
+        one."""
+        named = self._named_peers(self._nav_env) if self._nav_env is not None and \
+            self._nav_env.stamp_ns == stamp_ns else None
+        return self.contacts.before(stamp_ns, self._target_at(stamp_ns / NS), named)
 
     def _on_peer_state(self, key: str, payload: bytes) -> None:
         vid = keys.vehicle_of(key)
@@ -253,6 +301,7 @@ class VehicleAgent:
         env = self.inbox.accept(key, payload, VehicleState)   # the key's vehicle, about itself
         if env is not None:
             self.contacts.take(env.message, env.stamp_ns)
+            self._release_nav()
 
     def _on_peer_plan(self, key: str, payload: bytes) -> None:
         vid = keys.vehicle_of(key)
@@ -261,6 +310,7 @@ class VehicleAgent:
         env = self.inbox.accept(key, payload, Plan)   # a coordinator's, for the key's vehicle
         if env is not None:
             self.contacts.take_plan(env.message)
+            self._release_nav()
 
     def _on_nav(self, key: str, payload: bytes) -> None:
         env = self.inbox.accept(key, payload, NavSample, sender="sim")
@@ -283,6 +333,7 @@ class VehicleAgent:
             self._repeat_answer()   # the simulator published this tick again
             return
         self.last_nav = nav
+        self._nav_env = env
         self._stamp = env.stamp_ns
         self._t = env.stamp_ns / NS
         if (self.local is not None and self.track is not None
@@ -429,4 +480,5 @@ class VehicleAgent:
                 "obstacles_known": len(self.memory), "detections_reported":
                 self.detections_reported, "safe_actions": self.state.safe_actions,
                 "repeated_ticks": self.repeated_ticks,
+                "peers_waited": self.peers_waited, "peers_given_up": self.peers_given_up,
                 "inbox": self.inbox.stats(), "sent": self.out.sent}

@@ -82,7 +82,8 @@ class Neighbour:
     """Another vehicle as its last state report gives it: id, report time t (s), position and
     velocity over ground (3,), whether it keeps station (arrived on its slot, or holding), and
     its slot (3,) when known (it stops there); ``priority``: it never gives way (the moving
-    rendezvous target)."""
+    rendezvous target); ``plan``: the (epoch, sequence) of the plan the report says it
+    follows ((0, 0): none)."""
 
     vehicle: str
     t: float
@@ -91,6 +92,7 @@ class Neighbour:
     holding: bool = False
     slot: np.ndarray | None = None
     priority: bool = False
+    plan: tuple[int, int] = (0, 0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -301,26 +303,28 @@ HOLDING_MODES = ("arrived", "holding", "waiting-plan", "lost-link", "surveying",
 
 class Contacts:
     """The other vehicles' last few state reports, by id, as the agent hears them
-    (``fleet/*/state``), and their slots (the end of each one's newest plan on
+    (``fleet/*/state``), and their slots (the end of each of their last few plans on
     ``fleet/*/plan``, kept with that plan's rendezvous point); :meth:`before` gives each one's
-    newest report stamped before a tick, so a decision never depends on whether a report of
-    the same tick arrived first."""
+    newest report stamped before a tick, with the slot of the plan that report names, so a
+    decision never depends on whether a report of the same tick, or a plan newer than the
+    report, arrived first. :meth:`missing` says which of the reports a tick names (companion
+    flag ``NavSample.peers``) are not in yet."""
 
     def __init__(self, own: str, keep: int = 3) -> None:
         self.own = own
         self.keep = keep
         self.reports: dict[str, list[tuple[int, Neighbour]]] = {}
-        self.slots: dict[str, tuple[tuple[int, int], np.ndarray, np.ndarray]] = {}
+        self.slots: dict[str, dict[tuple[int, int], tuple[np.ndarray, np.ndarray]]] = {}
 
     def take_plan(self, plan: Plan) -> None:
-        """Record another vehicle's slot from its plan (a newer plan replaces an older one)."""
+        """Record another vehicle's slot from its plan (the last ``keep`` versions)."""
         if plan.vehicle == self.own or len(plan.path) == 0:
             return
-        version = (plan.epoch, plan.sequence)
-        held = self.slots.get(plan.vehicle)
-        if held is None or version > held[0]:
-            self.slots[plan.vehicle] = (version, np.asarray(plan.path[-1], float),
-                                        np.asarray(plan.rendezvous_point, float))
+        held = self.slots.setdefault(plan.vehicle, {})
+        held[(plan.epoch, plan.sequence)] = (np.asarray(plan.path[-1], float),
+                                             np.asarray(plan.rendezvous_point, float))
+        for old in sorted(held)[:-self.keep]:
+            del held[old]
 
     def take(self, state: VehicleState, stamp_ns: int) -> None:
         """Record ``state`` (another vehicle's report, stamped ``stamp_ns``)."""
@@ -332,23 +336,52 @@ class Contacts:
         kept.append((stamp_ns, Neighbour(state.vehicle, stamp_ns / NS,
                                          np.asarray(state.position, float),
                                          np.asarray(state.velocity, float),
-                                         state.mode in HOLDING_MODES)))
+                                         state.mode in HOLDING_MODES,
+                                         plan=(state.plan_epoch, state.plan_seq))))
         kept.sort(key=lambda r: r[0])
         del kept[:-self.keep]
 
-    def before(self, stamp_ns: int, target: np.ndarray | None = None) -> tuple[Neighbour, ...]:
-        """Each other vehicle's newest report stamped strictly before ``stamp_ns``, with its
-        slot: its plan's last point, or, when the rendezvous is a moving target now at
-        ``target`` (3,), that position plus the slot's offset from the plan's point (the ring
-        moves with the ship)."""
+    def missing(self, named: dict[str, int]) -> list[str]:
+        """The vehicles of ``named`` (id to the stamp of its report a tick waits for) whose
+        report of that stamp (or a later one) is not in, or whose plan that report names is
+        not."""
+        out = []
+        for vid, stamp in sorted(named.items()):
+            if vid == self.own:
+                continue
+            report = next((n for s, n in self.reports.get(vid, []) if s == stamp), None)
+            if report is None:
+                if not any(s > stamp for s, _ in self.reports.get(vid, [])):
+                    out.append(vid)
+            elif report.plan != (0, 0) and report.plan not in self.slots.get(vid, {}):
+                out.append(vid)
+        return out
+
+    def _slot(self, n: Neighbour) -> tuple[np.ndarray, np.ndarray] | None:
+        """The slot and rendezvous point of the plan the report names; of the newest plan
+        heard when that one is not in (a plan lost on its way)."""
+        held = self.slots.get(n.vehicle)
+        if not held:
+            return None
+        return held.get(n.plan, held[max(held)])
+
+    def before(self, stamp_ns: int, target: np.ndarray | None = None,
+               named: dict[str, int] | None = None) -> tuple[Neighbour, ...]:
+        """Each other vehicle's newest report stamped strictly before ``stamp_ns`` (for a
+        vehicle in ``named``, id to a stamp, its newest report stamped at most that: the one the
+        tick names), with its slot: the last point of the plan the report names, or, when the
+        rendezvous is a moving target now at ``target`` (3,), that position plus the slot's
+        offset from the plan's point (the ring moves with the ship)."""
+        named = named or {}
         out = []
         for vid in sorted(self.reports):
-            earlier = [n for stamp, n in self.reports[vid] if stamp < stamp_ns]
+            upto = named.get(vid, stamp_ns - 1)
+            earlier = [n for stamp, n in self.reports[vid] if stamp <= upto and stamp < stamp_ns]
             if earlier:
-                held = self.slots.get(vid)
+                held = self._slot(earlier[-1])
                 slot = None
                 if held is not None:
-                    slot = held[1] if target is None else \
-                        np.asarray(target, float) + (held[1] - held[2])
+                    slot = held[0] if target is None else \
+                        np.asarray(target, float) + (held[0] - held[1])
                 out.append(replace(earlier[-1], slot=slot))
         return tuple(out)

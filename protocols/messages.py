@@ -212,6 +212,14 @@ class NavSample(Message):
     target : bool
         The moving target's report of the same tick went out before it on ``ocean/target``:
         the agent answers the tick only once it has that too.
+    peers : tuple of str
+        The other vehicles whose state reports the simulator held when it published this
+        tick (in lockstep): the agent keeping apart answers the tick only once it holds, of each,
+        the report stamped ``peer_stamps[i]`` and the plan that report names (or once it has
+        waited ``AgentSettings.peer_wait`` wall seconds for them). Empty in old messages.
+    peer_stamps : ndarray, shape (len(peers),), int64
+        The stamp (sim ns) of each peer's newest state report the simulator held, all before
+        this tick's.
     """
 
     KIND: ClassVar[str] = "nav"
@@ -219,7 +227,9 @@ class NavSample(Message):
         "vehicle": ID, "tick": Spec("int", 0, MAX_NS), "position": VEC3, "velocity": VEC3,
         "heading": Spec("float", -10.0, 10.0), "current": VEC3,
         "energy": Spec("float", 0.0, 1e15), "speed_water": Spec("float", 0.0, 100.0),
-        "detections": Spec("bool"), "target": Spec("bool")}
+        "detections": Spec("bool"), "target": Spec("bool"),
+        "peers": Spec("texts", max_len=10_000),
+        "peer_stamps": Spec("array", 0, MAX_NS, (None,), 10_000, dtype="<i8")}
     vehicle: str
     tick: int
     position: np.ndarray
@@ -230,6 +240,12 @@ class NavSample(Message):
     speed_water: float
     detections: bool = False
     target: bool = False
+    peers: tuple[str, ...] = ()
+    peer_stamps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def __post_init__(self) -> None:
+        if len(self.peers) != len(self.peer_stamps):
+            raise ValueError(f"{len(self.peers)} peers with {len(self.peer_stamps)} stamps")
 
 
 @dataclass(frozen=True, eq=False)
@@ -673,7 +689,7 @@ def _message(cls: type[Message], body: Any) -> Message:
     for f in fields(cls):
         if f.name in body:
             values[f.name] = _check(f"{kind}.{f.name}", body[f.name], cls.SPECS[f.name])
-        elif f.default is MISSING:
+        elif f.default is MISSING and f.default_factory is MISSING:
             raise MessageRejected(f"{kind}: missing field {f.name!r}")
     try:
         return cls(**values)

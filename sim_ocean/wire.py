@@ -251,7 +251,8 @@ def measured_profile(message: CurrentProfile, time: float, dims: int) -> Measure
 # ---- vehicles --------------------------------------------------------------------------------
 
 def nav_sample(vehicle: str, tick: int, vessel: VesselState, currents: CurrentGrid,
-               t: float, detections: bool = False, target: bool = False) -> NavSample:
+               t: float, detections: bool = False, target: bool = False,
+               peers: dict[str, int] | None = None) -> NavSample:
     """A vehicle's navigation solution as its sensors would give it, at time t.
 
     Parameters
@@ -270,6 +271,8 @@ def nav_sample(vehicle: str, tick: int, vessel: VesselState, currents: CurrentGr
         Whether an obstacle report of this tick went out before it.
     target : bool
         Whether the moving target's report of this tick went out before it.
+    peers : dict of str to int, optional
+        The other vehicles' newest state reports the simulator holds: id to stamp (sim ns).
 
     Returns
     -------
@@ -279,7 +282,9 @@ def nav_sample(vehicle: str, tick: int, vessel: VesselState, currents: CurrentGr
     """
     return NavSample(vehicle, tick, vessel.position, ground_velocity(vessel, currents, t),
                      vessel.heading, current_at(currents, vessel.position, t), vessel.energy,
-                     float(np.linalg.norm(vessel.water_velocity())), detections, target)
+                     float(np.linalg.norm(vessel.water_velocity())), detections, target,
+                     tuple(sorted(peers or {})),
+                     np.array([(peers or {})[p] for p in sorted(peers or {})], dtype=np.int64))
 
 
 def plan_message(vehicle: str, plan_id: str, epoch: int, sequence: int, valid_from_ns: int,

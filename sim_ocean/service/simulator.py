@@ -108,6 +108,7 @@ class OceanSimulator:
         self.tally = MissionTally()
         self.state_stamps: dict[str, int] = {}     # each vehicle's latest state report
         self.awaiting_state: dict[str, int] = {}   # a command in, its tick's state not yet
+        self._peers: tuple[int, dict[str, int]] = (-1, {})   # (tick, the states named in it)
         self.completed_at: float | None = None   # sim s when the mission was complete
         self.wall_started = 0.0
         self.stopping = asyncio.Event()
@@ -209,6 +210,17 @@ class OceanSimulator:
             self._progress.set()
 
     # ---- output ------------------------------------------------------------------------------
+    def _peer_reports(self, stamp: int) -> dict[str, int]:
+        """The live vehicles' newest state reports held when the tick was first published (id
+        to stamp, all before the tick), named in every navigation sample of the tick: an agent
+        keeping apart answers the tick only with those in (companion flag ``peers``). A tick
+        published again names the same ones, though the tick's own states may be in by then."""
+        if self._peers[0] != self.sea.tick:
+            held = {vid: s for vid, s in self.state_stamps.items()
+                    if s < stamp and vid in self.alive} if self.settings.lockstep else {}
+            self._peers = (self.sea.tick, held)
+        return self._peers[1]
+
     def _publish_tick(self) -> None:
         sea, s = self.sea, self.settings
         stamp = int(round(sea.t * NS))
@@ -218,17 +230,21 @@ class OceanSimulator:
         every_obs = max(1, int(round(s.obstacle_period / s.dt)))
         if sea.target is not None:   # the ship reports its own navigation, every tick
             self.out.send(keys.TARGET, target_message(sea.target), stamp)
+        peers = self._peer_reports(stamp)
         for vid, vessel in sea.vessels.items():
             hull = self.hulls[vid]
             obstacles = sea.world.obstacles
             # The navigation sample says whether detections (and the target's report) of this
-            # tick went out before it: the agent answers the tick only with them in.
+            # tick went out before it, and which of the others' state reports the simulator
+            # held: the agent answers the tick only with them in.
             sensed = bool(sea.tick % every_obs == 0 and len(obstacles) and hull is not None)
             if sensed:
                 seen = visible_obstacles(obstacles, vessel.position, sea.t, s.sensor_range)
                 self.out.send(keys.detections(vid), obstacle_report(obstacles, seen), stamp)
             self.out.send(keys.nav(vid), nav_sample(vid, sea.tick, vessel, currents, sea.t,
-                                                    sensed, sea.target is not None), stamp)
+                                                    sensed, sea.target is not None,
+                                                    {p: t for p, t in peers.items() if p != vid}),
+                          stamp)
             if sea.tick % every_adcp == 0 and s.adcp_bins > 0:
                 points, vel = current_profile(currents, vessel.position, vessel.heading, sea.t,
                                               s.adcp_range, s.adcp_bins)
