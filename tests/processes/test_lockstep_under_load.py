@@ -8,11 +8,11 @@ processes running for its whole duration and sets the ``FLEET_PLANNER_DELAY`` te
 adds 0.7 s of wall time to every one of those plans: longer than the simulator's 0.5 s
 re-publish interval, so the simulator re-publishes ticks that the sleeping planners hold.
 
-The run-time separation rule is off here (``[rendezvous] separation = 0``): an agent keeping
-apart reads the other vehicles' state reports, which reach it from each vehicle on a link of
-its own, with nothing yet to say which of them a tick must wait for. With the rule on, one
-loaded run of this test gave other figures (2026-12-15); see docs/runtime.md, "Companion
-flags", for that open race.
+The run-time separation rule is on (the default ``[rendezvous] separation``, 50 m): an agent
+keeping apart reads the other vehicles' state reports and plans, which reach it from each
+vehicle on a link of its own; each navigation sample names the reports its tick waits for
+(companion flag ``NavSample.peers``, docs/runtime.md "Companion flags"), and no tick may be
+answered without them (``peers_given_up`` 0 in both runs).
 """
 
 from __future__ import annotations
@@ -37,8 +37,7 @@ def _scenario(tmp: Path) -> Path:
     text = MINI.read_text()
     assert text.rstrip().rsplit("\n[", 1)[1].startswith("run]")   # [run] is the last table
     path = tmp / "mini-replanning.toml"
-    assert "\n[rendezvous]\n" in text
-    text = text.replace("\n[rendezvous]\n", "\n[rendezvous]\nseparation = 0.0\n", 1)
+    assert "separation" not in text                               # the default, 50 m
     path.write_text(text.rstrip() + '\nagent_replan_period = 300.0\nforecast = "initial"\n')
     return path
 
@@ -92,6 +91,9 @@ def test_a_seeded_run_gives_the_same_figures_idle_and_with_every_core_busy_and_a
             p.wait()
     print(f"idle run {idle_wall:.1f} s, loaded run (x{len(busy)} busy, planner +{DELAY} s) "
           f"{loaded_wall:.1f} s")
+    for name, summary in (("idle", idle), ("loaded", loaded)):
+        print(name, {k: summary[k] for k in ("M", "S", "E", "e")},
+              {vid: v["arrival_s"] for vid, v in summary["vehicles"].items()})
 
     # the same mission, figure for figure
     assert _figures(loaded) == _figures(idle)
@@ -108,6 +110,11 @@ def test_a_seeded_run_gives_the_same_figures_idle_and_with_every_core_busy_and_a
         # unsafe is not applied (the same ones idle and loaded, asserted above)
         assert local["cycles"] == 6 and 1 <= local["applied"] <= 6, vid
     assert loaded_stats["sim"]["late_ticks"] == idle_stats["sim"]["late_ticks"] == 0
+    for stats in (idle_stats, loaded_stats):   # every tick answered with the reports it named
+        assert all(stats[vid]["peers_given_up"] == 0 for vid in VEHICLES)
+    print("ticks parked for peer reports, idle:",
+          {vid: idle_stats[vid]["peers_waited"] for vid in VEHICLES},
+          "loaded:", {vid: loaded_stats[vid]["peers_waited"] for vid in VEHICLES})
     # The mission ends on the tick of the last arrival, idle or loaded: a vehicle sends its
     # tick's state report (the arrival) before the command that answers the tick, so the
     # simulator has it when it checks the mission's end.

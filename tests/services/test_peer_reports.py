@@ -113,6 +113,9 @@ async def test_peer_reports_that_come_after_their_tick_change_no_result_and_with
     assert all(a.peers_waited > 0 and a.peers_given_up == 0 for a in late.agents.values())
     # The same late delivery, the agents answering without waiting: other figures.
     unflagged = await _fly(True, flag=False)
+    for name, fleet in (("in order", in_order), ("late", late), ("late, no flag", unflagged)):
+        print(name, fleet.arrived(), "auv1 ends at",
+              np.round(fleet.agents["auv1"].last_nav.position[:2], 2).tolist())
     assert _figures(unflagged) != _figures(in_order)
     assert unflagged.agents["auv1"].last_nav.position.tolist() != \
         in_order.agents["auv1"].last_nav.position.tolist()
