@@ -117,6 +117,7 @@ class VehicleAgent:
                                                   # for its peers' reports
         self.peers_waited = 0                     # ticks parked for the peers' reports
         self.peers_given_up = 0                   # ticks answered without them (peer_wait)
+        self._unheard: set[str] = set()           # peers given up on, until they report again
         self.detections_reported = 0
         self._replanned_for: tuple[str | None, Track | None] = (None, None)   # (hazard, track)
                                                   # the last local re-plan answered
@@ -246,13 +247,14 @@ class VehicleAgent:
     def _peers_missing(self, env: Envelope) -> bool:
         """The peer reports a tick names are not all in, and the tick has waited for them
         less than ``peer_wait`` wall seconds (from its first arrival, when a timer is set to
-        check again). After that the tick is answered without them: a report lost on a link
-        the navigation sample kept, or from a peer that died after sending it, does not stall
-        the fleet."""
+        check again). After that the tick is answered without them, and those peers are not
+        waited for again until a report of theirs comes in: a report lost on a link the
+        navigation sample kept (a partition), or from a peer that died after sending it,
+        costs one wait, and does not stall the fleet."""
         named = self._named_peers(env)
         if not self.settings.guidance.apart.active or not named:
             return False
-        missing = self.contacts.missing(named)
+        missing = [p for p in self.contacts.missing(named) if p not in self._unheard]
         if not missing:
             return False
         now = time.monotonic()
@@ -265,6 +267,7 @@ class VehicleAgent:
         elif now - self._peers_since[1] >= self.settings.peer_wait:
             self.peers_given_up += 1
             self._peers_since = (env.stamp_ns, math.nan)
+            self._unheard |= set(missing)
             self.log.warning("t = %.0f s: answering without the reports of %s (%g s waited)",
                              env.stamp_ns / NS, ", ".join(missing), self.settings.peer_wait)
             return False
@@ -301,6 +304,7 @@ class VehicleAgent:
         env = self.inbox.accept(key, payload, VehicleState)   # the key's vehicle, about itself
         if env is not None:
             self.contacts.take(env.message, env.stamp_ns)
+            self._unheard.discard(vid)   # heard again: its reports are waited for again
             self._release_nav()
 
     def _on_peer_plan(self, key: str, payload: bytes) -> None:

@@ -121,14 +121,14 @@ async def test_peer_reports_that_come_after_their_tick_change_no_result_and_with
         in_order.agents["auv1"].last_nav.position.tolist()
 
 
-async def test_a_peer_report_that_never_comes_is_waited_for_peer_wait_then_answered_without():
+async def test_a_peer_report_that_never_comes_is_waited_for_peer_wait_once_then_not_till_heard():
     """asv1's reports of the first 200 s are lost on the way to the other agents (not to the
-    simulator): each tick that names one waits ``peer_wait`` and is answered without it."""
-    fleet = await _fly(False, drop="asv1", peer_wait=0.05)
+    simulator), as across a partition: the first tick that names one waits ``peer_wait`` and
+    is answered without it; later ticks do not wait for asv1 until a report of it comes in."""
+    fleet = await _fly(False, drop="asv1", peer_wait=0.2)
     assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}       # nobody stalled
     for vid in ("auv1", "auv2"):
         agent = fleet.agents[vid]
-        # one wait per tick that names a lost report (20 state rounds 10 s apart)
-        assert 15 <= agent.peers_given_up <= agent.peers_waited
+        assert agent.peers_given_up == 1 and "asv1" not in agent._unheard
         assert min(s for s, _ in agent.contacts.reports["asv1"]) >= 200 * NS   # later ones in
     assert fleet.agents["asv1"].peers_given_up == 0
