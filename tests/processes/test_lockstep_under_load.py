@@ -69,6 +69,14 @@ def _figures(summary: dict) -> dict:
                          for vid, v in summary["vehicles"].items()}}
 
 
+def _differences(a, b, where: str = "") -> list[str]:
+    """Where two nested figure maps differ: 'path: idle value != loaded value'."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) | set(b), key=str)
+                for d in _differences(a.get(k), b.get(k), f"{where}.{k}")]
+    return [] if a == b else [f"{where}: {a!r} != {b!r}"]
+
+
 def _plans(stats: dict) -> list:
     return [(p["t"], p["reason"], p["M"], p["S"], p["E"], p["arrivals_s"])
             for p in stats["coordinator"]["plans"]]
@@ -96,7 +104,8 @@ def test_a_seeded_run_gives_the_same_figures_idle_and_with_every_core_busy_and_a
               {vid: v["arrival_s"] for vid, v in summary["vehicles"].items()})
 
     # the same mission, figure for figure
-    assert _figures(loaded) == _figures(idle)
+    differ = _differences(_figures(idle), _figures(loaded))
+    assert not differ, differ
     assert {vid: v["arrival_s"] for vid, v in loaded["vehicles"].items()} == \
         {vid: v["arrival_s"] for vid, v in idle["vehicles"].items()}
     assert idle["all_met"] is True and set(idle["vehicles"]) == set(VEHICLES)
