@@ -68,6 +68,7 @@ class AgentSettings:
     recovery_at: float | None = None    # s: on its own survey until then, then asks for recovery
     target: bool = False                # the rendezvous is a moving target (ocean/target)
     peer_wait: float = 10.0             # wall s a tick waits for the peer reports it names
+    peer_wait_lossy: float = 0.5        # wall s, for a peer that has lost a report before
 
     def __post_init__(self) -> None:
         if self.lost_link not in POLICIES:
@@ -118,6 +119,8 @@ class VehicleAgent:
         self.peers_waited = 0                     # ticks parked for the peers' reports
         self.peers_given_up = 0                   # ticks answered without them (peer_wait)
         self._unheard: set[str] = set()           # peers given up on, until they report again
+        self._lost_plans: frozenset[tuple[str, tuple[int, int]]] = frozenset()  # plans given up
+        self._lossy: set[str] = set()             # peers given up on at least once
         self.detections_reported = 0
         self._replanned_for: tuple[str | None, Track | None] = (None, None)   # (hazard, track)
                                                   # the last local re-plan answered
@@ -250,26 +253,35 @@ class VehicleAgent:
         check again). After that the tick is answered without them, and those peers are not
         waited for again until a report of theirs comes in: a report lost on a link the
         navigation sample kept (a partition), or from a peer that died after sending it,
-        costs one wait, and does not stall the fleet."""
+        costs one wait, and does not stall the fleet. A plan a report names that never came
+        (plans are sent once: lost on a lossy link) is given up on for good after one wait; the
+        neighbour's slot is then that of its newest plan heard."""
         named = self._named_peers(env)
         if not self.settings.guidance.apart.active or not named:
             return False
-        missing = [p for p in self.contacts.missing(named) if p not in self._unheard]
+        missing = [p for p in self.contacts.missing(named, self._lost_plans)
+                   if p not in self._unheard]
         if not missing:
             return False
         now = time.monotonic()
+        # A link that has lost a report once (a lossy link, not a late one) costs a short wait
+        # from then on: the run is no longer reproducible there, and need not crawl.
+        wait = self.settings.peer_wait_lossy if set(missing) <= self._lossy \
+            else self.settings.peer_wait
         if self._peers_since[0] != env.stamp_ns:
             self._peers_since = (env.stamp_ns, now)
             self.peers_waited += 1
-            asyncio.get_running_loop().call_later(self.settings.peer_wait, self._release_nav)
+            asyncio.get_running_loop().call_later(wait, self._release_nav)
         elif math.isnan(self._peers_since[1]):   # given up on already
             return False
-        elif now - self._peers_since[1] >= self.settings.peer_wait:
+        elif now - self._peers_since[1] >= wait:
             self.peers_given_up += 1
             self._peers_since = (env.stamp_ns, math.nan)
-            self._unheard |= set(missing)
+            self._unheard |= set(self.contacts.reports_missing(named)) & set(missing)
+            self._lost_plans |= frozenset(self.contacts.plans_missing(named))
+            self._lossy |= set(missing)
             self.log.warning("t = %.0f s: answering without the reports of %s (%g s waited)",
-                             env.stamp_ns / NS, ", ".join(missing), self.settings.peer_wait)
+                             env.stamp_ns / NS, ", ".join(missing), wait)
             return False
         return True
 

@@ -341,20 +341,31 @@ class Contacts:
         kept.sort(key=lambda r: r[0])
         del kept[:-self.keep]
 
-    def missing(self, named: dict[str, int]) -> list[str]:
+    def missing(self, named: dict[str, int],
+                lost_plans: frozenset[tuple[str, tuple[int, int]]] = frozenset()) -> list[str]:
         """The vehicles of ``named`` (id to the stamp of its report a tick waits for) whose
         report of that stamp (or a later one) is not in, or whose plan that report names is
-        not."""
-        out = []
-        for vid, stamp in sorted(named.items()):
+        not (unless that plan is in ``lost_plans``: (vehicle, plan) given up on)."""
+        reports_missing = self.reports_missing(named)
+        plans = {vid for vid, _ in self.plans_missing(named) - lost_plans}
+        return sorted(set(reports_missing) | plans)
+
+    def reports_missing(self, named: dict[str, int]) -> list[str]:
+        """The vehicles of ``named`` whose report of that stamp (or a later one) is not in."""
+        return [vid for vid, stamp in sorted(named.items()) if vid != self.own
+                and not any(s >= stamp for s, _ in self.reports.get(vid, []))]
+
+    def plans_missing(self, named: dict[str, int]) -> set[tuple[str, tuple[int, int]]]:
+        """(vehicle, plan) of the named reports that are in and name a plan not heard: plans
+        are sent once, so one lost on its way is waited for once, not on every tick."""
+        out = set()
+        for vid, stamp in named.items():
             if vid == self.own:
                 continue
             report = next((n for s, n in self.reports.get(vid, []) if s == stamp), None)
-            if report is None:
-                if not any(s > stamp for s, _ in self.reports.get(vid, [])):
-                    out.append(vid)
-            elif report.plan != (0, 0) and report.plan not in self.slots.get(vid, {}):
-                out.append(vid)
+            if report is not None and report.plan != (0, 0) \
+                    and report.plan not in self.slots.get(vid, {}):
+                out.add((vid, tuple(report.plan)))
         return out
 
     def _slot(self, n: Neighbour) -> tuple[np.ndarray, np.ndarray] | None:

@@ -35,7 +35,8 @@ async def run_memory_fleet(scenario: Scenario | None = None,
                            during: Callable[[MemoryFleet], Awaitable[None]] | None = None,
                            vehicles: list[str] | None = None,
                            start_timeout: float = 5.0,
-                           planner_delay: float = 0.0) -> MemoryFleet:
+                           planner_delay: float = 0.0,
+                           peer_wait: float | None = None) -> MemoryFleet:
     """Run until every live agent has arrived (or the scenario's time limit); ``during`` runs
     beside the mission (to inject faults or messages)."""
     scenario = scenario or load_scenario(MINI)
@@ -50,6 +51,9 @@ async def run_memory_fleet(scenario: Scenario | None = None,
         for agent in agents.values():
             if agent.local is not None:
                 agent.local.config = replace(agent.local.config, delay=planner_delay)
+    if peer_wait is not None:   # how long a tick waits for a neighbour's report at first
+        for agent in agents.values():
+            agent.settings = replace(agent.settings, peer_wait=peer_wait)
     fleet = MemoryFleet(scenario, net, sim, coordinator, agents)
     stop = asyncio.Event()
     tasks = [asyncio.ensure_future(a.run(stop)) for a in agents.values()]

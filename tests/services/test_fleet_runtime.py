@@ -149,7 +149,8 @@ async def test_lost_link_continue_keeps_following_the_last_plan():
     first = fleet.coordinator.history[0]
     # seeded and in lockstep: nothing after the loss depends on when the coordinator went
     # (each to its own slot, arrived within the acceptance radius of it)
-    assert fleet.arrived() == {"asv1": 2460.0, "auv1": 2450.0, "auv2": 2430.0}
+    # (the plans keep a margin off the growing keep-out regions since grow15: 40 s sooner)
+    assert fleet.arrived() == {"asv1": 2420.0, "auv1": 2410.0, "auv2": 2430.0}
     for vid, agent in fleet.agents.items():
         assert agent.state.link_lost_at == 600.0, vid                   # the loss was seen
         assert agent.arrived_ns / 1e9 - agent.state.link_lost_at > 1800.0, vid   # >> 60 s
@@ -306,9 +307,10 @@ async def test_a_partitioned_vehicle_resyncs_on_heal_and_never_applies_a_stale_p
     # what the partition cut: auv1's 20 state reports (every 30 s) of those 600 s, each to the
     # coordinator, the simulator (which tallies arrivals to end the mission) and the two other
     # agents (which keep apart from it); their 20 reports each to auv1; and the two plans of the
-    # 600 s re-plan for asv1 and auv2, which auv1 hears for their slots
+    # 600 s re-plan for asv1 and auv2, which auv1 hears for their slots; and two obstacle
+    # reports of auv1's to the coordinator (measured, on the plans with grow15's margin)
     reports = 600 / fleet.scenario.run.state_period
-    assert fleet.network.dropped == 4 * reports + 2 * reports + 2 == 122
+    assert fleet.network.dropped == 4 * reports + 2 * reports + 2 + 2 == 124
     auv1 = fleet.agents["auv1"]
     stale = seen_plans[0]
     assert stale.plan_id == "coordinator-1-1"
@@ -323,8 +325,12 @@ async def test_a_partitioned_vehicle_resyncs_on_heal_and_never_applies_a_stale_p
 async def test_a_lossy_link_to_one_vehicle_crashes_nothing_and_the_fleet_still_meets():
     async def lossy(fleet):
         fleet.network.loss["auv2"] = 0.3
-    fleet = await run_memory_fleet(during=lossy)
+    # Each agent waits peer_wait for the first report it loses, then peer_wait_lossy (0.5 s)
+    # for that neighbour's: 1 s instead of the 10 s default keeps the test short.
+    fleet = await run_memory_fleet(during=lossy, peer_wait=1.0)
     assert fleet.network.dropped > 10
+    given_up = sum(a.peers_given_up for a in fleet.agents.values())
+    assert given_up > 0                       # lost reports were waited for, then let go
     assert set(fleet.arrived()) == {"asv1", "auv1", "auv2"}
     assert all(a.inbox.rejected_total == 0 for a in fleet.agents.values())
 
