@@ -54,6 +54,26 @@ def test_the_reports_a_tick_names_are_missing_until_the_state_and_the_plan_it_na
     np.testing.assert_allclose(book.before(30 * NS)[0].slot, [70.0, 0.0, 0.0])
 
 
+def test_a_lost_plan_given_up_on_is_not_waited_for_again_and_the_newest_plan_stands_in():
+    book = Contacts("a")
+    named = {"b": 10 * NS}
+    book.take(_state("b", 2, 100.0), 10 * NS)               # names plan (1, 2): lost on its way
+    book.take_plan(_plan("b", 1, [50.0, 0.0, 0.0]))
+    assert book.reports_missing(named) == []
+    assert book.plans_missing(named) == {("b", (1, 2))}
+    assert book.missing(named) == ["b"]
+    lost = frozenset(book.plans_missing(named))             # the agent gives up on it once
+    assert book.missing(named, lost) == []
+    # A later report naming another lost plan is waited for again; one naming (1, 2) is not.
+    later = {"b": 20 * NS}
+    book.take(_state("b", 3, 110.0), 20 * NS)
+    assert book.missing(later, lost) == ["b"]
+    book.take(_state("b", 2, 120.0), 30 * NS)
+    assert book.missing({"b": 30 * NS}, lost) == []
+    np.testing.assert_allclose(book.before(40 * NS, named={"b": 30 * NS})[0].slot,
+                               [50.0, 0.0, 0.0])
+
+
 def test_a_navigation_sample_without_peers_still_decodes_and_mismatched_peers_are_refused():
     nav = NavSample("a", 3, np.zeros(3), np.zeros(3), 0.0, np.zeros(3), 0.0, 0.0,
                     peers=("b", "c"), peer_stamps=np.array([5 * NS, 10 * NS], dtype=np.int64))
