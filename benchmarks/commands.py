@@ -17,7 +17,8 @@ import sys
 from fleet.errors import FleetInputError
 
 EXIT_OK, EXIT_FAILURE = 0, 1
-NAMES = ("planner", "rendezvous", "optimality", "scaling", "replan", "run", "recorder", "analyze")
+NAMES = ("planner", "rendezvous", "optimality", "scaling", "replan", "run", "recorder", "analyze",
+         "default-planner")
 WITH_SCENARIO = ("run",)
 
 #: Ratios (a - b) / b or a / b - 1, shown as percentages.
@@ -40,6 +41,9 @@ def _scenario(args: argparse.Namespace) -> str | None:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     scenario = _scenario(args)
+    if args.markdown and args.name != "optimality":
+        raise FleetInputError(f"--markdown is for bench optimality (docs/planner.md's tables); "
+                              f"bench {args.name} has none")
     if args.name == "run":
         from benchmarks.runtime import bench_run
         from fleet.launcher import LaunchError
@@ -57,7 +61,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     else:
         from benchmarks.planning import run_benchmark
         result = run_benchmark(args.name, repeats=args.repeats, reference=args.reference)
-    if args.json:
+    if args.name == "optimality" and args.markdown:
+        from benchmarks.optimality_report import optimality_markdown
+        sys.stdout.write(optimality_markdown(result))
+    elif args.json:
         json.dump(result, sys.stdout)
         sys.stdout.write("\n")
     else:
@@ -184,7 +191,11 @@ def register(sub) -> None:
                        "and qpso-polish's variants. scaling: "
                        "rendezvous planning time for fleets of 2 to 20 vehicles. replan: one "
                        "on-line re-planning cycle (100 particles, 10 iterations, 12 control "
-                       "points, 1152 samples), key cycle_ms. run: the default fleet (or "
+                       "points, 1152 samples), key cycle_ms. default-planner: qpso against "
+                       "qpso-polish (the default for one 2D vehicle to a fixed point) on "
+                       "scenarios/single-auv.toml and the Table 3.2 workload, wall and CPU "
+                       "seconds side by side in one process (--repeats, say 3). run: the "
+                       "default fleet (or "
                        "SCENARIO) launched as processes over Zenoh, keys wall_seconds and "
                        "sim_seconds, plus loopback state-message latency p50/p99. recorder: 50 "
                        "vehicles x 10 Hz state and MAVLink into a recorder process, drops "
@@ -196,6 +207,9 @@ def register(sub) -> None:
     p.add_argument("--scenario", dest="scenario_option", metavar="FILE",
                    help="the same as SCENARIO (kept for scripts)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--markdown", action="store_true",
+                   help="optimality: print docs/planner.md's tables instead (python -m "
+                   "benchmarks.optimality_report renders a saved --json result)")
     p.add_argument("--repeats", type=int, default=5,
                    help="timed runs after the warm-up (default 5)")
     p.add_argument("--reference", action="store_true",

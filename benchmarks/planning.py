@@ -516,6 +516,45 @@ def bench_optimality(fields: int = 12, seeds: int = 2, closed_form: bool = True,
     return out
 
 
+def bench_default_planner(repeats: int = 3) -> dict:
+    """What the default's qpso-polish costs against qpso, in one process: scenarios/single-auv.toml
+    (as ``fleet plan`` plans it: the charted world, the scenario's [planner] budget and its
+    planner stream) and the Table 3.2 workload of ``bench planner``; one warm-up run of each,
+    then ``repeats`` runs of each alternating which goes first (generators 1 .. repeats of the
+    planner stream); median wall and process (CPU) seconds and the travel times."""
+    from pathlib import Path
+
+    from coordinator.planning.planners import Algorithm, plan
+    from fleet.scenario.reader import load_scenario
+    from fleet.scenario.world import chart_world
+    single = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "single-auv.toml")
+    t32 = parse_scenario(TABLE_3_2_2D, "bench:table-3.2-2d")
+    rows = []
+    for label, scenario, world in (("scenarios/single-auv.toml", single, chart_world(single)),
+                                   ("Table 3.2 workload", t32, build_world(t32))):
+        v = scenario.vehicles[0]
+        problem = PathProblem(world, np.array(v.start), np.array(scenario.rendezvous.point),
+                              v.speed, drag_constant=v.drag_constant)
+        spec = scenario.planner
+        for name in (Algorithm.QPSO, Algorithm.QPSO_POLISH):     # warm-up: kernels, caches
+            plan(name, problem, spec.path, spec.budget, stream(scenario.seed, Stream.PLANNER, 0))
+        pair = _side_by_side(problem, spec.path, spec.budget,
+                             [lambda s=scenario.seed, k=k: stream(s, Stream.PLANNER, k)
+                              for k in range(1, repeats + 1)])
+        row: dict = {"workload": label}
+        for key in ("qpso", "qpso_polish"):
+            r = pair[key]
+            row[key] = {"seconds": float(np.median(r["seconds"])),
+                        "cpu_seconds": float(np.median(r["cpu_seconds"])),
+                        "runs_cpu_seconds": r["cpu_seconds"], "runs_seconds": r["seconds"],
+                        "travel_time_s": r["time_s"]}
+        row["cpu_ratio"] = row["qpso_polish"]["cpu_seconds"] / row["qpso"]["cpu_seconds"]
+        row["wall_ratio"] = row["qpso_polish"]["seconds"] / row["qpso"]["seconds"]
+        rows.append(row)
+    return {"benchmark": "default-planner", "repeats": repeats,
+            "threads": numba.get_num_threads(), "rows": rows}
+
+
 REPLAN_CASE = {
     "name": "replan-case-4",
     "seed": 7,
@@ -617,5 +656,7 @@ def run_benchmark(name: str, repeats: int = 5, reference: bool = False) -> dict:
         return bench_scaling()
     if name == "replan":
         return bench_replan(repeats)
+    if name == "default-planner":
+        return bench_default_planner(repeats)
     raise FleetInputError(f"unknown benchmark {name!r}; valid: planner, rendezvous, optimality, "
-                          "scaling, replan")
+                          "scaling, replan, default-planner")

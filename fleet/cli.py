@@ -100,6 +100,7 @@ def _plotted(draw, path: Path, command: str) -> bool:
 def _print_plan(report: dict, plot: str | None) -> None:
     print(f"scenario {report['scenario']} (seed {report['seed']}), planner {report['algorithm']}"
           + (f"-{report['decomposition']}" if report["decomposition"] else "")
+          + (" (the default)" if report.get("algorithm_default") else "")
           + f", {report['planner_seconds']:.2f} s")
     for vid, v in report["vehicles"].items():
         if v["feasible"]:

@@ -19,7 +19,7 @@ import signal
 import socket
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -186,6 +186,10 @@ def coordinator_settings(scenario: Scenario, name: str = "coordinator", epoch: i
     from coordinator.service.coordinator import CoordinatorSettings
     from fleet.offline import fleet_vehicles
     spec = scenario.planner
+    if spec.algorithm_default:
+        # The default's qpso-polish plans one path once; the coordinator plans and re-plans
+        # with a population it keeps (Algorithm 4.1), so a run keeps the thesis's QPSO.
+        spec = replace(spec, algorithm=Algorithm.QPSO)
     if spec.algorithm not in (Algorithm.QPSO, Algorithm.PSO, Algorithm.GA):
         raise FleetInputError(f"{scenario.source}: planner.algorithm = "
                               f"{str(spec.algorithm)!r}: the coordinator plans rendezvous with a "

@@ -197,6 +197,7 @@ def plan_report(fleet: FleetPlan) -> dict:
         "scenario": fleet.scenario.name,
         "seed": fleet.scenario.seed,
         "algorithm": spec.algorithm,
+        "algorithm_default": spec.algorithm_default,
         "decomposition": (spec.path.decomposition if spec.algorithm in POPULATION + POLISHED
                           else None),
         "vehicles": vehicles,

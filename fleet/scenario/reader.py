@@ -95,6 +95,9 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
     if local_table is not None and run.agent_replan_period <= 0:
         raise ScenarioError(source, "local_planner", "(a table)", "[run] agent_replan_period > "
                             "0 (the agents' local planner is off; its keys would be ignored)")
+    if planner.algorithm_default:
+        planner = replace(planner, algorithm=default_algorithm(dims, vehicles, rendezvous,
+                                                               target))
     _check_departures(source, vehicles, planner, run)
     if target is not None and planner.algorithm in PLANAR:
         raise ScenarioError(source, "planner.algorithm", planner.algorithm.value,
@@ -123,6 +126,18 @@ def parse_scenario(data: dict, source: str = "scenario", base: Path = Path("."))
                         uncharted=uncharted, comms=comms)
     check_slots(scenario)   # a rendezvous slot inside a charted obstacle: exit 2
     return scenario
+
+
+def default_algorithm(dims: int, vehicles: tuple[Vehicle, ...], rendezvous: RendezvousTerms,
+                      target: TargetSpec | None) -> Algorithm:
+    """The planner of a scenario whose ``[planner]`` table has no ``algorithm``: qpso-polish
+    where it plans (2D, one vehicle, a fixed point, no departure window, no moving target),
+    measured within 0.1 % of the time-optimal reference where QPSO is up to 1 % above it
+    (docs/planner.md, "Within 0.1 % of the reference: qpso-polish"); qpso otherwise."""
+    single = (dims == 2 and len(vehicles) == 1 and target is None
+              and rendezvous.scheme == RendezvousScheme.FIXED
+              and all(v.departure_window == (0.0, 0.0) for v in vehicles))
+    return Algorithm.QPSO_POLISH if single else Algorithm.QPSO
 
 
 def _check_departures(source: str, vehicles: tuple[Vehicle, ...], planner: PlannerSpec,
@@ -401,7 +416,8 @@ def _parse_rendezvous(t: Table, dims: int) -> tuple[RendezvousTerms, TargetSpec 
 
 def _parse_planner(t: Table | None, dims: int) -> PlannerSpec:
     if t is None:
-        return PlannerSpec(Algorithm.QPSO, PathSettings(), Budget())
+        return PlannerSpec(Algorithm.QPSO, PathSettings(), Budget(), algorithm_default=True)
+    given = t.has("algorithm")
     algorithm = t.choice("algorithm", Algorithm, "qpso")
     names = tuple(k.value for k in DecompositionKind) + tuple(KIND_ALIASES)
     raw = t.string("decomposition", "ssd", choices=names)
@@ -423,4 +439,4 @@ def _parse_planner(t: Table | None, dims: int) -> PlannerSpec:
     return PlannerSpec(algorithm,
                        PathSettings(control, samples, order, decomposition, per_shell, angle),
                        Budget(population, iterations, tol, (beta[0], beta[1]), rrt_iterations),
-                       keep_out)
+                       keep_out, algorithm_default=not given)

@@ -89,6 +89,9 @@ class PlannerSpec:
     path: PathSettings
     budget: Budget
     keep_out_sigmas: float = KEEP_OUT_SIGMAS
+    #: True when ``algorithm`` was absent and the reader chose it
+    #: (:func:`fleet.scenario.reader.default_algorithm`).
+    algorithm_default: bool = False
 
 
 @dataclass(frozen=True)

@@ -138,7 +138,7 @@ def test_minimal_2d_scenario_takes_the_documented_defaults(tmp_path):
     assert s.rendezvous.waiting_weight == 1.0
     # planner (Table 3.2 settings)
     p = s.planner
-    assert p.algorithm == "qpso"
+    assert p.algorithm == "qpso-polish" and p.algorithm_default   # one 2D vehicle, fixed point
     assert p.budget.population == 1000
     assert p.budget.iterations == 100
     assert p.budget.beta == (1.0, 0.5)

@@ -43,14 +43,14 @@ def test_flag_and_optional_number():
 
 def test_enum_keys_compare_and_serialise_as_their_strings():
     s = parse_scenario(MINIMAL, "x.toml")
-    assert s.planner.algorithm is Algorithm.QPSO and s.vehicles[0].kind is VehicleKind.AUV
+    assert s.planner.algorithm is Algorithm.QPSO_POLISH and s.vehicles[0].kind is VehicleKind.AUV
     fields = {"algorithm": s.planner.algorithm, "decomposition": s.planner.path.decomposition,
               "scheme": s.rendezvous.scheme, "kind": s.vehicles[0].kind,
               "motion": s.vehicles[0].motion, "forecast": s.run.forecast,
               "lost_link": s.run.lost_link}
-    assert json.dumps(fields) == ('{"algorithm": "qpso", "decomposition": "ssd", "scheme": '
-                                  '"fixed", "kind": "auv", "motion": "kinematic", "forecast": '
-                                  '"truth", "lost_link": "continue"}')
-    assert fields == {"algorithm": "qpso", "decomposition": "ssd", "scheme": "fixed",
+    assert json.dumps(fields) == ('{"algorithm": "qpso-polish", "decomposition": "ssd", '
+                                  '"scheme": "fixed", "kind": "auv", "motion": "kinematic", '
+                                  '"forecast": "truth", "lost_link": "continue"}')
+    assert fields == {"algorithm": "qpso-polish", "decomposition": "ssd", "scheme": "fixed",
                       "kind": "auv", "motion": "kinematic", "forecast": "truth",
                       "lost_link": "continue"}
