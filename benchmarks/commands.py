@@ -60,7 +60,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         result = bench_analyze()
     else:
         from benchmarks.planning import run_benchmark
-        result = run_benchmark(args.name, repeats=args.repeats, reference=args.reference)
+        if args.part and args.name != "optimality":
+            raise FleetInputError(f"--part is for bench optimality; bench {args.name} has none")
+        result = run_benchmark(args.name, repeats=args.repeats, reference=args.reference,
+                               parts=args.part)
     if args.name == "optimality" and args.markdown:
         from benchmarks.optimality_report import optimality_markdown
         sys.stdout.write(optimality_markdown(result))
@@ -210,6 +213,10 @@ def register(sub) -> None:
     p.add_argument("--markdown", action="store_true",
                    help="optimality: print docs/planner.md's tables instead (python -m "
                    "benchmarks.optimality_report renders a saved --json result)")
+    p.add_argument("--part", action="append", metavar="PART",
+                   help="optimality: run only this part (repeatable): closed-form, fields, "
+                   "table-3.2, redrawn[:A-B], scenarios[:NAME,...], variants; merge the "
+                   "results with python -m benchmarks.optimality_report")
     p.add_argument("--repeats", type=int, default=5,
                    help="timed runs after the warm-up (default 5)")
     p.add_argument("--reference", action="store_true",

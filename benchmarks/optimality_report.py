@@ -2,12 +2,15 @@
 ``fleet bench optimality --json``.
 
 ``fleet bench optimality --markdown`` prints them after the bench; the bench takes tens of
-minutes, so ``python -m benchmarks.optimality_report RESULT.json --out docs/planner.md``
-renders a saved result instead and rewrites only the text between the block's markers
-(:data:`BEGIN` and :data:`END` with the name ``planner-optimality``).
+minutes (hours on a loaded 2-core machine), so its parts can run as separate processes
+(``--part``, each with ``--json``) and ``python -m benchmarks.optimality_report RESULT.json
+... --out docs/planner.md`` merges saved results, renders them and rewrites only the text
+between the block's markers (:data:`BEGIN` and :data:`END` with the name
+``planner-optimality``).
 
 Every figure in the block is a key of that result; nothing is computed here but medians and
-maxima of its lists.
+maxima of its lists (and, for merged parts, the bench's own distributions of the joined
+rows: :func:`merge`).
 """
 
 from __future__ import annotations
@@ -153,6 +156,38 @@ def optimality_markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The row lists of the parts; the other keys are each part's own.
+_ROWS = ("closed_form", "fields", "redrawn", "scenarios", "qpso_polish_variants")
+
+
+def merge(results: list[dict]) -> dict:
+    """Results of ``fleet bench optimality --part ...`` as one result: the row lists joined
+    in the order given, the re-drawn and scenario distributions and CPU totals recomputed from
+    the joined rows (by the bench's own functions); a key two parts both have is an error
+    unless it is one of the row lists."""
+    from benchmarks.planning import _cpu_totals, _distribution, _gaps
+    out: dict = {"benchmark": "optimality", "parts": len(results)}
+    for result in results:
+        for key, value in result.items():
+            if key in _ROWS:
+                out[key] = out.get(key, []) + value
+            elif key in ("benchmark",):
+                continue
+            elif key.startswith(("redrawn_", "scenarios_")):
+                continue                        # recomputed below from the joined rows
+            elif key in out:
+                raise ValueError(f"two results both have {key!r}: give each part once")
+            else:
+                out[key] = value
+    for prefix, key in (("redrawn", "redrawn"), ("scenarios", "scenarios")):
+        rows = out.get(key)
+        if rows:
+            out[f"{prefix}_qpso_vs_reference"] = _distribution(_gaps(rows, "qpso"))
+            out[f"{prefix}_qpso_polish_vs_reference"] = _distribution(_gaps(rows, "qpso_polish"))
+            out.update(_cpu_totals(rows, f"{prefix}_"))
+    return out
+
+
 def replace_block(text: str, body: str, name: str = NAME) -> str:
     """``text`` with the lines between the block's markers replaced by ``body``; a document
     without them is an error."""
@@ -165,11 +200,13 @@ def replace_block(text: str, body: str, name: str = NAME) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("result", help=f"a saved result of `{COMMAND}`")
+    p.add_argument("result", nargs="+", help=f"saved results of `{COMMAND}` (several: "
+                   "its --part results, merged)")
     p.add_argument("--out", metavar="FILE", help="the document whose block to rewrite "
                    "(default: print the markdown)")
     args = p.parse_args(argv)
-    body = optimality_markdown(json.loads(Path(args.result).read_text()))
+    results = [json.loads(Path(r).read_text()) for r in args.result]
+    body = optimality_markdown(results[0] if len(results) == 1 else merge(results))
     if not args.out:
         sys.stdout.write(body)
         return 0

@@ -346,7 +346,8 @@ def _gaps(rows: list[dict], key: str) -> list[float]:
     return [g for r in rows for g in r[key]["gap_pct"]]
 
 
-def scenario_problems(folder=None) -> list[tuple[str, object, PathProblem]]:
+def scenario_problems(folder=None, names: tuple[str, ...] | None = None
+                      ) -> list[tuple[str, object, PathProblem]]:
     """Every 2D scenario under ``scenarios/`` (not its sub-folders), each vehicle from its
     start to the scheme's base point (the fixed point, or the centroid or mass centre the
     optimised schemes search about) at t = 0, on the charted world ``fleet plan`` starts
@@ -360,6 +361,8 @@ def scenario_problems(folder=None) -> list[tuple[str, object, PathProblem]]:
     folder = Path(folder) if folder else Path(__file__).resolve().parents[1] / "scenarios"
     out = []
     for file in sorted(folder.glob("*.toml")):
+        if names is not None and file.stem not in names:
+            continue
         scenario = load_scenario(file)
         if scenario.dims != 2:
             continue
@@ -373,12 +376,13 @@ def scenario_problems(folder=None) -> list[tuple[str, object, PathProblem]]:
     return out
 
 
-def _scenario_rows() -> list[dict]:
+def _scenario_rows(names: tuple[str, ...] | None = None) -> list[dict]:
     """The reference, and qpso and qpso-polish side by side with each scenario's own
-    [planner] path settings and budget and its planner stream for the vehicle."""
+    [planner] path settings and budget and its planner stream for the vehicle (``names``:
+    only these files' stems)."""
     rows = []
     index: dict[str, int] = {}
-    for name, scenario, problem in scenario_problems():
+    for name, scenario, problem in scenario_problems(names=names):
         k = index[scenario.name] = index.get(scenario.name, -1) + 1
         ref = _reference_row(problem)
         spec = scenario.planner
@@ -436,9 +440,49 @@ def _variant_rows(runs: int) -> list[dict]:
     return rows
 
 
+#: The parts of ``bench optimality``, each of which ``--part`` can run alone.
+OPTIMALITY_PARTS = ("closed-form", "fields", "table-3.2", "redrawn", "scenarios", "variants")
+
+
+def optimality_parts(parts: list[str]) -> dict:
+    """``bench_optimality``'s arguments for the parts named (``redrawn:A-B`` is the re-drawn
+    seeds A..B, ``scenarios:NAME,...`` those files of scenarios/ by stem): so that the parts of
+    the long bench can run as separate processes and be merged
+    (:func:`benchmarks.optimality_report.merge`)."""
+    kwargs: dict = {"fields": 0, "closed_form": False, "table_3_2": False, "redrawn": (),
+                    "scenarios": False, "variants": False}
+    for part in parts:
+        head, _, arg = part.partition(":")
+        if head not in OPTIMALITY_PARTS or (arg and head not in ("redrawn", "scenarios")):
+            raise FleetInputError(f"--part {part!r}: expected one of "
+                                  f"{', '.join(OPTIMALITY_PARTS)}, redrawn:A-B or "
+                                  "scenarios:NAME,...")
+        if head == "fields":
+            kwargs["fields"] = 12
+        elif head == "closed-form":
+            kwargs["closed_form"] = True
+        elif head == "table-3.2":
+            kwargs["table_3_2"] = True
+        elif head == "variants":
+            kwargs["variants"] = True
+        elif head == "redrawn":
+            lo, _, hi = arg.partition("-") if arg else ("100", "", "119")
+            try:
+                seeds = tuple(range(int(lo), int(hi or lo) + 1))
+            except ValueError:
+                raise FleetInputError(f"--part {part!r}: expected redrawn:A-B (seeds)") from None
+            kwargs["redrawn"] = tuple(kwargs["redrawn"]) + seeds
+        else:
+            kwargs["scenarios"] = True
+            if arg:
+                kwargs["scenario_names"] = tuple(arg.split(","))
+    return kwargs
+
+
 def bench_optimality(fields: int = 12, seeds: int = 2, closed_form: bool = True,
                      redrawn: tuple[int, ...] = REDRAWN_SEEDS, scenarios: bool = True,
-                     variants: bool = True) -> dict:
+                     variants: bool = True, table_3_2: bool = True,
+                     scenario_names: tuple[str, ...] | None = None) -> dict:
     """Against the truth: the closed-form Zermelo cases (reference, grid32, QPSO-ASD,
     qpso-polish), then seeded vortex fields with obstacles, where the level-set reference is
     the truth (QPSO-ASD 1000 x 100 and qpso-polish side by side, grid32, grid8 against it;
@@ -480,25 +524,27 @@ def bench_optimality(fields: int = 12, seeds: int = 2, closed_form: bool = True,
                      "qpso_polish": {"gap_pct": pair["qpso_polish"]["gap_pct"],
                                      "seconds": float(np.median(pair["qpso_polish"]["seconds"])),
                                      "cpu_seconds": pair["qpso_polish"]["cpu_seconds"]}})
-    out.update({
-        "fields": rows,
-        "qpso_vs_reference": _distribution(vs_ref),
-        "grid32_vs_reference": _distribution(g32_vs_ref),
-        "grid8_vs_reference": _distribution(g8_vs_ref),
-        "reference_seconds_median": float(np.median([r["reference"]["seconds"]
-                                                     for r in rows])),
-    })
     if rows:
+        out.update({
+            "fields": rows,
+            "qpso_vs_reference": _distribution(vs_ref),
+            "grid32_vs_reference": _distribution(g32_vs_ref),
+            "grid8_vs_reference": _distribution(g8_vs_ref),
+            "reference_seconds_median": float(np.median([r["reference"]["seconds"]
+                                                         for r in rows])),
+        })
         out["qpso_polish_vs_reference"] = _distribution(polish_vs_ref)
         out.update(_cpu_totals(rows))
-    t32 = parse_scenario(TABLE_3_2_2D, "bench:table-3.2-2d")
-    v = t32.vehicles[0]
-    problem = PathProblem(build_world(t32), np.array(v.start), np.array(t32.rendezvous.point),
-                          v.speed)
-    ref = _reference_row(problem)
-    pair = _side_by_side(problem, t32.planner.path, t32.planner.budget,
-                         [lambda k=k: stream(t32.seed, Stream.PLANNER, k) for k in range(seeds)])
-    out["table_3_2"] = {"reference": ref, **_with_gaps(pair, ref["time_s"])}
+    if table_3_2:
+        t32 = parse_scenario(TABLE_3_2_2D, "bench:table-3.2-2d")
+        v = t32.vehicles[0]
+        problem = PathProblem(build_world(t32), np.array(v.start),
+                              np.array(t32.rendezvous.point), v.speed)
+        ref = _reference_row(problem)
+        pair = _side_by_side(problem, t32.planner.path, t32.planner.budget,
+                             [lambda k=k: stream(t32.seed, Stream.PLANNER, k)
+                              for k in range(seeds)])
+        out["table_3_2"] = {"reference": ref, **_with_gaps(pair, ref["time_s"])}
     if redrawn:
         again = _seeded_rows(redrawn, seeds)
         out["redrawn"] = again
@@ -506,7 +552,7 @@ def bench_optimality(fields: int = 12, seeds: int = 2, closed_form: bool = True,
         out["redrawn_qpso_polish_vs_reference"] = _distribution(_gaps(again, "qpso_polish"))
         out.update(_cpu_totals(again, "redrawn_"))
     if scenarios:
-        rows = _scenario_rows()
+        rows = _scenario_rows(scenario_names)
         out["scenarios"] = rows
         out["scenarios_qpso_vs_reference"] = _distribution(_gaps(rows, "qpso"))
         out["scenarios_qpso_polish_vs_reference"] = _distribution(_gaps(rows, "qpso_polish"))
@@ -643,7 +689,8 @@ def bench_replan(repeats: int = 5) -> dict:
     }
 
 
-def run_benchmark(name: str, repeats: int = 5, reference: bool = False) -> dict:
+def run_benchmark(name: str, repeats: int = 5, reference: bool = False,
+                  parts: list[str] | None = None) -> dict:
     if repeats < 1:
         raise FleetInputError(f"--repeats must be >= 1, got {repeats}")
     if name == "planner":
@@ -651,7 +698,7 @@ def run_benchmark(name: str, repeats: int = 5, reference: bool = False) -> dict:
     if name == "rendezvous":
         return bench_rendezvous(repeats)
     if name == "optimality":
-        return bench_optimality()
+        return bench_optimality(**optimality_parts(parts)) if parts else bench_optimality()
     if name == "scaling":
         return bench_scaling()
     if name == "replan":
