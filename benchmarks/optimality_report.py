@@ -38,7 +38,9 @@ def _gap(g: float | None) -> str:
 def _s(x: float | None) -> str:
     if x is None:
         return "-"
-    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.1f}"
+    if abs(x) >= 100:
+        return f"{x:,.0f}"
+    return f"{x:.1f}" if abs(x) >= 1 else f"{x:.2g}"
 
 
 def _median(values: list) -> float | None:
@@ -95,8 +97,15 @@ def _per_field(rows: list[dict], label: str) -> list[str]:
 
 def optimality_markdown(result: dict) -> str:
     """The block's markdown from one ``fleet bench optimality --json`` result."""
-    lines: list[str] = [f"Measured with `{COMMAND}` (every figure below is a key of its "
-                        "result; gaps are 100 (T / T_truth - 1)).", ""]
+    parts = result.get("parts")
+    if parts:
+        ran = ", ".join(f"`fleet bench optimality --part {p} --json`" for p in parts)
+        lines = [f"Measured with {ran}, merged by `python -m benchmarks.optimality_report` "
+                 "(every figure below is a key of those results; gaps are 100 (T / T_truth - "
+                 "1)).", ""]
+    else:
+        lines = [f"Measured with `{COMMAND}` (every figure below is a key of its result; "
+                 "gaps are 100 (T / T_truth - 1)).", ""]
     if "closed_form" in result:
         lines += ["**Closed forms** (key `closed_form`; qpso and qpso-polish: generator 0; "
                   "wall seconds):", ""]
@@ -105,9 +114,9 @@ def optimality_markdown(result: dict) -> str:
                   f"{_gap(result['closed_form_reference_worst_gap_pct'])}, worst qpso-polish "
                   f"gap `closed_form_qpso_polish_worst_gap_pct` = "
                   f"{_gap(result['closed_form_qpso_polish_worst_gap_pct'])}.", ""]
-    lines += ["**Against the level-set reference, gap distributions** (1000 x 100, 6 control "
-              "points, 1152 samples; qpso and qpso-polish side by side on the same "
-              "generators):", "",
+    lines += ["**Against the level-set reference, gap distributions** (qpso and qpso-polish "
+              "side by side on the same generators; the fields at 1000 x 100, 6 control "
+              "points, 1152 samples, the scenarios at their own [planner] settings):", "",
               "| set | median gap | worst gap | mean gap | runs |", "|---|---|---|---|---|"]
     for label, key in (("seeded fields 0-11: qpso", "qpso_vs_reference"),
                        ("seeded fields 0-11: qpso-polish", "qpso_polish_vs_reference"),
@@ -166,9 +175,12 @@ def merge(results: list[dict]) -> dict:
     the joined rows (by the bench's own functions); a key two parts both have is an error
     unless it is one of the row lists."""
     from benchmarks.planning import _cpu_totals, _distribution, _gaps
-    out: dict = {"benchmark": "optimality", "parts": len(results)}
+    out: dict = {"benchmark": "optimality", "parts": []}
     for result in results:
+        out["parts"] += result.get("parts", ["(all)"])
         for key, value in result.items():
+            if key == "parts":
+                continue
             if key in _ROWS:
                 out[key] = out.get(key, []) + value
             elif key in ("benchmark",):

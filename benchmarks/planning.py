@@ -698,7 +698,9 @@ def run_benchmark(name: str, repeats: int = 5, reference: bool = False,
     if name == "rendezvous":
         return bench_rendezvous(repeats)
     if name == "optimality":
-        return bench_optimality(**optimality_parts(parts)) if parts else bench_optimality()
+        if not parts:
+            return bench_optimality()
+        return {**bench_optimality(**optimality_parts(parts)), "parts": list(parts)}
     if name == "scaling":
         return bench_scaling()
     if name == "replan":
