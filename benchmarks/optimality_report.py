@@ -118,13 +118,14 @@ def optimality_markdown(result: dict) -> str:
               "side by side on the same generators; the fields at 1000 x 100, 6 control "
               "points, 1152 samples, the scenarios at their own [planner] settings):", "",
               "| set | median gap | worst gap | mean gap | runs |", "|---|---|---|---|---|"]
+    seeds = [r["field"] for r in result.get("redrawn", [])]
+    again = f"{len(seeds)} re-drawn fields ({min(seeds)}-{max(seeds)})" if seeds else "re-drawn"
     for label, key in (("seeded fields 0-11: qpso", "qpso_vs_reference"),
                        ("seeded fields 0-11: qpso-polish", "qpso_polish_vs_reference"),
                        ("seeded fields 0-11: grid32", "grid32_vs_reference"),
                        ("seeded fields 0-11: grid8", "grid8_vs_reference"),
-                       ("20 re-drawn fields (100-119): qpso", "redrawn_qpso_vs_reference"),
-                       ("20 re-drawn fields (100-119): qpso-polish",
-                        "redrawn_qpso_polish_vs_reference"),
+                       (f"{again}: qpso", "redrawn_qpso_vs_reference"),
+                       (f"{again}: qpso-polish", "redrawn_qpso_polish_vs_reference"),
                        ("2D scenarios: qpso", "scenarios_qpso_vs_reference"),
                        ("2D scenarios: qpso-polish", "scenarios_qpso_polish_vs_reference")):
         if key in result:

@@ -34,7 +34,7 @@ def test_merged_parts_give_the_distribution_of_all_their_rows():
     assert merged["redrawn_qpso_cpu_seconds_total"] == 8.0
     text = optimality_markdown(merged)
     assert "| 101 | 30,000.0 | +0.550 % / +0.900 % | +0.025 % / +0.030 % | 2.0 / 1.0 |" in text
-    assert "| 20 re-drawn fields (100-119): qpso | +0.350 % | +0.900 % |" in text
+    assert "| 2 re-drawn fields (100-101): qpso | +0.350 % | +0.900 % |" in text
     with pytest.raises(ValueError, match="both have 'table_3_2'"):
         merge([{"table_3_2": {}}, {"table_3_2": {}}])
 
