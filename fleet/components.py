@@ -118,6 +118,11 @@ def serve(name: str, edge: Edge, build: Callable[[ZenohBus], object]) -> int:
     except TransportError as exc:   # one line on stderr (the log goes there too)
         print(f"fleet {name}: {exc}", file=sys.stderr)
         return 1
+    finally:
+        # The loop took its handlers with it: a SIGTERM now (the launcher stopping a component
+        # that has just finished by itself) would kill the process mid-exit (exit code -15,
+        # seen once in 20 back-to-back runs). It is stopping already: note the signal only.
+        lifecycle.install(signal.SIGINT, signal.SIGTERM)
     stats = {"component": name, "pid": os.getpid(), "host": socket.gethostname(), **stats}
     if edge.stats is not None:
         edge.stats.parent.mkdir(parents=True, exist_ok=True)

@@ -52,8 +52,13 @@ def test_fleet_run_through_a_pipe_says_each_stage_once_and_compiles_only_when_co
     assert first[0].startswith("fleet run: compiling the planner's and the simulator's kernels")
     assert first[1].startswith("fleet run: compiled ") and "kernel signatures" in first[1]
     assert int(first[1].split()[3]) >= 5 and len(compiled) >= 5
-    kernels = [Path(name).name.split(".py3")[0] for name in compiled]
-    assert len(set(kernels)) == len(kernels), sorted(kernels)   # one signature per kernel
+    kernels = [Path(name).name.split(".py3")[0].rsplit("-", 1)[0] for name in compiled]
+    # One signature per kernel (no type instability), but for the level-set stages, which take
+    # their first/second-order switch as a literal at each call site so that the loop
+    # vectorises (coordinator/planning/levelset.py): one signature per literal, two each.
+    twice = {"levelset._interior", "levelset._stage"}
+    counts = {k: kernels.count(k) for k in set(kernels)}
+    assert all(n == (2 if k in twice else 1) for k, n in counts.items() if n > 1), counts
     for lines, s in ((first[2:], summary), (second, summary2)):
         kinds = [line.split()[2] for line in lines]
         plans = s["plans_published"]
