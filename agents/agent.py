@@ -24,7 +24,6 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -114,8 +113,8 @@ class VehicleAgent:
         self._report_sent: ObstacleReport | None = None   # and what it said
         self._target_stamp = -1                    # the latest target report taken
         self._parked_nav: Envelope | None = None   # a sample waiting for its tick's companions
-        self._peers_since: tuple[int, float] = (-1, 0.0)   # (tick stamp, wall s) first parked
-                                                  # for its peers' reports
+        self._peers_until: tuple[int, float, float] = (-1, 0.0, 0.0)   # (tick stamp, loop s
+                                 # it waits for its peers' reports until (nan: no more), wait s)
         self.peers_waited = 0                     # ticks parked for the peers' reports
         self.peers_given_up = 0                   # ticks answered without them (peer_wait)
         self._unheard: set[str] = set()           # peers given up on, until they report again
@@ -263,20 +262,21 @@ class VehicleAgent:
                    if p not in self._unheard]
         if not missing:
             return False
-        now = time.monotonic()
-        # A link that has lost a report once (a lossy link, not a late one) costs a short wait
-        # from then on: the run is no longer reproducible there, and need not crawl.
-        wait = self.settings.peer_wait_lossy if set(missing) <= self._lossy \
-            else self.settings.peer_wait
-        if self._peers_since[0] != env.stamp_ns:
-            self._peers_since = (env.stamp_ns, now)
+        loop = asyncio.get_running_loop()
+        if self._peers_until[0] != env.stamp_ns:
+            # A link that has lost a report once (a lossy link, not a late one) costs a short
+            # wait from then on: the run is no longer reproducible there, and need not crawl.
+            wait = self.settings.peer_wait_lossy if set(missing) <= self._lossy \
+                else self.settings.peer_wait
+            self._peers_until = (env.stamp_ns, loop.time() + wait, wait)
             self.peers_waited += 1
-            asyncio.get_running_loop().call_later(wait, self._release_nav)
-        elif math.isnan(self._peers_since[1]):   # given up on already
+            loop.call_at(self._peers_until[1], self._release_nav)
+        elif math.isnan(self._peers_until[1]):   # given up on already
             return False
-        elif now - self._peers_since[1] >= wait:
+        elif loop.time() >= self._peers_until[1] - 1e-3:   # the timer may run a hair early
+            wait = self._peers_until[2]
             self.peers_given_up += 1
-            self._peers_since = (env.stamp_ns, math.nan)
+            self._peers_until = (env.stamp_ns, math.nan, wait)
             self._unheard |= set(self.contacts.reports_missing(named)) & set(missing)
             self._lost_plans |= frozenset(self.contacts.plans_missing(named))
             self._lossy |= set(missing)

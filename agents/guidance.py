@@ -332,7 +332,7 @@ def escape(position: np.ndarray, t: float, obstacles: Obstacles | None, speed: f
     heads = np.vstack([radial, np.column_stack([np.cos(angles), np.sin(angles)])])   # (H, 2)
     # How long the way out can take: across the widest threatening region and back out of its
     # growth, at the speed left over.
-    grow = float(np.max(obstacles.keep_out_sigmas * obstacles.sigma_growth[threat]))
+    grow = float(np.max(obstacles.radius_growth[threat]))
     reach = float(np.max(obstacles.keep_out_radius(t)[threat])) + gap
     horizon = 2.0 * reach / max(speed - grow, 0.1 * speed)
     steps = np.linspace(0.0, horizon, 200)                                          # (S,)

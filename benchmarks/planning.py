@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -249,7 +250,6 @@ def _reference_row(problem: PathProblem) -> dict:
 def _closed_form_rows(qpso_runs: int) -> list[dict]:
     """Every case of :mod:`benchmarks.zermelo`, its field loaded from NetCDF as users do."""
     import tempfile
-    from pathlib import Path
 
     from benchmarks.zermelo import case_scenario, cases, write_case
     from coordinator.planning.graph import grid32_plan
@@ -352,7 +352,6 @@ def scenario_problems(folder=None, names: tuple[str, ...] | None = None
     start to the scheme's base point (the fixed point, or the centroid or mass centre the
     optimised schemes search about) at t = 0, on the charted world ``fleet plan`` starts
     from: (scenario:vehicle, scenario, problem)."""
-    from pathlib import Path
 
     from coordinator.planning.rendezvous import RendezvousProblem, base_point
     from fleet.offline import fleet_vehicles
@@ -475,7 +474,14 @@ def optimality_parts(parts: list[str]) -> dict:
         else:
             kwargs["scenarios"] = True
             if arg:
-                kwargs["scenario_names"] = tuple(arg.split(","))
+                names = tuple(arg.split(","))
+                known = {Path(scenario.source).stem
+                         for _, scenario, _ in scenario_problems(names=names)}
+                unknown = [n for n in names if n not in known]
+                if unknown:
+                    raise FleetInputError(f"--part {part!r}: {unknown[0]!r} is not a 2D "
+                                          "scenario of scenarios/ (a file's stem)")
+                kwargs["scenario_names"] = names
     return kwargs
 
 
@@ -568,7 +574,6 @@ def bench_default_planner(repeats: int = 3) -> dict:
     planner stream) and the Table 3.2 workload of ``bench planner``; one warm-up run of each,
     then ``repeats`` runs of each alternating which goes first (generators 1 .. repeats of the
     planner stream); median wall and process (CPU) seconds and the travel times."""
-    from pathlib import Path
 
     from coordinator.planning.planners import Algorithm, plan
     from fleet.scenario.reader import load_scenario

@@ -39,6 +39,7 @@ from coordinator.planning.qpso import QPSOSettings
 from coordinator.planning.shells import (MIN_SHELL_FRACTION, DynamicShells, adaptive_angle,
                                          advance_shells, initial_shells, rebuild_shells)
 from sim_ocean.model.obstacles import Obstacles, metres_inside, segment_metres_inside
+from sim_ocean.model.picture import first_conflict
 from sim_ocean.model.target import MovingTarget
 from sim_ocean.model.world import World
 
@@ -654,24 +655,25 @@ class SectionCheck:
     start_time: float
 
 
-def widened(obstacles: Obstacles, metres: float) -> Obstacles:
+def widened(obstacles: Obstacles, metres: float | np.ndarray) -> Obstacles:
     """The same obstacles with every keep-out radius k sigma(t) larger by ``metres``.
 
     Parameters
     ----------
     obstacles : Obstacles
         The regions (k is their ``keep_out_sigmas``).
-    metres : float
-        The margin, m >= 0.
+    metres : float or numpy.ndarray
+        The margin, m >= 0: one for all, or (K,) one per obstacle.
 
     Returns
     -------
     Obstacles
         sigma + metres / k, everything else unchanged.
     """
-    if metres == 0 or len(obstacles) == 0:
+    if len(obstacles) == 0 or not np.any(metres):
         return obstacles
-    return replace(obstacles, sigma=obstacles.sigma + metres / obstacles.keep_out_sigmas)
+    return replace(obstacles, sigma=obstacles.sigma + np.asarray(metres, float)
+                   / obstacles.keep_out_sigmas)
 
 
 def growth_margins(obstacles: Obstacles, starts: np.ndarray, t0: float, margin: float,
@@ -706,7 +708,7 @@ def growth_margins(obstacles: Obstacles, starts: np.ndarray, t0: float, margin: 
     """
     if len(obstacles) == 0:
         return np.zeros(0)
-    want = margin + obstacles.keep_out_sigmas * obstacles.sigma_growth * slack
+    want = margin + obstacles.radius_growth * slack
     starts = np.atleast_2d(np.asarray(starts, dtype=float))
     if not len(starts):
         return want
@@ -714,12 +716,39 @@ def growth_margins(obstacles: Obstacles, starts: np.ndarray, t0: float, margin: 
     return np.clip(np.minimum(want, room), 0.0, None)
 
 
-def widened_each(obstacles: Obstacles, metres: np.ndarray) -> Obstacles:
-    """The same obstacles with keep-out radius k of obstacle k larger by ``metres[k]``."""
-    if len(obstacles) == 0 or not np.any(metres):
-        return obstacles
-    return replace(obstacles, sigma=obstacles.sigma + np.asarray(metres, float)
-                   / obstacles.keep_out_sigmas)
+def first_unsafe(plans: dict, departures: dict[str, float], world: World,
+                 obstacles: Obstacles, t0: float) -> tuple[str, int, int, float] | None:
+    """The first vehicle whose path, timed as it would be driven (:func:`follow`, leaving at
+    ``t0`` plus its departure delay), enters a keep-out region at the time it would be there
+    (the way out of a region it starts in excepted: ``first_conflict(..., leaving=True)``).
+
+    Parameters
+    ----------
+    plans : dict
+        Vehicle id to its plan (``path`` (N, d) and ``speed``).
+    departures : dict
+        Vehicle id to its departure delay (s); absent: 0.
+    world : World
+        Currents and terrain the paths are timed in.
+    obstacles : Obstacles
+        The keep-out regions (a planner's picture, never the truth).
+    t0 : float
+        When the plan is made (s).
+
+    Returns
+    -------
+    tuple or None
+        (vehicle, point index, obstacle index, time s) of the first conflict, or None.
+    """
+    if not len(obstacles):
+        return None
+    for vid, p in plans.items():
+        path = np.asarray(p.path, float)
+        times = follow(path, p.speed, world, t0 + departures.get(vid, 0.0))[0]
+        hit = first_conflict(path, times, obstacles, leaving=True)
+        if hit is not None:
+            return vid, hit[0], hit[1], float(times[hit[0]])
+    return None
 
 
 def planning_obstacles(known: Obstacles, safety: SafetySettings) -> Obstacles:

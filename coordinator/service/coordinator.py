@@ -46,7 +46,7 @@ from coordinator.planning.fleet_replanning import FleetReplanState, replan_rende
 from coordinator.planning.intercept import Intercept, replan_to_target, target_point
 from coordinator.planning.rendezvous import (FleetVehicle, RendezvousPlan, RendezvousProblem,
                                              RendezvousScheme, RendezvousTerms)
-from coordinator.planning.replanning import follow, growth_margins, widened_each
+from coordinator.planning.replanning import first_unsafe, follow, growth_margins, widened
 from coordinator.service.fleet_view import (FleetView, deferred, plan_reason, planned,
                                             round_complete, unsettled, with_change,
                                             with_failure, with_hazards, with_knowledge,
@@ -460,7 +460,7 @@ class Coordinator:
         if not np.any(margins > 0):
             return None
         return replace(problem, world=replace(problem.world,
-                                              obstacles=widened_each(obstacles, margins)))
+                                              obstacles=widened(obstacles, margins)))
 
     def _problem(self, members: list[str], stamp: int) -> RendezvousProblem | None:
         terms = self.settings.rendezvous
@@ -524,7 +524,9 @@ class Coordinator:
                         self.pool, replan_rendezvous, problem, self.population,
                         self.settings.path, optimiser, rng)
                 result = replanned.plan
-                unsafe = self._unsafe(result, attempts[-1], stamp) if result.feasible else None
+                unsafe = await loop.run_in_executor(   # timing every path: off the loop
+                    self.pool, self._unsafe, result, attempts[-1], stamp) \
+                    if result.feasible else None
                 if result.feasible and unsafe is None:
                     self.population = replanned.state
                     record = {"attempt": k + 1, "attempts": len(attempts),
@@ -557,22 +559,18 @@ class Coordinator:
     def _unsafe(self, result: RendezvousPlan, problem: RendezvousProblem,
                 stamp: int) -> tuple[str, str] | None:
         """(vehicle, why) ``result`` must not go out, or None: a vehicle's path, timed as it
-        would be driven (:func:`coordinator.planning.replanning.follow`), enters a keep-out
-        region of the picture at the time the vehicle would be there (the way out of a region
-        a vehicle starts in excepted)."""
-        if not len(self.picture):
-            return None
+        would be driven, enters a keep-out region of the picture at the time the vehicle
+        would be there (:func:`coordinator.planning.replanning.first_unsafe`). Pure but for
+        reading the picture once: :meth:`_plan` runs it on the planner's thread."""
+        picture = self.picture   # one picture throughout: the loop may replace it meanwhile
         t0 = stamp / NS
-        obstacles = obstacles_at(self.picture, t0)
-        departures = result.departures or {}
-        for vid, p in result.plans.items():
-            times = follow(p.path, p.speed, problem.world, t0 + departures.get(vid, 0.0))[0]
-            hit = first_conflict(np.asarray(p.path, float), times, obstacles, leaving=True)
-            if hit is not None:
-                return vid, (f"{vid}'s plan enters the keep-out region of "
-                             f"{self.picture.tracks[hit[1]].track_id} at t = "
-                             f"{times[hit[0]]:.0f} s, when the vehicle would be there")
-        return None
+        hit = first_unsafe(result.plans, result.departures or {}, problem.world,
+                           obstacles_at(picture, t0), t0)
+        if hit is None:
+            return None
+        vid, _, k, when = hit
+        return vid, (f"{vid}'s plan enters the keep-out region of {picture.tracks[k].track_id} "
+                     f"at t = {when:.0f} s, when the vehicle would be there")
 
     def _publish(self, problem: RendezvousProblem, result: RendezvousPlan, members: list[str],
                  stamp: int, why: str, seconds: float, how: Intercept | None = None,

@@ -123,6 +123,11 @@ class Obstacles:
         """
         return self.keep_out_sigmas * self.sigmas(t)
 
+    @property
+    def radius_growth(self) -> np.ndarray:
+        """How fast each keep-out radius grows, k d_U (m/s), (K,): from (2-10)/(2-11)."""
+        return self.keep_out_sigmas * self.sigma_growth
+
     def clearance(self, points: np.ndarray, t: float | np.ndarray) -> np.ndarray:
         """How far each point lies outside each keep-out region: its distance from the
         predicted centre less the keep-out radius, both at the point's time.
@@ -171,8 +176,7 @@ class Obstacles:
     def kernel_args(self) -> tuple:
         """(position, velocity, radius, radius_growth, t0) for the compiled kernels: the
         keep-out radius k sigma at ``t0`` and its growth k d_U, so the kernels need no k."""
-        k = self.keep_out_sigmas
-        return (self.position, self.velocity, k * self.sigma, k * self.sigma_growth,
+        return (self.position, self.velocity, self.keep_out_radius(self.t0), self.radius_growth,
                 float(self.t0))
 
 

@@ -57,3 +57,11 @@ def test_parts():
     for bad in ("fields:3", "everything", "redrawn:x-y"):
         with pytest.raises(FleetInputError, match="--part"):
             optimality_parts([bad])
+
+
+def test_a_part_naming_a_scenario_that_is_not_a_2d_file_of_scenarios_is_refused():
+    # It crashed the bench with a traceback (an empty table); now exit 2 with the name.
+    for bad, name in (("scenarios:nope", "nope"), ("scenarios:single-auv,nope", "nope"),
+                      ("scenarios:norkyst-rendezvous", "norkyst-rendezvous")):   # 3D
+        with pytest.raises(FleetInputError, match=f"'{name}' is not a 2D scenario"):
+            optimality_parts([bad])

@@ -10,8 +10,7 @@ import pytest
 
 from coordinator.planning.replanning import (SafeAction, SafetySettings, check_ahead,
                                              entry_time, escape_heading, growth_margins,
-                                             planning_obstacles, section_safe, widened,
-                                             widened_each)
+                                             planning_obstacles, section_safe, widened)
 from sim_ocean.model.picture import first_conflict
 from sim_ocean.model.obstacles import Obstacles, metres_inside
 
@@ -162,7 +161,7 @@ def test_a_plan_keeps_clear_of_the_growth_it_would_meet_if_it_lagged():
     # A start inside it: no margin there (the vehicle plans, or escapes, its way out).
     inside = np.array([[150.0, 0.0]])
     np.testing.assert_allclose(growth_margins(obs, inside, 0.0, 100.0, 300.0), [0.0, 100.0])
-    np.testing.assert_allclose(widened_each(obs, np.array([190.0, 100.0])).keep_out_radius(0.0),
+    np.testing.assert_allclose(widened(obs, np.array([190.0, 100.0])).keep_out_radius(0.0),
                                [390.0, 300.0])
     # The point: a path that grazes the growing region on schedule (clear by 10 m at t = 1000 s)
     # is inside it once the vehicle lags 100 s (the radius grew 30 m more); the path that keeps
@@ -173,7 +172,7 @@ def test_a_plan_keeps_clear_of_the_growth_it_would_meet_if_it_lagged():
     times = 1000.0 + x / 2.0
     assert first_conflict(grazing, times, obs) is None
     assert first_conflict(grazing, times + 100.0, obs) is not None
-    wide = widened_each(obs, growth_margins(obs, far, 0.0, 100.0, 300.0))
+    wide = widened(obs, growth_margins(obs, far, 0.0, 100.0, 300.0))
     assert first_conflict(grazing, times, wide) is not None    # the planner refuses the graze
     kept = np.column_stack([x, np.full_like(x, y + 190.0)])
     assert first_conflict(kept, times, wide) is None
