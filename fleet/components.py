@@ -119,16 +119,23 @@ def serve(name: str, edge: Edge, build: Callable[[ZenohBus], object]) -> int:
         print(f"fleet {name}: {exc}", file=sys.stderr)
         return 1
     finally:
-        # The loop took its handlers with it: a SIGTERM now (the launcher stopping a component
-        # that has just finished by itself) would kill the process mid-exit (exit code -15,
-        # seen once in 20 back-to-back runs). It is stopping already: note the signal only.
-        lifecycle.install(signal.SIGINT, signal.SIGTERM)
+        ignore_stop_signals()
     stats = {"component": name, "pid": os.getpid(), "host": socket.gethostname(), **stats}
     if edge.stats is not None:
         edge.stats.parent.mkdir(parents=True, exist_ok=True)
         edge.stats.write_text(json.dumps(stats, indent=1, default=_jsonable))
     log.info("stopped")
     return 0
+
+
+def ignore_stop_signals() -> None:
+    """Ignore SIGINT and SIGTERM from now on: the component's loop has ended and taken its
+    handlers with it, so a SIGTERM (the launcher stopping a component that has just finished
+    by itself) would kill the process mid-exit (exit code -15, seen once in 20 back-to-back
+    runs). Not a Python handler: the interpreter resets those to the default as it finalises,
+    but leaves an ignored signal ignored."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
 
 
 def _jsonable(value):

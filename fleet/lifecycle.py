@@ -13,7 +13,5 @@ def _note(signum, frame) -> None:
     requested.append(signum)
 
 
-def install(*signals: int) -> None:
-    """Note ``signals`` (default SIGTERM) instead of acting on them."""
-    for sig in signals or (signal.SIGTERM,):
-        signal.signal(sig, _note)
+def install() -> None:
+    signal.signal(signal.SIGTERM, _note)
